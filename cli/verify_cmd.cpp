@@ -256,6 +256,14 @@ int run_check(const CheckOptions& o) {
           r.samples ? static_cast<double>(r.passed) / static_cast<double>(r.samples) : 0.0;
       row("sweep pass fraction >=", fmt::format("{}", e.pass_fraction_min),
           fmt::format("{}/{}", r.passed, r.samples), frac >= e.pass_fraction_min);
+      if (std::isfinite(e.sweep_settling_time_s_max))
+        row("sweep worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
+            r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
+            r.worst_settling_s && *r.worst_settling_s <= e.sweep_settling_time_s_max);
+      if (std::isfinite(e.sweep_overshoot_pct_max))
+        row("sweep worst overshoot <=", fmt::format("{} %", e.sweep_overshoot_pct_max),
+            fmt::format("{:.2f} %", r.worst_overshoot_pct),
+            r.worst_overshoot_pct <= e.sweep_overshoot_pct_max);
     }
   }
   fmt::print("{}\n", all ? "all expectations hold" : "some expectations FAIL");

@@ -30,3 +30,4 @@ vsfc_test(test_cli cli/cli_test.cpp)
 add_dependencies(test_cli vsfc)
 # Counts every heap allocation (malloc interposed), so it runs as its own executable.
 vsfc_test(test_no_alloc dynamics/no_alloc_test.cpp sim/no_alloc_sim_test.cpp common/alloc_counter.cpp)
+vsfc_test(test_optimize optimize/optimize_test.cpp)

@@ -63,6 +63,11 @@ void ExpectConfig::visit(V& v) {
                .min = 0,
                .max = 1,
                .help = "with sweep_samples: share of samples that must pass"});
+  Num sst = lim, sov = lim;
+  sst.unit = "s", sst.help = "with sweep_samples: every sample settles within (worst case)";
+  sov.unit = "%", sov.help = "with sweep_samples: overshoot of every sample at most";
+  v.number("sweep_settling_time_s_max", sweep_settling_time_s_max, sst);
+  v.number("sweep_overshoot_pct_max", sweep_overshoot_pct_max, sov);
 }
 
 #define VSFC_INSTANTIATE(T)                \

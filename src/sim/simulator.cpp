@@ -382,6 +382,10 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
       first = std::min(first, i);
       peak = std::max(peak, std::copysign(1.0, delta) * (y[i] - yf));
       if (std::abs(y[i] - yf) / std::abs(delta) > eps) last_out = static_cast<long>(i);
+      if (i > first)  // trapezoidal rule
+        s.band_excess_s += 0.5 * (rows[i].t - rows[i - 1].t) *
+                           (std::max(0.0, std::abs(y[i] - yf) / std::abs(delta) - eps) +
+                            std::max(0.0, std::abs(y[i - 1] - yf) / std::abs(delta) - eps));
     }
     s.overshoot_pct = 100.0 * std::max(0.0, peak) / std::abs(delta);
     if (last_out < 0) {

@@ -472,6 +472,13 @@ void accumulate(SweepReport& rep, const SampleResult& r) {
   rep.paper_margin_paper_units = std::min(rep.paper_margin_paper_units, r.paper_margin_paper_units);
   rep.Ks18 = r.Ks18;
   (r.pass ? rep.passed : rep.failed) += 1;
+  if (rep.worst_settling_s) {
+    if (!r.error.empty() || !r.metrics.settling_time_s)
+      rep.worst_settling_s.reset();
+    else
+      rep.worst_settling_s = std::max(*rep.worst_settling_s, *r.metrics.settling_time_s);
+  }
+  rep.worst_overshoot_pct = std::max(rep.worst_overshoot_pct, r.metrics.overshoot_pct);
   for (int i = 0; i < 4; ++i) {
     auto& agg = rep.conditions[static_cast<size_t>(i)];
     const auto& k = r.conditions[static_cast<size_t>(i)];
@@ -775,8 +782,10 @@ double search_objective(unsigned n, const double* u, double* grad, void* data) {
   return m;
 }
 
-const char* result_words(nlopt_result r) {
-  switch (r) {
+}  // namespace
+
+std::string nlopt_result_words(int code) {
+  switch (static_cast<nlopt_result>(code)) {
     case NLOPT_SUCCESS:
       return "success";
     case NLOPT_STOPVAL_REACHED:
@@ -801,8 +810,6 @@ const char* result_words(nlopt_result r) {
       return "failure";
   }
 }
-
-}  // namespace
 
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
                        SweepReport& rep) {
@@ -838,7 +845,7 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
     double f = 0;
     const nlopt_result res = nlopt_optimize(opt, u.data(), &f);
     words += fmt::format("{}{}: {}", stage ? "; " : "", stage == 0 ? "DIRECT-L" : "Sbplx",
-                         result_words(res));
+                         nlopt_result_words(res));
     nlopt_destroy(opt);
   }
   rep.search_best = s.best;

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -217,6 +218,63 @@ TEST(Cli, SimulateBadInputExitsTwo) {
   const std::string out = "/tmp/vsfc_cli_bad_" + std::to_string(::getpid()) + ".csv";
   EXPECT_EQ(run("simulate -o " + out + " --set environment.stiffness_N_per_m=-1").status, 2);
   EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+TEST(Cli, OptimizeBadInputExitsTwoNamingTheKey) {
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"optimize " + fig4 + " --set optimize.variable[1].max=1e-5", "empty bounds"},
+      {"optimize " + fig4 + " --set optimize.variable[2].key=environment.stiffness_N_per_m",
+       "not a tunable key"},
+      {"optimize " + fig4 + " --max-evals 0", "--max-evals"},
+      {"optimize " + fig4 + " --algorithm annealing", "--algorithm"},
+      {"optimize " + fig4 + " --set optimize.max_evals=0", "optimize.max_evals"},
+      {"optimize " + std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig5-cont.toml", "[optimize]"},
+  };
+  for (const auto& [args, needle] : cases) {
+    const std::string out = "/tmp/vsfc_opt_bad_" + std::to_string(::getpid()) + ".toml";
+    const Result r = run(args + " -o " + out);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(needle), std::string::npos) << r.out;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
+}
+
+TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
+  // A small problem: a narrow box, no interior scenarios, CRS2 (stochastic, so the seed matters).
+  const std::string args = std::string("optimize ") + VSFC_SOURCE_DIR +
+                           "/cases/paper-fig4-sign.toml -q --algorithm crs2 --local none "
+                           "--max-evals 6 --seed 3 --set optimize.interior_scenarios=0 "
+                           "--set optimize.check_samples=0 "
+                           "--set verify.stiffness_N_per_m=[4.5e4,5.5e4] "
+                           "--set verify.damping_N_s_per_m=[45,55] --set optimize.duration_s=2.5";
+  const std::string base = "/tmp/vsfc_opt_" + std::to_string(::getpid());
+  const Result a = run(args + " --jobs 2 --history " + base + "-a.csv -o " + base + ".toml");
+  const Result b = run(args + " --jobs 1 --history " + base + "-b.csv");
+  ASSERT_TRUE(a.status == 0 || a.status == 1) << a.out;
+  EXPECT_EQ(b.status, a.status);
+  const std::string ha = slurp(base + "-a.csv"), hb = slurp(base + "-b.csv");
+  EXPECT_FALSE(ha.empty());
+  EXPECT_EQ(ha, hb);  // threads change nothing; the same seed gives the same history
+  EXPECT_NE(a.out.find("NLopt: CRS2-LM"), std::string::npos) << a.out;
+  if (a.status == 0) {
+    // The tuned case runs as is.
+    const Result s =
+        run("simulate " + base + ".toml --set simulate.duration_s=2.5 -o " + base + "-sim.csv");
+    EXPECT_EQ(s.status, 0) << s.out;
+  }
+  for (const char* suffix : {"-a.csv", "-b.csv", ".toml", "-sim.csv"})
+    std::filesystem::remove(base + suffix);
+}
+
+TEST(Cli, TheShippedTunedCasePassesItsChecks) {
+  const Result r = run(std::string("check ") + VSFC_SOURCE_DIR + "/cases/tuned-sign.toml");
+  EXPECT_EQ(r.status, 0) << r.out;
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include "vsfc/io/schema.hpp"
 #include "vsfc/model/robot_model.hpp"
+#include "vsfc/optimize/config.hpp"
 #include "vsfc/sim/config.hpp"
 #include "vsfc/verify/config.hpp"
 
@@ -55,6 +56,7 @@ struct Case {
   SimulateConfig simulate;
   VerifyConfig verify;
   ExpectConfig expect;
+  OptimizeConfig optimize;
   schema::Provenance provenance;  ///< key -> "file:line" or "--set"
 
   template <class V>
@@ -69,6 +71,8 @@ struct Case {
     v.table("simulate", simulate, "Integration and output");
     v.table("verify", verify, "The box of environments and uncertainties that vsfc verify sweeps");
     v.table("expect", expect, "What vsfc check asserts about this case");
+    v.table("optimize", optimize,
+            "What vsfc optimize tunes, over which scenarios, within which limits");
   }
   /// "file:line" (or "--set", or "default") for a dotted key, for error messages.
   std::string where(const std::string& key) const;

@@ -51,6 +51,10 @@ struct Summary {
   // Also reported in text, not in the JSON keys:
   int step_axis = 2;
   double band_N = 0;
+  /// Integral after the step of the filtered true force's error outside the settling band, per
+  /// unit step: int max(0, |y - f_d| / |step| - band) dt, s. Continuous in the gains where the
+  /// settling time jumps; `vsfc optimize` uses it as a tie-breaker.
+  double band_excess_s = 0;
   long torque_saturated_ticks = 0, dls_ticks = 0, sensor_saturated_samples = 0;
   long switching_events = 0;  ///< continuous mode: events of the sign law (h = 0, sliding exit)
   double wall_s = 0;

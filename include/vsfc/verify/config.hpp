@@ -35,6 +35,8 @@ struct ExpectConfig {
   std::optional<bool> certified;           ///< the certificate of condition (22') over the box
   long sweep_samples = 0;                  ///< > 0: run a sweep of this size ([verify] method/seed)
   double pass_fraction_min = 1.0;          ///< with sweep_samples: share of samples that pass
+  double sweep_settling_time_s_max = kInf;  ///< with sweep_samples: slowest sample settles by
+  double sweep_overshoot_pct_max = kInf;    ///< with sweep_samples: largest overshoot
   template <class V>
   void visit(V& v);
 };

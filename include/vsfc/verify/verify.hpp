@@ -104,8 +104,12 @@ struct SweepReport {
   std::string worst_command;  ///< replay_prefix + the worst sample's box values as --set
   std::optional<Certificate> certificate;
   std::array<ConditionResult, 4> conditions;
-  double paper_margin_paper_units = kInf;   ///< condition 1 in the paper's convention, m/s^2
-  double Ks18 = 0;                          ///< the K_s that (18) implies (nominal environment)
+  double paper_margin_paper_units = kInf;  ///< condition 1 in the paper's convention, m/s^2
+  double Ks18 = 0;                         ///< the K_s that (18) implies (nominal environment)
+  /// Transient over the samples: the slowest settling time (nullopt when a sample never
+  /// settles) and the largest overshoot.
+  std::optional<double> worst_settling_s = 0.0;
+  double worst_overshoot_pct = 0;
   std::optional<SampleResult> search_best;  ///< worst found by the NLopt search
   std::string search_result;                ///< NLopt's result code in words
   long search_evaluations = 0;
@@ -117,6 +121,9 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o);
 /// from the worst sample's parameters, `evals` simulations in all. Fills search_* of the report.
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
                        SweepReport& rep);
+
+/// NLopt's result code in words (e.g. "evaluation budget used", "round-off limited").
+std::string nlopt_result_words(int code);
 
 /// The report JSON with exactly the keys: samples, passed, failed, method, seed, worst,
 /// certified, conditions.

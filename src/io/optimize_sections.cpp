@@ -1,0 +1,81 @@
+// Keys of the [optimize] section (include/vsfc/optimize/config.hpp).
+#include "vsfc/io/schema.hpp"
+#include "vsfc/optimize/config.hpp"
+
+namespace vsfc {
+
+using schema::Num;
+
+template <class V>
+void OptimizeVariable::visit(V& v) {
+  v.text("key", key,
+         "tunable case key, e.g. controller.surface_gain (every entry) or "
+         "controller.Kp_1_per_s2[3] (one entry, from 1); see docs/optimize.md");
+  v.number("min", min, Num{.unit = "key's unit", .help = "lower bound"});
+  v.number("max", max, Num{.unit = "key's unit", .help = "upper bound (> min)"});
+  v.boolean("log", log, "search on a log scale (needs min > 0)");
+}
+
+template <class V>
+void OptimizeConfig::visit(V& v) {
+  v.table_array("variable", variable, "the decision variables with their bounds");
+  v.integer("interior_scenarios", interior_scenarios,
+            Num{.unit = "",
+                .min = 0,
+                .max = 1000,
+                .help = "Latin hypercube scenarios inside the [verify] box (besides the nominal "
+                        "case and the box corners)"});
+  v.integer("seed", seed,
+            Num{.unit = "", .min = 0, .help = "seed of the scenarios and of crs2/isres (--seed)"});
+  v.choice("algorithm", algorithm, {"direct_l", "crs2", "isres", "none"},
+           "global stage (--algorithm)");
+  v.choice("local", local, {"sbplx", "neldermead", "cobyla", "bobyqa", "none"},
+           "local polish from the best global point (--local)");
+  v.integer(
+      "max_evals", max_evals,
+      Num{.unit = "",
+          .min = 1,
+          .max = 1000000,
+          .help = "candidate evaluations in all, each simulating every scenario (--max-evals)"});
+  v.number("max_time_s", max_time_s,
+           Num{.unit = "s", .min = 0, .help = "wall-time limit, 0: none (--max-time)"});
+  v.number("local_share", local_share,
+           Num{.unit = "1", .min = 0, .max = 1, .help = "share of the evaluations for the polish"});
+  v.number("overshoot_pct_max", overshoot_pct_max,
+           Num{.unit = "%", .min = 0, .min_open = true, .help = "overshoot limit per scenario"});
+  v.number("chatter_pp_N_max", chatter_pp_N_max,
+           Num{.unit = "N",
+               .min = 0,
+               .min_open = true,
+               .allow_inf = true,
+               .help = "chattering (peak to peak) limit per scenario (inf: none)"});
+  v.boolean("require_verified", require_verified,
+            "conditions 2-4 of vsfc verify hold in every scenario and (22') is certified");
+  v.number("regularisation", regularisation,
+           Num{.unit = "1",
+               .min = 0,
+               .help = "weight of the integral of the error outside the band (tie-breaker)"});
+  v.number("penalty_s", penalty_s,
+           Num{.unit = "s",
+               .min = 0,
+               .min_open = true,
+               .help = "exact-penalty weight of constraint violations (bounds-only algorithms)"});
+  v.number(
+      "duration_s", duration_s,
+      Num{.unit = "s", .min = 0, .help = "simulated time per scenario, 0: simulate.duration_s"});
+  v.integer("check_samples", check_samples,
+            Num{.unit = "",
+                .min = 0,
+                .max = 100000,
+                .help = "grid points over the [verify] box that re-check the result"});
+}
+
+#define VSFC_INSTANTIATE(T)                \
+  template void T::visit(schema::Reader&); \
+  template void T::visit(schema::Writer&); \
+  template void T::visit(schema::KeyLister&);
+VSFC_INSTANTIATE(OptimizeVariable)
+VSFC_INSTANTIATE(OptimizeConfig)
+#undef VSFC_INSTANTIATE
+
+}  // namespace vsfc
