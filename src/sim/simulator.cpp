@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -182,32 +183,41 @@ TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, 
   return r;
 }
 
-SimulationResult simulate(const Case& c) {
-  if (c.simulate.mode == "continuous") return simulate_continuous(c);
-  const auto wall0 = std::chrono::steady_clock::now();
-  Plant plant(c);
-  const RobotModel nominal(nominal_description(c));
-  const ControllerParams params = controller_params(c);
-  HybridController controller(nominal, params);
+// ---------------------------------------------------------------------------------------------
+// The sampled plant
+
+struct SampledPlant::Impl {
+  explicit Impl(const Case& c) : plant(c), params(controller_params(c)) {}
+  Plant plant;
+  ControllerParams params;
+  JacobianCache jac;
+  std::unique_ptr<Cvode> cv;
+  std::unique_ptr<SensorChain> chain;
+  ControllerInput in;
+  CvodeCounters counters;
+  double t = 0.0, h_last = 0.0, TP = 0.0, enc = 0.0;
+  int n = 0;
+  long sensor_saturated = 0;
+};
+
+SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
+  Impl& m = *m_;
+  Plant& plant = m.plant;
   const int n = plant.dof();
-  if (n != 6) throw InputError("vsfc simulate needs a 6-joint arm");
-  const double TP = params.T_P();
-  const int delay_samples = whole_multiple(c.measurement.delay_s, TP * params.sample_every,
+  if (n != 6) throw InputError("vsfc simulates 6-joint arms");
+  m.n = n;
+  m.TP = m.params.T_P();
+  const int delay_samples = whole_multiple(c.measurement.delay_s, m.TP * m.params.sample_every,
                                            "measurement.delay_s", c, "the sensor sampling period");
-  int out_every = 1;
-  if (c.simulate.output_period_s > 0)
-    out_every = whole_multiple(c.simulate.output_period_s, TP, "simulate.output_period_s", c,
-                               "controller.position_period_s");
   if (c.simulate.q_guess_rad.size() != static_cast<size_t>(n))
     throw InputError(fmt::format("{}: simulate.q_guess_rad has {} entries; the robot has {} joints",
                                  c.where("simulate.q_guess_rad"), c.simulate.q_guess_rad.size(),
                                  n));
   VecN q_guess(n);
   for (int i = 0; i < n; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
-
   const Eigen::VectorXd y0 = c.simulate.start == "approach"
                                  ? plant.approach_state(c.simulate.approach_height_m, q_guess)
-                                 : plant.equilibrium_state(params.f_initial.z(), q_guess);
+                                 : plant.equilibrium_state(m.params.f_initial.z(), q_guess);
   Eigen::VectorXd atol(plant.state_size());
   atol.head(n).setConstant(c.simulate.atol_q_rad);
   atol.segment(n, n).setConstant(c.simulate.atol_qd_rad_s);
@@ -218,56 +228,145 @@ SimulationResult simulate(const Case& c) {
     k0 += 6;
   }
   if (plant.analog_filter()) atol.segment(k0, 3).setConstant(c.simulate.atol_force_N);
-  JacobianCache jac;
-  jac.J.setZero(plant.state_size(), plant.state_size());
-  jac.y.setZero(plant.state_size());
-  jac.f1.setZero(plant.state_size());
-  jac.scale = atol * 1e4;  // typical magnitudes for the finite-difference increments
-  plant.jacobian_cache = &jac;
-  Cvode cv(&plant, rhs_cb, root_cb, Plant::kNumRoots, y0, atol, c.simulate.rtol, jac_cb);
+  m.jac.J.setZero(plant.state_size(), plant.state_size());
+  m.jac.y.setZero(plant.state_size());
+  m.jac.f1.setZero(plant.state_size());
+  m.jac.scale = atol * 1e4;  // typical magnitudes for the finite-difference increments
+  plant.jacobian_cache = &m.jac;
+  m.cv = std::make_unique<Cvode>(&plant, rhs_cb, root_cb, Plant::kNumRoots, y0, atol,
+                                 c.simulate.rtol, jac_cb);
+  m.chain = std::make_unique<SensorChain>(c.measurement, delay_samples);
+  m.enc = c.measurement.encoder_resolution_rad;
+  m.in.q = VecN::Zero(n);
+  m.in.qd = VecN::Zero(n);
+}
 
-  SensorChain chain(c.measurement, delay_samples);
-  const double enc = c.measurement.encoder_resolution_rad;
-  ControllerInput in;
-  in.q = VecN::Zero(n);
-  in.qd = VecN::Zero(n);
-  auto read_arm = [&](const double* y) {
-    for (int i = 0; i < n; ++i) {
-      in.q[i] = enc > 0 ? enc * std::round(y[i] / enc) : y[i];
-      in.qd[i] = y[n + i];
+SampledPlant::~SampledPlant() {
+  m_->plant.jacobian_cache = nullptr;
+}
+
+const ControllerInput& SampledPlant::measure(long k, bool& saturated) {
+  Impl& m = *m_;
+  const double* y = m.cv->y();
+  for (int i = 0; i < m.n; ++i) {
+    m.in.q[i] = m.enc > 0 ? m.enc * std::round(y[i] / m.enc) : y[i];
+    m.in.qd[i] = y[m.n + i];
+  }
+  m.in.force_sample = k % m.params.sample_every == 0;
+  saturated = false;
+  if (m.in.force_sample) {
+    // The tool acceleration for inertia compensation comes from CVODE's dense output at t_k
+    // (the derivative under the torque held up to t_k); the first sample evaluates the RHS.
+    const double* yd = k > 0 ? m.cv->derivative(static_cast<double>(k) * m.TP) : nullptr;
+    m.in.force_S =
+        m.chain->sample((yd ? m.plant.sensor(y, yd) : m.plant.sensor(y)).force_S, saturated);
+    if (saturated) ++m.sensor_saturated;
+  }
+  return m.in;
+}
+
+void SampledPlant::apply(const VecN& tau) {
+  m_->plant.set_torque(tau);
+}
+
+void SampledPlant::advance(long k) {
+  Impl& m = *m_;
+  Plant& plant = m.plant;
+  Cvode& cv = *m.cv;
+  CvodeCounters& cc = m.counters;
+  double& t = m.t;
+  // Integrate the held torque to the next tick, restarting at every contact event.
+  const double tk1 = static_cast<double>(k + 1) * m.TP;
+  m.jac.tick = k;
+  m.jac.calls_this_tick = 0;
+  cv.reinit(t, cc);
+  // Start from the last step size: skips CVODE's initial-step estimate (extra RHS calls).
+  if (m.h_last > 0) CVodeSetInitStep(cv.mem(), std::min(m.h_last, tk1 - t));
+  CVodeSetStopTime(cv.mem(), tk1);
+  for (;;) {
+    if (tk1 - t <= 4 * 2.2e-16 * std::max(std::abs(t), std::abs(tk1))) {
+      t = tk1;
+      break;
     }
-  };
+    const int flag = CVode(cv.mem(), tk1, cv.vec(), &t, CV_NORMAL);
+    if (flag == CV_ROOT_RETURN) {
+      int dir[Plant::kNumRoots];
+      CVodeGetRootInfo(cv.mem(), dir);
+      // Make contact only when penetration grows; separate only when the force falls.
+      const bool on = plant.in_contact();
+      if (!on && dir[0] > 0)
+        plant.set_contact(true, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
+      if (on && dir[0] < 0)
+        plant.set_contact(false, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
+      ++cc.events;
+      m.jac.valid = false;  // the contact mode changed the right-hand side
+      cv.reinit(t, cc);
+      CVodeSetStopTime(cv.mem(), tk1);
+      continue;
+    }
+    if (flag >= 0) CVodeGetLastStep(cv.mem(), &m.h_last);
+    if (flag < 0)
+      throw RuntimeFailure(fmt::format("integrator failed at t = {:.6f} s: {} (state: {})", t,
+                                       CVodeGetReturnFlagName(flag),
+                                       state_text(cv.y(), plant.state_size())));
+    break;
+  }
+}
+
+Plant& SampledPlant::plant() {
+  return m_->plant;
+}
+const double* SampledPlant::y() const {
+  return m_->cv->y();
+}
+double SampledPlant::t() const {
+  return m_->t;
+}
+const ControllerParams& SampledPlant::params() const {
+  return m_->params;
+}
+long SampledPlant::sensor_saturated_samples() const {
+  return m_->sensor_saturated;
+}
+
+CvodeCounters SampledPlant::counters() {
+  Impl& m = *m_;
+  CvodeCounters cc = m.counters;
+  m.cv->harvest(cc);
+  cc.jac_evals = m.jac.fresh;  // Jacobians actually computed (CVODE counts reuses of the cache)
+  cc.rhs_evals += m.jac.fresh * m.plant.state_size();
+  return cc;
+}
+
+SimulationResult simulate(const Case& c) {
+  if (c.simulate.mode == "continuous") return simulate_continuous(c);
+  const auto wall0 = std::chrono::steady_clock::now();
+  SampledPlant sp(c);
+  Plant& plant = sp.plant();
+  const RobotModel nominal(nominal_description(c));
+  const ControllerParams& params = sp.params();
+  HybridController controller(nominal, params);
+  const double TP = params.T_P();
+  int out_every = 1;
+  if (c.simulate.output_period_s > 0)
+    out_every = whole_multiple(c.simulate.output_period_s, TP, "simulate.output_period_s", c,
+                               "controller.position_period_s");
   Summary summary;
   SimulationResult result;
   const long K = std::lround(c.simulate.duration_s / TP);
   result.rows.reserve(static_cast<size_t>(K / out_every + 2));
 
-  read_arm(cv.y());
-  bool sat = false;
-  in.force_S = chain.sample(plant.sensor(cv.y()).force_S, sat);
-  in.force_sample = true;
-  controller.reset(in);
-
-  CvodeCounters& cc = summary.cvode;
-  double t = 0.0, h_last = 0.0;
   UpdateAnalysis update;
   RobotData pdata(plant.model());
   Eigen::VectorXd ydot_buf(plant.state_size());
   for (long k = 0; k <= K; ++k) {
     const double tk = static_cast<double>(k) * TP;
-    double* y = cv.y();
-    read_arm(y);
-    in.force_sample = k % params.sample_every == 0;
-    sat = false;
-    if (in.force_sample) {
-      // The tool acceleration for inertia compensation comes from CVODE's dense output at t_k
-      // (the derivative under the torque held up to t_k); the first sample evaluates the RHS.
-      const double* yd = k > 0 ? cv.derivative(tk) : nullptr;
-      in.force_S = chain.sample((yd ? plant.sensor(y, yd) : plant.sensor(y)).force_S, sat);
-      if (sat) ++summary.sensor_saturated_samples;
-    }
+    bool sat = false;
+    const ControllerInput& in = sp.measure(k, sat);
+    if (k == 0) controller.reset(in);
+    const double* y = sp.y();
     const VecN& tau = controller.step(in);
-    plant.set_torque(tau);
+    sp.apply(tau);
     if (controller.snapshot().force_tick && !controller.snapshot().approach)
       update = analyse_update(plant, pdata, controller, y, tk, ydot_buf);
     if (k % out_every == 0) {
@@ -287,54 +386,13 @@ SimulationResult simulate(const Case& c) {
       result.rows.push_back(r);
     }
     if (k == K) break;
-    // Integrate the held torque to the next tick, restarting at every contact event.
-    const double tk1 = static_cast<double>(k + 1) * TP;
-    jac.tick = k;
-    jac.calls_this_tick = 0;
-    cv.reinit(t, cc);
-    // Start from the last step size: skips CVODE's initial-step estimate (extra RHS calls).
-    if (h_last > 0) CVodeSetInitStep(cv.mem(), std::min(h_last, tk1 - t));
-    CVodeSetStopTime(cv.mem(), tk1);
-    for (;;) {
-      if (tk1 - t <= 4 * 2.2e-16 * std::max(std::abs(t), std::abs(tk1))) {
-        t = tk1;
-        break;
-      }
-      const int flag = CVode(cv.mem(), tk1, cv.vec(), &t, CV_NORMAL);
-      if (flag == CV_ROOT_RETURN) {
-        int dir[Plant::kNumRoots];
-        CVodeGetRootInfo(cv.mem(), dir);
-        // Make contact only when penetration grows; separate only when the force falls.
-        const bool on = plant.in_contact();
-        if (!on && dir[0] > 0)
-          plant.set_contact(true, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
-        if (on && dir[0] < 0)
-          plant.set_contact(false, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
-        ++cc.events;
-        jac.valid = false;  // the contact mode changed the right-hand side
-        cv.reinit(t, cc);
-        CVodeSetStopTime(cv.mem(), tk1);
-        continue;
-      }
-      if (flag >= 0) CVodeGetLastStep(cv.mem(), &h_last);
-      if (flag < 0)
-        throw RuntimeFailure(fmt::format("integrator failed at t = {:.6f} s: {} (state: {})", t,
-                                         CVodeGetReturnFlagName(flag),
-                                         state_text(cv.y(), plant.state_size())));
-      break;
-    }
+    sp.advance(k);
   }
-  cv.harvest(cc);
-  cc.jac_evals = jac.fresh;  // Jacobians actually computed (CVODE counts reuses of the cache too)
-  cc.rhs_evals += jac.fresh * plant.state_size();
-  plant.jacobian_cache = nullptr;
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  const CvodeCounters keep = summary.cvode;
-  const long sens = summary.sensor_saturated_samples;
   summary = metrics(c, result.rows);
-  summary.cvode = keep;
-  summary.sensor_saturated_samples = sens;
+  summary.cvode = sp.counters();
+  summary.sensor_saturated_samples = sp.sensor_saturated_samples();
   summary.torque_saturated_ticks = controller.saturated_ticks();
   summary.dls_ticks = controller.dls_ticks();
   summary.wall_s = wall;

@@ -2,6 +2,7 @@
 // Closed-loop simulation in sampled mode: the controller acts at its position ticks, its torque is
 // held between them, and CVODE (BDF, dense) is restarted at every tick and contact event.
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -82,6 +83,37 @@ void set_force_loop_columns(TrajectoryRow& r, const Signals& s) {
   r.w = s.w;
   r.X_f = s.X_f;
 }
+
+/// The simulated arm as a sampled-data device, the one `simulate`, the runner's sim backend and
+/// `vsfc plant` all use: at position tick k (t_k = k T_P, s) it measures (encoders, rates, and
+/// at sensor ticks a force sample through the measurement chain: bias, noise, quantisation,
+/// saturation, delay) and then holds the applied torque (N m) until tick k + 1.
+class SampledPlant {
+ public:
+  /// Starts at the case's initial state (in contact at equilibrium, or above the surface).
+  /// Throws InputError for inconsistent input.
+  explicit SampledPlant(const Case& c);
+  ~SampledPlant();
+  SampledPlant(const SampledPlant&) = delete;
+  SampledPlant& operator=(const SampledPlant&) = delete;
+  /// The measurement at tick k; call once per tick (a force sample advances the chain).
+  const ControllerInput& measure(long k, bool& sensor_saturated);
+  /// The joint torques (N m) to hold from now until the next tick.
+  void apply(const VecN& tau);
+  /// Integrates from t_k to t_(k+1) under the held torque (contact events inside). Throws
+  /// RuntimeFailure with the time, CVODE's flag and the state on an integrator failure.
+  void advance(long k);
+  Plant& plant();
+  const double* y() const;  ///< the plant state at the current time
+  double t() const;         ///< s
+  const ControllerParams& params() const;
+  long sensor_saturated_samples() const;
+  CvodeCounters counters();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> m_;
+};
 
 /// Runs the case. Throws InputError for inconsistent input (exit 2) and RuntimeFailure with the
 /// time, CVODE's flag name and the state for an integrator failure (exit 3).
