@@ -44,12 +44,16 @@ add_library(vsfc_core
   src/io/sim_sections.cpp
   src/io/verify_sections.cpp
   src/io/optimize_sections.cpp
+  src/io/run_sections.cpp
   src/plant/plant.cpp
   src/control/controller.cpp
   src/sim/simulator.cpp
   src/sim/continuous.cpp
   src/verify/verify.cpp
   src/optimize/optimize.cpp
+  src/run/protocol.cpp
+  src/run/peer.cpp
+  src/run/runner.cpp
   src/io/output.cpp
   src/sim/plot.cpp
   src/io/svg.cpp
@@ -77,6 +81,7 @@ add_executable(vsfc
   cli/simulate_cmd.cpp
   cli/verify_cmd.cpp
   cli/optimize_cmd.cpp
+  cli/run_cmd.cpp
   cli/model_cmd.cpp
   cli/case_cmd.cpp
 )

@@ -24,6 +24,9 @@ void setup_verify(CLI::App& app, Runner& run);
 /// `vsfc optimize`: robust gain tuning with NLopt.
 void setup_optimize(CLI::App& app, Runner& run);
 
+/// `vsfc run`, `vsfc plant`, `vsfc analyze`.
+void setup_run(CLI::App& app, Runner& run);
+
 /// Adds the common `--set section.key=value` option.
 void add_set_option(CLI::App& sub, std::vector<std::string>& sets);
 

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   vsfc::cli::setup_simulate(app, run);
   vsfc::cli::setup_verify(app, run);
   vsfc::cli::setup_optimize(app, run);
+  vsfc::cli::setup_run(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -29,5 +29,10 @@ target_link_libraries(test_verify PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
 vsfc_test(test_cli cli/cli_test.cpp)
 add_dependencies(test_cli vsfc)
 # Counts every heap allocation (malloc interposed), so it runs as its own executable.
-vsfc_test(test_no_alloc dynamics/no_alloc_test.cpp sim/no_alloc_sim_test.cpp common/alloc_counter.cpp)
+vsfc_test(test_no_alloc dynamics/no_alloc_test.cpp sim/no_alloc_sim_test.cpp run/no_alloc_run_test.cpp
+  common/alloc_counter.cpp)
+target_link_libraries(test_no_alloc PRIVATE Threads::Threads)
 vsfc_test(test_optimize optimize/optimize_test.cpp)
+vsfc_test(test_protocol run/protocol_test.cpp fuzz/packet_fuzz.cpp)
+vsfc_test(test_runner run/runner_test.cpp)
+target_link_libraries(test_runner PRIVATE Threads::Threads)

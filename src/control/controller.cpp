@@ -106,7 +106,22 @@ HybridController::HybridController(const RobotModel& nominal, const ControllerPa
   qdd_ = VecN::Zero(6);
 }
 
+void HybridController::begin_unload(double ramp_s) {
+  Vec3 f_d, f_d_dot;
+  const double t = static_cast<double>(tick_) * p_.T_P();
+  reference(t, f_d, f_d_dot);
+  unload_from_ = f_d;
+  unload_ramp_ = ramp_s;
+  unload_t0_ = t;
+}
+
 void HybridController::reference(double t, Vec3& f_d, Vec3& f_d_dot) const {
+  if (t >= unload_t0_) {
+    const double r = unload_ramp_ > 0 ? (t - unload_t0_) / unload_ramp_ : 1.0;
+    f_d = unload_from_ * std::max(0.0, 1.0 - r);
+    f_d_dot = r < 1.0 ? Vec3(-unload_from_ / unload_ramp_) : Vec3::Zero();
+    return;
+  }
   // Steps enter through f_d alone (f_d' = 0 between samples); ramps through their slope.
   f_d = p_.f_initial;
   f_d_dot.setZero();
@@ -134,6 +149,7 @@ void HybridController::reset(const ControllerInput& first) {
   z_.setZero();
   st_v_.setZero();
   tick_ = 0;
+  unload_t0_ = 1e301;
   force_tick_start_ = 0;
   Xc_.setZero();
   approaching_ = p_.approach;

@@ -45,6 +45,7 @@ class Cvode {
     CVodeSetNoInactiveRootWarn(mem_);
     CVodeSetMaxNumSteps(mem_, 100000);
     CVodeSetErrHandlerFn(mem_, cvode_quiet_errors, nullptr);
+    dky_ = N_VClone(y_);  // dense-output buffer, allocated once
   }
   ~Cvode() {
     CVodeFree(&mem_);

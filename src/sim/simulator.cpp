@@ -80,7 +80,10 @@ std::string state_text(const double* y, int n) {
 class SensorChain {
  public:
   SensorChain(const MeasurementConfig& m, int delay_samples)
-      : m_(m), rng_(static_cast<uint64_t>(m.noise_seed)), delay_(delay_samples) {}
+      : m_(m),
+        rng_(static_cast<uint64_t>(m.noise_seed)),
+        delay_(delay_samples),
+        buffer_(static_cast<size_t>(delay_samples) + 1) {}
   Vec3 sample(const Vec3& force_S, bool& saturated) {
     Vec3 f = force_S + Vec3(m_.bias_N[0], m_.bias_N[1], m_.bias_N[2]);
     if (m_.noise_std_N > 0)
@@ -93,9 +96,12 @@ class SensorChain {
         f[i] = std::copysign(m_.range_N, f[i]);
         saturated = true;
       }
-    buffer_.push_back(f);
-    if (static_cast<int>(buffer_.size()) > delay_ + 1) buffer_.pop_front();
-    return buffer_.front();  // the sample from delay_ samples ago (the first one until then)
+    // A ring of delay_ + 1 samples, allocated once: the sample from delay_ samples ago (the
+    // first one until then).
+    if (count_ == 0) std::fill(buffer_.begin(), buffer_.end(), f);
+    buffer_[static_cast<size_t>(count_ % (delay_ + 1))] = f;
+    ++count_;
+    return buffer_[static_cast<size_t>((count_ > delay_ ? count_ - 1 - delay_ : 0) % (delay_ + 1))];
   }
 
  private:
@@ -103,7 +109,8 @@ class SensorChain {
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   int delay_;
-  std::deque<Vec3> buffer_;
+  long count_ = 0;
+  std::vector<Vec3> buffer_;
 };
 
 /// Analysis quantities just after a force-loop update (one-sided, t_k+), all from the plant's
@@ -313,6 +320,17 @@ void SampledPlant::advance(long k) {
   }
 }
 
+void SampledPlant::move_surface(double d_m) {
+  Impl& m = *m_;
+  m.plant.move_surface(d_m);
+  double g[Plant::kNumRoots];
+  m.plant.roots(m.cv->y(), g);
+  const Eigen::Map<const Eigen::VectorXd> y(m.cv->y(), m.plant.state_size());
+  if (m.plant.in_contact() && g[0] < 0) m.plant.set_contact(false, y);
+  if (!m.plant.in_contact() && g[0] > 0) m.plant.set_contact(true, y);
+  m.jac.valid = false;
+}
+
 Plant& SampledPlant::plant() {
   return m_->plant;
 }
@@ -417,16 +435,19 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   const double t_step = step_start + seg.ramp_s;
   const double eps = c.simulate.settle_band_pct / 100.0;
   s.band_N = eps * std::abs(delta);
-  // The noise-free contact force through the case's W_f, sampled at the row period.
+  // The noise-free contact force through the case's W_f, sampled at the row period. A robot's
+  // log has no true force (NaN): its measured force stands in.
+  const bool truth = std::isfinite(rows[0].f_true[ax]);
+  auto force = [&](size_t i) { return truth ? rows[i].f_true[ax] : rows[i].f_meas[ax]; };
   const double dt = rows[1].t - rows[0].t;
   const double b = std::exp(-dt / c.measurement.filter_time_constant_s);
   std::vector<double> y(rows.size());
-  y[0] = rows[0].f_true[ax];
-  for (size_t i = 1; i < rows.size(); ++i) y[i] = b * y[i - 1] + (1 - b) * rows[i].f_true[ax];
+  y[0] = force(0);
+  for (size_t i = 1; i < rows.size(); ++i) y[i] = b * y[i - 1] + (1 - b) * force(i);
   const double t_end = rows.back().t;
   const size_t tail = static_cast<size_t>(0.9 * static_cast<double>(rows.size()));
   double mean_tail = 0;
-  for (size_t i = tail; i < rows.size(); ++i) mean_tail += rows[i].f_true[ax];
+  for (size_t i = tail; i < rows.size(); ++i) mean_tail += force(i);
   mean_tail /= static_cast<double>(rows.size() - tail);
   s.final_force_N = mean_tail;
   s.steady_state_error_N = yf - mean_tail;
@@ -476,7 +497,7 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   }
   double lo = 1e300, hi = -1e300;
   for (size_t i = chatter_from; i < rows.size(); ++i) {
-    const double e = rows[i].f_true[ax] - rows[i].f_d[ax];
+    const double e = force(i) - rows[i].f_d[ax];
     lo = std::min(lo, e);
     hi = std::max(hi, e);
   }
@@ -484,7 +505,7 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   return s;
 }
 
-void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryRow>& rows) {
+std::string trajectory_csv_header() {
   std::string out = "t_s";
   for (int i = 1; i <= 6; ++i) out += fmt::format(",q{}_rad", i);
   for (int i = 1; i <= 6; ++i) out += fmt::format(",qd{}_rad_s", i);
@@ -493,16 +514,27 @@ void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryR
   for (const char* sig : {"f_true", "f_meas", "f_filt", "f_d", "h", "z", "w"})
     for (const char* a : {"x", "y", "z"}) out += fmt::format(",{}_{}_N", sig, a);
   for (const char* a : {"x", "y", "z"}) out += fmt::format(",X_f_{}_m", a);
-  out += ",V_N2,dV_N2,V_dot_N2_s,contact,sensor_saturated,dls,tau_saturated_joints\n";
+  out += ",V_N2,dV_N2,V_dot_N2_s,contact,sensor_saturated,dls,tau_saturated_joints";
+  return out;
+}
+
+void append_trajectory_row(std::string& out, const TrajectoryRow& r) {
+  // Shortest representation that reads back to the same double: logs replay exactly.
+  out += fmt::format("{}", r.t);
+  auto add = [&](const auto& v) {
+    for (int i = 0; i < v.size(); ++i) out += fmt::format(",{}", v[i]);
+  };
+  add(r.q), add(r.qd), add(r.tau), add(r.p_tool), add(r.f_true), add(r.f_meas), add(r.f_filt);
+  add(r.f_d), add(r.h), add(r.z), add(r.w), add(r.X_f);
+  out += fmt::format(",{},{},{},{},{},{},{}", r.V, r.dV, r.V_dot, r.contact ? 1 : 0,
+                     r.saturated ? 1 : 0, r.dls ? 1 : 0, r.tau_saturated);
+}
+
+void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryRow>& rows) {
+  std::string out = trajectory_csv_header() + "\n";
   for (const auto& r : rows) {
-    out += fmt::format("{:.6f}", r.t);
-    auto add = [&](const auto& v) {
-      for (int i = 0; i < v.size(); ++i) out += fmt::format(",{:.9g}", v[i]);
-    };
-    add(r.q), add(r.qd), add(r.tau), add(r.p_tool), add(r.f_true), add(r.f_meas), add(r.f_filt);
-    add(r.f_d), add(r.h), add(r.z), add(r.w), add(r.X_f);
-    out += fmt::format(",{:.9g},{:.9g},{:.9g},{},{},{},{}\n", r.V, r.dV, r.V_dot, r.contact ? 1 : 0,
-                       r.saturated ? 1 : 0, r.dls ? 1 : 0, r.tau_saturated);
+    append_trajectory_row(out, r);
+    out += '\n';
   }
   write_file_atomic(path, out);
 }

@@ -176,6 +176,48 @@ double matched_surface_gain(const Case& c) {
   return p.K_i[2] * (c.environment.stiffness_N_per_m * p.T[2] - c.environment.damping_N_s_per_m);
 }
 
+namespace {
+
+// Condition 4 (Sarpturk) and the quasi-sliding bands, per force axis on consecutive force ticks,
+// and the share of force ticks after the step with V' <= 0. Needs only h, t and V' of the rows.
+void sampled_conditions(const Case& c, const ControllerParams& p,
+                        const std::vector<TrajectoryRow>& rows, SampleResult& out) {
+  const int z = 2;
+  const double De = c.environment.damping_N_s_per_m;
+  auto update = [](ConditionResult& r, double m, double t) {
+    ++r.evaluated;
+    if (m < r.min_margin) r.min_margin = m, r.at_s = t;
+    if (!(m > 0)) r.holds = false;
+  };
+  const TrajectoryRow* prev = nullptr;
+  const double t_step = c.reference.segment.empty() ? 0.0 : c.reference.segment[0].start_s;
+  const double t_reach = t_step + out.metrics.reaching_time_s.value_or(kInf);
+  long ticks_after_step = 0, vdot_nonpos = 0;
+  for (const auto& row : rows) {
+    if (!row.force_tick) continue;
+    if (row.t > t_step) {
+      ++ticks_after_step;
+      if (row.V_dot <= 0) ++vdot_nonpos;
+    }
+    if (prev)
+      for (int j = 0; j < 3; ++j) {
+        if (!p.force_axis[static_cast<size_t>(j)]) continue;
+        const double bj = (p.K_i[j] * (j == z ? De : 0.0) + p.K_s[j]) / p.T[j];
+        const double band = bj * p.u0[j] * p.T_F;
+        if (j == z) out.band_predicted_N = band;
+        if (std::abs(prev->h[j]) > band)
+          update(out.conditions[3], std::abs(prev->h[j]) - std::abs(row.h[j]), row.t);
+        if (row.t > t_reach && j == z)
+          out.band_measured_N = std::max(out.band_measured_N, std::abs(row.h[j]));
+      }
+    prev = &row;
+  }
+  out.share_Vdot_nonpos =
+      ticks_after_step ? static_cast<double>(vdot_nonpos) / ticks_after_step : 1.0;
+}
+
+}  // namespace
+
 SampleResult evaluate_sample(const Case& c, long index, const std::vector<double>& values,
                              double Ks18) {
   SampleResult out;
@@ -215,32 +257,9 @@ SampleResult evaluate_sample(const Case& c, long index, const std::vector<double
         std::min(out.paper_margin_paper_units, Ki * Kv * u0 - dist / (De + out.Ks18 / Ki));
     update(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) - dist, row.t);
   }
-  // Condition 4 and the bands, per force axis, on consecutive force ticks.
-  const TrajectoryRow* prev = nullptr;
-  const double t_step = c.reference.segment.empty() ? 0.0 : c.reference.segment[0].start_s;
-  const double t_reach = t_step + out.metrics.reaching_time_s.value_or(kInf);
-  long ticks_after_step = 0, vdot_nonpos = 0;
-  for (const auto& row : sim.rows) {
-    if (!row.force_tick) continue;
-    if (row.t > t_step) {
-      ++ticks_after_step;
-      if (row.V_dot <= 0) ++vdot_nonpos;
-    }
-    if (prev)
-      for (int j = 0; j < 3; ++j) {
-        if (!p.force_axis[static_cast<size_t>(j)]) continue;
-        const double bj = (p.K_i[j] * (j == z ? De : 0.0) + p.K_s[j]) / p.T[j];
-        const double band = bj * p.u0[j] * p.T_F;
-        if (j == z) out.band_predicted_N = band;
-        if (std::abs(prev->h[j]) > band)
-          update(out.conditions[3], std::abs(prev->h[j]) - std::abs(row.h[j]), row.t);
-        if (row.t > t_reach && j == z)
-          out.band_measured_N = std::max(out.band_measured_N, std::abs(row.h[j]));
-      }
-    prev = &row;
-  }
-  out.share_Vdot_nonpos =
-      ticks_after_step ? static_cast<double>(vdot_nonpos) / ticks_after_step : 1.0;
+  sampled_conditions(c, p, sim.rows, out);
+  const double t_reach = (c.reference.segment.empty() ? 0.0 : c.reference.segment[0].start_s) +
+                         out.metrics.reaching_time_s.value_or(kInf);
   // Condition 3: Filippov's test at the recorded states after reaching, on the analysis model of
   // the same plant (its own plant and controller objects).
   Case ca = c;
@@ -530,6 +549,21 @@ std::optional<Certificate> certificate_from(const nlohmann::json& j) {
 }
 
 }  // namespace
+
+SampleResult analyze_trajectory(const Case& c, std::vector<TrajectoryRow> rows) {
+  SampleResult out;
+  out.noise_seed = c.measurement.noise_seed;
+  const ControllerParams p = controller_params(c);
+  const double TP = p.T_P();
+  for (auto& r : rows) r.force_tick = std::lround(r.t / TP) % p.divider == 0;
+  out.metrics = metrics(c, rows);
+  out.scale_N_s = p.u0[2] * (p.K_i[2] * c.environment.damping_N_s_per_m + p.K_s[2]) / p.T[2];
+  out.scale_N = p.u0[2];
+  for (int i : {0, 1, 2}) out.conditions[static_cast<size_t>(i)].holds = false;
+  sampled_conditions(c, p, rows, out);
+  out.pass = out.conditions[3].holds;
+  return out;
+}
 
 double normalised_margin(const SampleResult& r) {
   const double scale[4] = {r.scale_N_s, r.scale_N_s, r.scale_N, std::max(1e-9, r.band_predicted_N)};

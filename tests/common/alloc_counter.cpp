@@ -9,20 +9,20 @@ extern "C" void* __libc_calloc(size_t, size_t);
 extern "C" void* __libc_realloc(void*, size_t);
 
 namespace {
-std::atomic<bool> g_armed{false};
+thread_local bool g_armed = false;  // counts the arming thread only
 std::atomic<long> g_allocs{0};
 }  // namespace
 
 extern "C" void* malloc(size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) ++g_allocs;
+  if (g_armed) ++g_allocs;
   return __libc_malloc(n);
 }
 extern "C" void* calloc(size_t a, size_t b) {
-  if (g_armed.load(std::memory_order_relaxed)) ++g_allocs;
+  if (g_armed) ++g_allocs;
   return __libc_calloc(a, b);
 }
 extern "C" void* realloc(void* p, size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) ++g_allocs;
+  if (g_armed) ++g_allocs;
   return __libc_realloc(p, n);
 }
 

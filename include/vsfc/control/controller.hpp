@@ -110,6 +110,11 @@ class HybridController {
   /// advances its integral state by one force period.
   double law(int j, double h, double fe);
 
+  /// The stop sequence's unloading: from the next tick the desired force ramps linearly from
+  /// its present value to zero over ramp_s (s; 0: at once) and stays there.
+  void begin_unload(double ramp_s);
+  bool unloading() const { return unload_t0_ < 1e300; }
+
   long saturated_ticks() const { return saturated_ticks_; }
   long dls_ticks() const { return dls_ticks_; }
 
@@ -132,6 +137,8 @@ class HybridController {
   double V_prev_ = 0;
   VecN tau_, qdd_;
   long saturated_ticks_ = 0, dls_ticks_ = 0;
+  double unload_t0_ = 1e301, unload_ramp_ = 0;  ///< s
+  Vec3 unload_from_ = Vec3::Zero();             ///< N
 };
 
 }  // namespace vsfc

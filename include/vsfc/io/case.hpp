@@ -7,6 +7,7 @@
 #include "vsfc/io/schema.hpp"
 #include "vsfc/model/robot_model.hpp"
 #include "vsfc/optimize/config.hpp"
+#include "vsfc/run/config.hpp"
 #include "vsfc/sim/config.hpp"
 #include "vsfc/verify/config.hpp"
 
@@ -57,6 +58,7 @@ struct Case {
   VerifyConfig verify;
   ExpectConfig expect;
   OptimizeConfig optimize;
+  RunConfig run;
   schema::Provenance provenance;  ///< key -> "file:line" or "--set"
 
   template <class V>
@@ -73,6 +75,7 @@ struct Case {
     v.table("expect", expect, "What vsfc check asserts about this case");
     v.table("optimize", optimize,
             "What vsfc optimize tunes, over which scenarios, within which limits");
+    v.table("run", run, "Limits, watchdogs and the stop sequence of vsfc run and vsfc plant");
   }
   /// "file:line" (or "--set", or "default") for a dotted key, for error messages.
   std::string where(const std::string& key) const;

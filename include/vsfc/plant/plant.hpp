@@ -39,6 +39,9 @@ class Plant {
   /// Held joint torque (N m), set at each control tick.
   void set_torque(const VecN& tau) { tau_ = tau; }
   bool in_contact() const { return contact_; }
+  /// Moves the contact plane by d_m (m) along its normal, away from the tool when d_m > 0 (a
+  /// fault the robot peer injects: the surface gives way).
+  void move_surface(double d_m) { p_e_ -= d_m * n_W_; }
   /// Changes the contact mode at an event; records the tangential anchor point.
   void set_contact(bool on, const Eigen::Ref<const Eigen::VectorXd>& y);
 

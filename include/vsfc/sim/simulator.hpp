@@ -103,6 +103,8 @@ class SampledPlant {
   /// Integrates from t_k to t_(k+1) under the held torque (contact events inside). Throws
   /// RuntimeFailure with the time, CVODE's flag and the state on an integrator failure.
   void advance(long k);
+  /// Moves the contact surface away by d_m (m) now, leaving contact if it no longer presses.
+  void move_surface(double d_m);
   Plant& plant();
   const double* y() const;  ///< the plant state at the current time
   double t() const;         ///< s
@@ -122,6 +124,10 @@ SimulationResult simulate(const Case& c);
 /// Computes the summary metrics of a trajectory (settling on the true force through W_f).
 Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows);
 
+/// The trajectory CSV's header line (no newline) and one row (appended, no newline). Numbers are
+/// written in the shortest form that reads back to the same double.
+std::string trajectory_csv_header();
+void append_trajectory_row(std::string& out, const TrajectoryRow& r);
 /// Writes the trajectory CSV (header with units) to `path` through a temporary file.
 void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryRow>& rows);
 /// Summary JSON with exactly the documented keys.

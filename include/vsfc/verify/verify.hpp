@@ -72,6 +72,12 @@ double matched_surface_gain(const Case& nominal);
 SampleResult evaluate_sample(const Case& sample, long index, const std::vector<double>& values,
                              double Ks18);
 
+/// What a recorded trajectory alone shows (a robot's log or a simulate CSV): the metrics,
+/// condition 4 (Sarpturk, needs h only) and the bands. Conditions 1-3 need the plant's state and
+/// the position loop's error rates, which a log does not have: they are marked not evaluated
+/// (evaluated = 0, holds = false).
+SampleResult analyze_trajectory(const Case& c, std::vector<TrajectoryRow> rows);
+
 /// The certificate of condition 2 over the D_e x K_e box (docs/verification.md).
 struct Certificate {
   bool certified = false;

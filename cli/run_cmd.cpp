@@ -1,0 +1,212 @@
+// `vsfc run CASE`, `vsfc plant CASE`, `vsfc analyze LOG` (docs/runner.md, docs/protocol.md).
+#include <fmt/format.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "commands.hpp"
+#include "default_case.hpp"
+#include "vsfc/io/case.hpp"
+#include "vsfc/io/errors.hpp"
+#include "vsfc/run/peer.hpp"
+#include "vsfc/run/runner.hpp"
+#include "vsfc/verify/verify.hpp"
+
+namespace vsfc::cli {
+
+namespace {
+
+Case load(const std::string& file, const std::vector<std::string>& sets) {
+  return file.empty() ? load_case_text(kDefaultCaseText, kDefaultCaseName, sets)
+                      : load_case(file, sets);
+}
+
+std::string us(int64_t ns) {
+  return fmt::format("{:.1f} us", static_cast<double>(ns) * 1e-3);
+}
+
+struct RunCli {
+  std::string file;
+  RunOptions o;
+  bool yes = false;
+  std::vector<std::string> sets;
+};
+
+bool loopback(const std::string& url) {
+  return url.rfind("udp://127.", 0) == 0;
+}
+
+int run_run(RunCli& r) {
+  const Case c = load(r.file, r.sets);
+  if (r.o.robot.rfind("udp://", 0) == 0 && !loopback(r.o.robot) && !r.yes && !r.o.dry_run)
+    throw InputError(fmt::format(
+        "--robot {}: a real arm. vsfc is not a safety system; the robot's own safety layer and "
+        "emergency stop come first. Check the case's [run] limits, run with --dry-run first, then "
+        "confirm with --yes",
+        r.o.robot));
+  fmt::print("vsfc run: {} on {}, {} s at T_P = {:.4g} ms, force period {:.4g} ms\n",
+             c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, r.o.robot,
+             r.o.duration_s >= 0 ? r.o.duration_s : c.simulate.duration_s,
+             1e3 * c.controller.position_period_s, 1e3 * c.controller.force_period_s);
+  const RunReport rep = run_robot(c, r.o);
+  fmt::print("  real time: {}\n  calibration: {}\n", rep.rt_obtained, rep.calibration);
+  if (rep.completed)
+    fmt::print("  completed: {} cycles, {:.3f} s{}\n", rep.cycles, rep.t_end_s,
+               rep.reason.empty() ? "" : " (" + rep.reason + ")");
+  else
+    fmt::print("  STOPPED at t = {:.4f} s by {} ({}): {}\n", rep.t_end_s, trip_name(rep.trip),
+               static_cast<int>(rep.trip), rep.reason);
+  fmt::print(
+      "  timing ({} cycles): wake latency p50 {}, p99 {}, max {}; compute p50 {}, p99 {}, max "
+      "{}; round trip p50 {}, p99 {}, max {}\n",
+      rep.cycles, us(rep.wake_p50_ns), us(rep.wake_p99_ns), us(rep.wake_max_ns),
+      us(rep.compute_p50_ns), us(rep.compute_p99_ns), us(rep.compute_max_ns), us(rep.rtt_p50_ns),
+      us(rep.rtt_p99_ns), us(rep.rtt_max_ns));
+  fmt::print("  deadline misses {}, missed robot ticks {}, log rows dropped {}\n",
+             rep.deadline_misses, rep.missed_slots, rep.log_dropped);
+  if (!rep.link.empty()) fmt::print("  link: {}\n", rep.link);
+  if (r.o.robot.rfind("replay:", 0) == 0)
+    fmt::print("  replay: largest |tau - tau_logged| = {:.3g} N m (tolerance {:.3g} N m)\n",
+               rep.replay_max_diff, r.o.replay_tolerance);
+  if (!r.o.log.empty()) fmt::print("  wrote {}\n", r.o.log);
+  if (!rep.fault_dump.empty()) fmt::print("  wrote {} (the last cycles)\n", rep.fault_dump);
+  if (rep.completed) return kExitOk;
+  if (rep.trip == Trip::kLinkLost || rep.trip == Trip::kPeerFault) return kExitRuntime;
+  return kExitCheckFailed;
+}
+
+struct PlantCli {
+  std::string file;
+  PeerOptions o;
+  std::string pace = "realtime";
+  std::vector<std::string> sets;
+};
+
+int run_plant(PlantCli& p) {
+  const Case c = load(p.file, p.sets);
+  if (p.pace != "realtime" && p.pace != "max")
+    throw InputError(fmt::format("--pace {}: allowed: realtime, max", p.pace));
+  p.o.realtime = p.pace == "realtime";
+  const PeerFaults& f = p.o.faults;
+  for (double v : {f.loss, f.duplicate, f.corrupt, f.wrong_session, f.garbage})
+    if (!(v >= 0 && v <= 1))
+      throw InputError(fmt::format("fault probability {}: must be in [0, 1]", v));
+  if (!(f.delay_us >= 0) || !(f.jitter_us >= 0) ||
+      f.delay_us + f.jitter_us > 0.5e6 * c.controller.position_period_s)
+    throw InputError(fmt::format(
+        "--delay-us {} --jitter-us {}: both >= 0 and together at most half the position period "
+        "({:.0f} us)",
+        f.delay_us, f.jitter_us, 0.5e6 * c.controller.position_period_s));
+  if (!p.o.quiet)
+    fmt::print(stderr, "vsfc plant: {} listening on {} ({} pacing, T_P = {:.4g} ms)\n",
+               c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, p.o.listen, p.pace,
+               1e3 * c.controller.position_period_s);
+  const PeerReport r = run_peer(c, p.o);
+  fmt::print(
+      "vsfc plant: {}; {} ticks ({} of the plant); wake latency p50 {}, p99 {}, max {}; {} "
+      "late commands, {} missed slots\n  link: {}\n",
+      r.end, r.ticks, r.plant_ticks, us(r.wake_p50_ns), us(r.wake_p99_ns), us(r.wake_max_ns),
+      r.late_commands, r.missed_slots, r.link);
+  if (r.end == "no HELLO arrived") return kExitRuntime;
+  return r.watchdog ? kExitRuntime : kExitOk;
+}
+
+struct AnalyzeCli {
+  std::string log, file;
+  std::vector<std::string> sets;
+};
+
+int run_analyze(const AnalyzeCli& a) {
+  std::string file = a.file;
+  if (file.empty()) {  // the case named in a run log's header
+    std::ifstream in(a.log);
+    std::string first;
+    std::getline(in, first);
+    const size_t k = first.find("case=");
+    if (first.rfind("# vsfc run:", 0) == 0 && k != std::string::npos) {
+      file = first.substr(k + 5, first.find(' ', k) - k - 5);
+      if (file == "(embedded)") file.clear();
+    }
+  }
+  const Case c = load(file, a.sets);
+  const SampleResult r = analyze_trajectory(c, read_trajectory_csv(a.log));
+  const Summary& m = r.metrics;
+  fmt::print("vsfc analyze: {} against {}\n", a.log,
+             file.empty() ? "(embedded paper Fig. 4 case)" : file);
+  fmt::print("  settling time        {}\n",
+             m.settling_time_s ? fmt::format("{:.3f} s", *m.settling_time_s) : "does not settle");
+  fmt::print("  overshoot            {:.2f} %\n", m.overshoot_pct);
+  fmt::print("  steady-state error   {:.4f} N\n", m.steady_state_error_N);
+  fmt::print("  chattering (p-p)     {:.4f} N\n", m.chatter_pp_N);
+  fmt::print("  final force          {:.4f} N\n", m.final_force_N);
+  const auto& c4 = r.conditions[3];
+  fmt::print(
+      "  condition 4 (Sarpturk, sampled): {} at {} force ticks, smallest margin {:.4g} N; band "
+      "measured {:.4g} N, predicted b u0 T_F = {:.4g} N\n",
+      c4.holds ? "holds" : "FAILS", c4.evaluated, c4.min_margin, r.band_measured_N,
+      r.band_predicted_N);
+  fmt::print(
+      "  conditions 1-3: not evaluable from a log (they need the plant state and the position "
+      "loop's error rates); run vsfc verify on the case\n");
+  return c4.holds ? kExitOk : kExitCheckFailed;
+}
+
+}  // namespace
+
+void setup_run(CLI::App& app, Runner& run) {
+  auto r = std::make_shared<RunCli>();
+  CLI::App* s = app.add_subcommand(
+      "run", "Drive a robot with the controller simulate uses (sim, udp://HOST:PORT, replay:LOG)");
+  s->add_option("CASE", r->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
+  s->add_option("--robot", r->o.robot,
+                "sim | sim:max | udp://HOST:PORT | replay:LOG (default: sim)");
+  s->add_option("--log", r->o.log, "Trajectory CSV (simulate's columns + the runner's)");
+  s->add_option("--duration", r->o.duration_s, "s (default: simulate.duration_s)");
+  s->add_option("--rt", r->o.rt, "enforce | warn | off: SCHED_FIFO and locked memory (warn)");
+  s->add_flag("--dry-run", r->o.dry_run, "Connect and monitor; never enable");
+  s->add_flag("--yes", r->yes, "Confirm driving a robot that is not on loopback");
+  s->add_option("--replay-tolerance", r->o.replay_tolerance,
+                "replay: largest |tau - tau_logged| in N m (1e-9)");
+  add_set_option(*s, r->sets);
+  s->callback([&run, r] { run = [r] { return run_run(*r); }; });
+
+  auto p = std::make_shared<PlantCli>();
+  CLI::App* pl = app.add_subcommand(
+      "plant", "The simulated arm behind protocol v1, with watchdog and fault injection");
+  pl->add_option("CASE", p->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
+  pl->add_option("--listen", p->o.listen, "udp://HOST:PORT (default udp://127.0.0.1:47000)");
+  pl->add_option("--pace", p->pace, "realtime (its own clock at T_P) | max (as fast as answered)");
+  pl->add_option("--wait-hello", p->o.wait_hello_s, "s to wait for a host (30)");
+  pl->add_option("--max-time", p->o.max_s, "plant s before it stops (simulate.duration_s + 10)");
+  PeerFaults& f = p->o.faults;
+  pl->add_option("--loss", f.loss, "probability of losing each STATE and COMMAND");
+  pl->add_option("--burst-at", f.burst_at_s, "s: lose everything from here ...");
+  pl->add_option("--burst-ticks", f.burst_ticks, "... for this many ticks");
+  pl->add_option("--delay-us", f.delay_us, "STATE sent this late, us");
+  pl->add_option("--jitter-us", f.jitter_us, "plus up to this much, uniformly, us");
+  pl->add_option("--duplicate", f.duplicate, "probability of sending a STATE twice");
+  pl->add_option("--corrupt", f.corrupt, "probability of a STATE with a bad CRC");
+  pl->add_option("--wrong-session", f.wrong_session, "probability of an extra foreign STATE");
+  pl->add_option("--garbage", f.garbage, "probability of an extra packet of random bytes");
+  pl->add_option("--freeze-sensor-at", f.freeze_sensor_at_s, "s: the wrench stops changing");
+  pl->add_option("--nan-at", f.nan_at_s, "s: the wrench becomes NaN");
+  pl->add_option("--saturate-at", f.saturate_at_s, "s: the sensor reads its range");
+  pl->add_option("--spike-at", f.spike_at_s, "s: one force sample gets --spike-N added");
+  pl->add_option("--spike-N", f.spike_N, "N");
+  pl->add_option("--lose-contact-at", f.lose_contact_at_s, "s: the surface moves 20 mm away");
+  pl->add_option("--stop-at", f.stop_at_s, "s: the peer stops answering");
+  pl->add_option("--seed", f.seed, "seed of the random faults (1)");
+  pl->add_flag("-q,--quiet", p->o.quiet, "No messages on stderr");
+  add_set_option(*pl, p->sets);
+  pl->callback([&run, p] { run = [p] { return run_plant(*p); }; });
+
+  auto a = std::make_shared<AnalyzeCli>();
+  CLI::App* an = app.add_subcommand(
+      "analyze", "Report on a trajectory CSV (vsfc run's log or vsfc simulate's output)");
+  an->add_option("LOG", a->log, "Trajectory CSV")->required();
+  an->add_option("--case", a->file, "Case file (default: the one named in the log, or embedded)");
+  add_set_option(*an, a->sets);
+  an->callback([&run, a] { run = [a] { return run_analyze(*a); }; });
+}
+
+}  // namespace vsfc::cli

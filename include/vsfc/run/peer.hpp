@@ -1,0 +1,55 @@
+#pragma once
+// `vsfc plant CASE --listen udp://HOST:PORT`: the simulated arm behind protocol v1, paced by its
+// own clock at the position period, with the bridge-side watchdog and fault injection
+// (docs/runner.md, docs/protocol.md).
+#include <cstdint>
+#include <string>
+
+#include "vsfc/io/case.hpp"
+
+namespace vsfc {
+
+/// Faults the peer injects. Times are plant time since ENABLE (s); "never" is +inf.
+struct PeerFaults {
+  double loss = 0;           ///< probability of dropping each STATE sent and COMMAND received
+  double burst_at_s = kInf;  ///< drop everything both ways from here ...
+  long burst_ticks = 0;      ///< ... for this many position ticks
+  double delay_us = 0, jitter_us = 0;  ///< STATE sent this late (+ uniform jitter), us
+  double duplicate = 0;                ///< probability of sending a STATE twice
+  double corrupt = 0;                  ///< probability of a STATE with a bad CRC
+  double wrong_session = 0;            ///< probability of an extra STATE of another session
+  double garbage = 0;                  ///< probability of an extra packet of random bytes
+  double freeze_sensor_at_s = kInf;    ///< the wrench and its sample counter stop changing
+  double nan_at_s = kInf;              ///< the wrench becomes NaN
+  double saturate_at_s = kInf;         ///< the sensor reads its range (measurement.range_N)
+  double spike_at_s = kInf;            ///< one sample gets spike_N added on every force axis
+  double spike_N = 0;
+  double lose_contact_at_s = kInf;  ///< the surface moves 20 mm away
+  double stop_at_s = kInf;          ///< the peer stops answering (sends nothing, reads nothing)
+  uint64_t seed = 1;
+};
+
+struct PeerOptions {
+  std::string listen = "udp://127.0.0.1:47000";
+  bool realtime = true;      ///< paced by its clock at T_P; false: as fast as the host answers
+  double wait_hello_s = 30;  ///< give up when no HELLO arrives within this (s)
+  double max_s = 0;          ///< stop after this plant time (s); 0: simulate.duration_s + 10 s
+  PeerFaults faults;
+  bool quiet = false;
+};
+
+struct PeerReport {
+  std::string end;  ///< why it ended, in words
+  bool watchdog = false;
+  long ticks = 0, plant_ticks = 0;
+  std::string link;  ///< LinkCounters::text()
+  int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;
+  long late_commands = 0;  ///< commands that missed the tick they answer
+  long missed_slots = 0;   ///< periods skipped because the peer itself was late
+};
+
+/// Serves one session; returns when the host has stopped it, its watchdog has disabled the arm,
+/// or nobody came. Throws InputError (bad address, case) and RuntimeFailure (socket, plant).
+PeerReport run_peer(const Case& c, const PeerOptions& o);
+
+}  // namespace vsfc

@@ -1,0 +1,173 @@
+#pragma once
+// vsfc bridge protocol v1 (docs/protocol.md): fixed-size little-endian UDP packets between the
+// runner (host) and a bridge next to the arm's controller (or `vsfc plant`).
+//
+// Every packet: a 32-byte header, a type-specific payload, a CRC32 (IEEE 802.3) of both.
+// Units are SI: rad, rad/s, N m, N, s; times in ns of the sender's CLOCK_MONOTONIC.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace vsfc::proto {
+
+constexpr uint32_t kMagic = 0x43465356;  // bytes 'V' 'S' 'F' 'C'
+constexpr uint16_t kVersion = 1;
+constexpr size_t kHeaderSize = 32;
+constexpr size_t kMaxPacket = 512;
+constexpr int kJoints = 6;
+
+enum class Type : uint16_t {
+  kHello = 1,      ///< host -> bridge: configuration hash, joint count, periods
+  kHelloAck = 2,   ///< bridge -> host: accepted or not; the header carries the new session id
+  kEnable = 3,     ///< host -> bridge: leave monitoring, accept commands from the next tick
+  kEnableAck = 4,  ///< bridge -> host: the tick at which commands start to count
+  kState = 5,      ///< bridge -> host: every position tick
+  kCommand = 6,    ///< host -> bridge: the answer to one STATE
+  kStop = 7,       ///< host -> bridge: hold position, then disable
+  kStopAck = 8,
+  kFault = 9,  ///< bridge -> host: the bridge stopped on its own (watchdog, fault)
+};
+
+/// STATE status bits.
+enum Status : uint32_t {
+  kMonitoring = 1u << 0,   ///< streaming, commands ignored, arm held
+  kEnabled = 1u << 1,      ///< commands are applied
+  kHolding = 1u << 2,      ///< holding position on its own (watchdog or STOP)
+  kDisabled = 1u << 3,     ///< brakes on, drives off
+  kWatchdog = 1u << 4,     ///< the bridge watchdog tripped
+  kFtSaturated = 1u << 5,  ///< the force sensor is at its range
+  kPeerFault = 1u << 6,    ///< the bridge has a fault of its own
+};
+
+/// COMMAND modes.
+enum class Mode : uint16_t {
+  kHold = 0,      ///< hold the current position (bridge's own joint controller)
+  kTorque = 1,    ///< tau, N m, held until the next tick
+  kPosition = 2,  ///< q_d (rad) and qd_d (rad/s) tracked by the bridge's joint controller
+};
+
+struct Header {
+  uint32_t magic = kMagic;
+  uint16_t version = kVersion;
+  Type type = Type::kState;
+  uint32_t session = 0;
+  uint32_t seq = 0;
+  uint64_t send_time_ns = 0;
+  uint16_t payload_len = 0;
+};
+
+struct Hello {
+  uint64_t config_hash = 0;
+  uint16_t joints = kJoints;
+  uint16_t divider = 6;  ///< position ticks per force tick
+  uint64_t position_period_ns = 0;
+};
+struct HelloAck {
+  uint64_t config_hash = 0;  ///< the bridge's own
+  uint8_t accepted = 0;
+};
+struct EnableAck {
+  uint64_t enable_tick = 0;
+};
+struct State {
+  uint64_t tick = 0;          ///< the bridge's position-tick counter: the clock
+  uint32_t last_cmd_seq = 0;  ///< seq of the last COMMAND applied
+  uint32_t status = 0;        ///< Status bits
+  uint32_t ft_seq = 0;        ///< force-sample counter: a new sample when it changes
+  uint32_t rtt_ns = 0;        ///< previous STATE sent -> its COMMAND received (0: none)
+  std::array<double, kJoints> q{}, qd{}, tau_applied{};
+  std::array<double, 6> wrench{};  ///< sensor frame, N and N m, as the sensor delivers it
+};
+struct Command {
+  uint32_t reply_to = 0;  ///< seq of the STATE this answers
+  Mode mode = Mode::kHold;
+  uint16_t valid_for_ticks = 3;  ///< expiry: after this many ticks without a new one, hold
+  std::array<double, kJoints> tau{}, q_d{}, qd_d{};
+};
+struct Stop {
+  uint32_t reason = 0;
+};
+
+/// A decoded packet: the header and the payload of its type.
+struct Packet {
+  Header h;
+  Hello hello;
+  HelloAck hello_ack;
+  EnableAck enable_ack;
+  State state;
+  Command command;
+  Stop stop;
+};
+
+enum class ParseError {
+  kOk,
+  kShort,
+  kMagic,
+  kVersion,
+  kType,
+  kLength,
+  kCrc,
+};
+const char* to_string(ParseError e);
+
+/// Payload size of each type (bytes).
+size_t payload_size(Type t);
+/// Encodes a packet of type p.h.type into buf (>= kMaxPacket bytes); returns its size. The
+/// header's payload_len is set from the type.
+size_t encode(const Packet& p, uint8_t* buf);
+/// Decodes and checks magic, version, type, length and CRC; never reads past len.
+ParseError decode(const uint8_t* buf, size_t len, Packet& out);
+
+/// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320); crc32("123456789") = 0xCBF43926.
+uint32_t crc32(const uint8_t* data, size_t len);
+
+/// Counters both ends keep about what they receive.
+struct LinkCounters {
+  long received = 0, sent = 0;
+  long gaps = 0;        ///< sequence numbers never seen (lost or still to come)
+  long duplicates = 0;  ///< the same seq again
+  long reordered = 0;   ///< older than the newest seen (dropped: stale)
+  long crc_failures = 0, malformed = 0, wrong_session = 0;
+  long expired = 0;  ///< commands that arrived too late or answered an old state
+  uint32_t last_seq = 0;
+  bool any = false;
+  /// Counts seq; returns false for a duplicate or an older packet (to be dropped).
+  bool accept(uint32_t seq);
+  std::string text() const;
+};
+
+/// The configuration hash both sides compare in HELLO: joint count, periods, divider and the
+/// arm's limits (FNV-1a 64 of a canonical text, docs/protocol.md).
+uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
+                     const double* qd_max);
+
+/// CLOCK_MONOTONIC now, ns.
+uint64_t now_ns();
+
+/// host:port of udp://HOST:PORT; throws InputError naming the text.
+void parse_udp_url(const std::string& url, std::string& host, int& port);
+
+/// A UDP socket (IPv4), bound to a local address, sending to one peer.
+class UdpSocket {
+ public:
+  UdpSocket() = default;
+  ~UdpSocket();
+  UdpSocket(const UdpSocket&) = delete;
+  UdpSocket& operator=(const UdpSocket&) = delete;
+  /// Binds host:port (port 0: any); throws RuntimeFailure with errno's text.
+  void bind(const std::string& host, int port);
+  void set_peer(const std::string& host, int port);
+  /// Sends to the peer (or, after receive_from, to the last sender when no peer is set).
+  bool send(const uint8_t* data, size_t len);
+  /// Waits up to timeout_ns (0: poll) for one datagram; returns its size, or -1.
+  long receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender = false);
+  bool has_peer() const { return peer_set_; }
+
+ private:
+  int fd_ = -1;
+  bool peer_set_ = false;
+  std::array<uint8_t, 16> peer_{};  // sockaddr_in
+};
+
+}  // namespace vsfc::proto

@@ -1,0 +1,38 @@
+#pragma once
+// Latency statistics of a real-time loop: samples go into storage reserved before the loop
+// starts (no allocation per cycle while within the reservation); percentiles at the end.
+#include <algorithm>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace vsfc {
+
+class LatencyStats {
+ public:
+  void reserve(size_t n) { v_.reserve(n); }
+  /// Adds one sample (ns); beyond the reservation, samples are counted but not stored.
+  void add(int64_t ns) {
+    ++count_;
+    max_ = std::max(max_, ns);
+    if (v_.size() < v_.capacity()) v_.push_back(ns);
+  }
+  long count() const { return count_; }
+  int64_t max() const { return max_; }
+  /// Percentile p in [0, 100] of the stored samples (ns); 0 with no samples.
+  int64_t percentile(double p) const {
+    if (v_.empty()) return 0;
+    std::vector<int64_t> s = v_;
+    const size_t k =
+        std::min(s.size() - 1, static_cast<size_t>(p / 100.0 * static_cast<double>(s.size())));
+    std::nth_element(s.begin(), s.begin() + static_cast<long>(k), s.end());
+    return s[k];
+  }
+
+ private:
+  std::vector<int64_t> v_;
+  long count_ = 0;
+  int64_t max_ = 0;
+};
+
+}  // namespace vsfc

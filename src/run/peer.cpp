@@ -1,0 +1,438 @@
+// `vsfc plant`: the simulated robot peer (include/vsfc/run/peer.hpp).
+#include "vsfc/run/peer.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstring>
+#include <ctime>
+#include <optional>
+#include <random>
+
+#include "vsfc/control/controller.hpp"
+#include "vsfc/io/errors.hpp"
+#include "vsfc/run/protocol.hpp"
+#include "vsfc/run/runner.hpp"
+#include "vsfc/run/timing.hpp"
+#include "vsfc/sim/simulator.hpp"
+
+namespace vsfc {
+
+namespace {
+
+using proto::Packet;
+using proto::Type;
+
+void sleep_until(uint64_t t_ns) {
+  timespec ts{static_cast<time_t>(t_ns / 1000000000ull), static_cast<long>(t_ns % 1000000000ull)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+enum class Phase { kWaitHello, kMonitoring, kEnabled, kHolding, kDisabled };
+
+class Peer {
+ public:
+  Peer(const Case& c, const PeerOptions& o)
+      : c_(c),
+        o_(o),
+        f_(o.faults),
+        sp_(c),
+        rng_(o.faults.seed),
+        hold_data_(sp_.plant().model()),
+        monitor_(c) {
+    const ControllerParams& p = sp_.params();
+    TP_ = p.T_P();
+    TP_ns_ = static_cast<uint64_t>(std::llround(TP_ * 1e9));
+    hash_ = case_config_hash(c);
+    std::string host;
+    int port = 0;
+    proto::parse_udp_url(o.listen, host, port);
+    sock_.bind(host, port);
+    max_ticks_ = std::lround((o.max_s > 0 ? o.max_s : c.simulate.duration_s + 10.0) / TP_);
+    wake_.reserve(static_cast<size_t>(max_ticks_ + 1000));
+    session_ = static_cast<uint32_t>(proto::now_ns() ^ (o.faults.seed * 0x9E3779B97F4A7C15ull));
+    if (session_ == 0) session_ = 1;
+  }
+
+  PeerReport run() {
+    const uint64_t t_start = proto::now_ns();
+    uint64_t next = t_start;
+    long disabled_ticks = 0;
+    for (;;) {
+      // Before the HELLO, wait for it without a schedule.
+      if (phase_ == Phase::kWaitHello) {
+        const int64_t left = static_cast<int64_t>(o_.wait_hello_s * 1e9) -
+                             static_cast<int64_t>(proto::now_ns() - t_start);
+        if (left <= 0) return finish("no HELLO arrived");
+        receive(std::min<int64_t>(left, 100000000));
+        next = proto::now_ns();
+        continue;
+      }
+      if (o_.realtime) {
+        const uint64_t now = proto::now_ns();
+        if (now > next + TP_ns_) {  // late by more than a period: skip the slots, never burst
+          const uint64_t missed = (now - next) / TP_ns_;
+          rep_.missed_slots += static_cast<long>(missed);
+          next += missed * TP_ns_;
+        }
+        sleep_until(next);
+        wake_.add(static_cast<int64_t>(proto::now_ns() - next));
+      }
+      const uint64_t tick_start = o_.realtime ? next : proto::now_ns();
+      next += TP_ns_;
+      ++rep_.ticks;
+      ++peer_tick_;
+      receive(0);
+      if (stopped_answering()) {  // fault injection: silent, then gone after 0.5 s
+        if (++silent_ticks_ > std::lround(0.5 / TP_)) return finish("stopped answering (fault)");
+        continue;
+      }
+      switch (phase_) {
+        case Phase::kMonitoring:
+        case Phase::kDisabled:
+          send_state(monitor_state(), false);
+          if (phase_ == Phase::kDisabled && ++disabled_ticks > 100)
+            return finish(end_reason_.empty() ? "disabled" : end_reason_);
+          break;
+        case Phase::kEnabled:
+        case Phase::kHolding:
+          if (!plant_tick(tick_start)) return finish(end_reason_);
+          break;
+        case Phase::kWaitHello:
+          break;
+      }
+      if (plant_tick_ >= max_ticks_) return finish("plant time limit reached");
+    }
+  }
+
+ private:
+  double plant_time() const { return static_cast<double>(plant_tick_) * TP_; }
+  bool chance(double p) { return p > 0 && uni_(rng_) < p; }
+  bool burst() const {
+    const long k0 = std::isfinite(f_.burst_at_s) ? std::lround(f_.burst_at_s / TP_) : -1;
+    return k0 >= 0 && plant_tick_ >= k0 && plant_tick_ < k0 + f_.burst_ticks;
+  }
+  bool stopped_answering() const { return plant_time() >= f_.stop_at_s; }
+
+  PeerReport finish(const std::string& why) {
+    rep_.end = why;
+    rep_.plant_ticks = plant_tick_;
+    rep_.link = rx_.text();
+    rep_.wake_p50_ns = wake_.percentile(50);
+    rep_.wake_p99_ns = wake_.percentile(99);
+    rep_.wake_max_ns = wake_.max();
+    return rep_;
+  }
+
+  void send(Packet& p) {
+    p.h.session = session_;
+    p.h.seq = ++tx_seq_;
+    p.h.send_time_ns = proto::now_ns();
+    uint8_t buf[proto::kMaxPacket];
+    const size_t n = proto::encode(p, buf);
+    sock_.send(buf, n);
+    ++rx_.sent;
+  }
+
+  // Reads every pending packet (waiting up to timeout_ns for the first).
+  void receive(int64_t timeout_ns) {
+    uint8_t buf[proto::kMaxPacket];
+    bool first = true;
+    for (;;) {
+      const long n = sock_.receive(buf, sizeof buf, first ? timeout_ns : 0, true);
+      first = false;
+      if (n < 0) return;
+      if (stopped_answering() && phase_ != Phase::kWaitHello) continue;
+      Packet p;
+      const proto::ParseError e = proto::decode(buf, static_cast<size_t>(n), p);
+      if (e == proto::ParseError::kCrc) {
+        ++rx_.crc_failures;
+        continue;
+      }
+      if (e != proto::ParseError::kOk) {
+        ++rx_.malformed;
+        continue;
+      }
+      if (p.h.type == Type::kHello) {
+        on_hello(p);
+        continue;
+      }
+      if (phase_ == Phase::kWaitHello || p.h.session != session_) {
+        ++rx_.wrong_session;
+        continue;
+      }
+      if (phase_ != Phase::kMonitoring && (chance(f_.loss) || burst())) continue;  // link faults
+      if (!rx_.accept(p.h.seq)) continue;
+      handle(p);
+    }
+  }
+
+  void on_hello(const Packet& p) {
+    Packet a;
+    a.h.type = Type::kHelloAck;
+    a.hello_ack.config_hash = hash_;
+    a.hello_ack.accepted = p.hello.config_hash == hash_ && p.hello.joints == proto::kJoints;
+    if (a.hello_ack.accepted && phase_ == Phase::kWaitHello) phase_ = Phase::kMonitoring;
+    send(a);
+    if (!o_.quiet)
+      fmt::print(stderr, "vsfc plant: HELLO {} (configuration hash {:016x}, ours {:016x})\n",
+                 a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.config_hash, hash_);
+  }
+
+  void handle(const Packet& p) {
+    switch (p.h.type) {
+      case Type::kEnable: {
+        if (phase_ == Phase::kMonitoring) {
+          phase_ = Phase::kEnabled;
+          enable_tick_ = peer_tick_;
+        }
+        Packet a;
+        a.h.type = Type::kEnableAck;
+        a.enable_ack.enable_tick = enable_tick_;
+        send(a);
+        break;
+      }
+      case Type::kCommand:
+        if (phase_ != Phase::kEnabled) break;
+        if (p.command.reply_to + 8 < last_state_seq_) {  // answers a state long gone
+          ++rx_.expired;
+          break;
+        }
+        cmd_ = p.command;
+        cmd_seq_ = p.h.seq;
+        cmd_tick_ = plant_tick_;
+        if (p.command.reply_to == last_state_seq_) {
+          answered_ = true;
+          rtt_ns_ = static_cast<uint32_t>(
+              std::min<uint64_t>(proto::now_ns() - last_state_ns_, 0xFFFFFFFFull));
+        }
+        break;
+      case Type::kStop: {
+        if (phase_ == Phase::kEnabled) enter_hold(false);
+        if (end_reason_.empty()) end_reason_ = "stopped by the host";
+        Packet a;
+        a.h.type = Type::kStopAck;
+        send(a);
+        break;
+      }
+      default:
+        break;
+    }
+  }
+
+  void enter_hold(bool watchdog) {
+    phase_ = Phase::kHolding;
+    hold_since_ = plant_tick_;
+    const double* y = sp_.y();
+    const int n = sp_.plant().dof();
+    q_hold_ = VecN::Zero(n);
+    for (int i = 0; i < n; ++i) q_hold_[i] = y[i];
+    if (watchdog) {
+      rep_.watchdog = true;
+      status_ |= proto::kWatchdog;
+      end_reason_ = fmt::format(
+          "watchdog: no valid command for {} ticks at t = {:.4f} s; held {} ticks, then disabled",
+          c_.run.command_valid_ticks, plant_time(), c_.run.hold_ticks);
+      if (!o_.quiet) fmt::print(stderr, "vsfc plant: {}\n", end_reason_);
+    }
+  }
+
+  // The bridge's own joint controller: computed torque to q_target with zero velocity.
+  const VecN& hold_torque(const VecN& q_target, const VecN* qd_target) {
+    const double* y = sp_.y();
+    const RobotModel& m = sp_.plant().model();
+    const int n = m.dof();
+    VecN q(n), qd(n), a(n);
+    for (int i = 0; i < n; ++i) q[i] = y[i], qd[i] = y[n + i];
+    for (int i = 0; i < n; ++i)
+      a[i] = c_.run.hold_kp_1_per_s2 * (q_target[i] - q[i]) -
+             c_.run.hold_kv_1_per_s * (qd[i] - (qd_target ? (*qd_target)[i] : 0.0));
+    return rnea(m, hold_data_, q, qd, a);
+  }
+
+  proto::State monitor_state() {
+    // Before ENABLE and after disabling the plant is braked and does not move; its sensor is
+    // read through a second chain, so the run's own noise and delay sequence starts at ENABLE.
+    proto::State s{};
+    bool sat = false;
+    const ControllerInput& in = monitor_.measure(monitor_tick_++, sat);
+    fill(s, in.q, in.qd);
+    s.status = phase_ == Phase::kDisabled ? proto::kDisabled | status_ : proto::kMonitoring;
+    if (in.force_sample) ++ft_seq_;
+    s.ft_seq = ft_seq_;
+    for (int i = 0; i < 3; ++i) s.wrench[static_cast<size_t>(i)] = in.force_S[i];
+    return s;
+  }
+
+  void fill(proto::State& s, const VecN& q, const VecN& qd) {
+    s.tick = peer_tick_;
+    s.last_cmd_seq = cmd_seq_;
+    for (int i = 0; i < proto::kJoints; ++i) {
+      s.q[static_cast<size_t>(i)] = q[i];
+      s.qd[static_cast<size_t>(i)] = qd[i];
+      s.tau_applied[static_cast<size_t>(i)] = tau_applied_.size() ? tau_applied_[i] : 0.0;
+    }
+  }
+
+  void send_state(const proto::State& s, bool faults) {
+    Packet p;
+    p.h.type = Type::kState;
+    p.state = s;
+    p.state.rtt_ns = rtt_ns_;
+    if (faults && (chance(f_.loss) || burst())) {
+      ++tx_seq_;  // a lost packet still used its sequence number
+      last_state_seq_ = tx_seq_;
+      last_state_ns_ = proto::now_ns();
+      return;
+    }
+    if (faults && (f_.delay_us > 0 || f_.jitter_us > 0))
+      sleep_until(proto::now_ns() +
+                  static_cast<uint64_t>(1e3 * (f_.delay_us + f_.jitter_us * uni_(rng_))));
+    p.h.session = session_;
+    p.h.seq = ++tx_seq_;
+    p.h.send_time_ns = proto::now_ns();
+    uint8_t buf[proto::kMaxPacket];
+    const size_t n = proto::encode(p, buf);
+    last_state_seq_ = p.h.seq;
+    last_state_ns_ = p.h.send_time_ns;
+    if (faults && chance(f_.corrupt)) buf[40] ^= 0x5A;
+    sock_.send(buf, n);
+    ++rx_.sent;
+    if (faults && chance(f_.duplicate)) sock_.send(buf, n);
+    if (faults && chance(f_.wrong_session)) {
+      Packet w = p;
+      w.h.session = session_ ^ 0xA5A5A5A5u;
+      const size_t m = proto::encode(w, buf);
+      sock_.send(buf, m);
+    }
+    if (faults && chance(f_.garbage)) {
+      const size_t m = 1 + static_cast<size_t>(uni_(rng_) * 300);
+      for (size_t i = 0; i < m; ++i) buf[i] = static_cast<uint8_t>(rng_());
+      if (m >= 4 && uni_(rng_) < 0.5) std::memcpy(buf, &proto::kMagic, 4);
+      sock_.send(buf, m);
+    }
+  }
+
+  // One position tick of the running plant: measure, send STATE, wait for its COMMAND, hold the
+  // torque, integrate. Returns false when the session is over.
+  bool plant_tick(uint64_t tick_start) {
+    const double t = plant_time();
+    if (t >= f_.lose_contact_at_s && !contact_lost_) {
+      sp_.move_surface(0.02);
+      contact_lost_ = true;
+    }
+    bool sat = false;
+    const ControllerInput& in = sp_.measure(plant_tick_, sat);
+    proto::State s{};
+    fill(s, in.q, in.qd);
+    const bool frozen = t >= f_.freeze_sensor_at_s;
+    if (in.force_sample && !frozen) {
+      ++ft_seq_;
+      for (int i = 0; i < 3; ++i) wrench_[static_cast<size_t>(i)] = in.force_S[i];
+      if (t >= f_.nan_at_s) wrench_.fill(std::nan(""));
+      if (t >= f_.saturate_at_s) {
+        wrench_[2] = c_.measurement.range_N;
+        sat = true;
+      }
+      if (t >= f_.spike_at_s && !spiked_) {
+        for (int i = 0; i < 3; ++i) wrench_[static_cast<size_t>(i)] += f_.spike_N;
+        spiked_ = true;
+      }
+    }
+    s.wrench = wrench_;
+    s.ft_seq = ft_seq_;
+    s.status = (phase_ == Phase::kEnabled ? proto::kEnabled : proto::kHolding) | status_ |
+               (sat ? proto::kFtSaturated : 0u);
+    answered_ = false;
+    send_state(s, true);
+    // Wait for the answer to this state until the deadline (real time) or a few periods of wall
+    // time (as fast as possible).
+    if (phase_ == Phase::kEnabled) {
+      const uint64_t deadline =
+          o_.realtime
+              ? tick_start + static_cast<uint64_t>(0.9 * static_cast<double>(TP_ns_))
+              : proto::now_ns() +
+                    3 * TP_ns_ *
+                        static_cast<uint64_t>(std::max<long>(1, c_.run.state_timeout_ticks));
+      while (!answered_ && phase_ == Phase::kEnabled) {
+        const uint64_t now = proto::now_ns();
+        if (now >= deadline) break;
+        receive(static_cast<int64_t>(deadline - now));
+      }
+      if (!answered_) ++rep_.late_commands;
+    }
+    // The torque to hold: the command while it is valid, else the watchdog holds position.
+    const int n = sp_.plant().dof();
+    if (phase_ == Phase::kEnabled) {
+      const bool valid = cmd_ && plant_tick_ - cmd_tick_ < cmd_->valid_for_ticks;
+      if (!valid) enter_hold(true);
+    }
+    if (phase_ == Phase::kEnabled) {
+      VecN target(n), rate(n);
+      switch (cmd_->mode) {
+        case proto::Mode::kTorque:
+          tau_applied_ = VecN(n);
+          for (int i = 0; i < n; ++i) tau_applied_[i] = cmd_->tau[static_cast<size_t>(i)];
+          break;
+        case proto::Mode::kPosition:
+          for (int i = 0; i < n; ++i)
+            target[i] = cmd_->q_d[static_cast<size_t>(i)],
+            rate[i] = cmd_->qd_d[static_cast<size_t>(i)];
+          tau_applied_ = hold_torque(target, &rate);
+          break;
+        case proto::Mode::kHold:
+          enter_hold(false);
+          break;
+      }
+    }
+    if (phase_ == Phase::kHolding) {
+      tau_applied_ = hold_torque(q_hold_, nullptr);
+      if (plant_tick_ - hold_since_ >= c_.run.hold_ticks) {
+        phase_ = Phase::kDisabled;
+        if (end_reason_.empty()) end_reason_ = "held, then disabled";
+        return true;
+      }
+    }
+    for (int i = 0; i < n; ++i)
+      if (!std::isfinite(tau_applied_[i])) tau_applied_[i] = 0.0;  // never integrate NaN
+    sp_.apply(tau_applied_);
+    sp_.advance(plant_tick_);
+    ++plant_tick_;
+    return true;
+  }
+
+  const Case& c_;
+  const PeerOptions& o_;
+  const PeerFaults& f_;
+  SampledPlant sp_;
+  std::mt19937_64 rng_;
+  std::uniform_real_distribution<double> uni_{0.0, 1.0};
+  RobotData hold_data_;
+  SampledPlant monitor_;
+  proto::UdpSocket sock_;
+  proto::LinkCounters rx_;
+  LatencyStats wake_;
+  PeerReport rep_;
+  Phase phase_ = Phase::kWaitHello;
+  double TP_ = 0;
+  uint64_t TP_ns_ = 0, hash_ = 0, enable_tick_ = 0, peer_tick_ = 0, last_state_ns_ = 0;
+  uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0, ft_seq_ = 0, rtt_ns_ = 0;
+  uint32_t status_ = 0, cmd_seq_ = 0;
+  long silent_ticks_ = 0;
+  long plant_tick_ = 0, monitor_tick_ = 0, cmd_tick_ = 0, hold_since_ = 0, max_ticks_ = 0;
+  std::optional<proto::Command> cmd_;
+  bool answered_ = false, contact_lost_ = false, spiked_ = false;
+  VecN q_hold_, tau_applied_;
+  std::array<double, 6> wrench_{};
+  std::string end_reason_;
+};
+
+}  // namespace
+
+PeerReport run_peer(const Case& c, const PeerOptions& o) {
+  Peer p(c, o);
+  return p.run();
+}
+
+}  // namespace vsfc

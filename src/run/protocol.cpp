@@ -1,0 +1,369 @@
+// vsfc bridge protocol v1 (include/vsfc/run/protocol.hpp, docs/protocol.md).
+#include "vsfc/run/protocol.hpp"
+
+#include <arpa/inet.h>
+#include <fmt/format.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <bit>
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+
+#include "vsfc/io/errors.hpp"
+
+static_assert(std::endian::native == std::endian::little,
+              "the protocol's byte order is little-endian, as is every supported host");
+
+namespace vsfc::proto {
+
+namespace {
+
+// Explicit field-by-field (de)serialisation: no struct padding or alignment on the wire.
+struct Out {
+  uint8_t* p;
+  size_t n = 0;
+  template <class T>
+  void put(T v) {
+    std::memcpy(p + n, &v, sizeof v);
+    n += sizeof v;
+  }
+  void put6(const std::array<double, 6>& a) {
+    for (double v : a) put(v);
+  }
+  void pad(size_t k) {
+    std::memset(p + n, 0, k);
+    n += k;
+  }
+};
+struct In {
+  const uint8_t* p;
+  size_t n = 0;
+  template <class T>
+  T get() {
+    T v;
+    std::memcpy(&v, p + n, sizeof v);
+    n += sizeof v;
+    return v;
+  }
+  void get6(std::array<double, 6>& a) {
+    for (double& v : a) v = get<double>();
+  }
+};
+
+}  // namespace
+
+const char* to_string(ParseError e) {
+  switch (e) {
+    case ParseError::kOk:
+      return "ok";
+    case ParseError::kShort:
+      return "shorter than a header";
+    case ParseError::kMagic:
+      return "bad magic";
+    case ParseError::kVersion:
+      return "unsupported version";
+    case ParseError::kType:
+      return "unknown type";
+    case ParseError::kLength:
+      return "length does not match the type";
+    case ParseError::kCrc:
+      return "CRC mismatch";
+  }
+  return "?";
+}
+
+size_t payload_size(Type t) {
+  switch (t) {
+    case Type::kHello:
+      return 24;
+    case Type::kHelloAck:
+      return 16;
+    case Type::kEnable:
+      return 0;
+    case Type::kEnableAck:
+      return 8;
+    case Type::kState:
+      return 8 + 4 * 5 + 4 + 8 * 6 * 4;  // 224
+    case Type::kCommand:
+      return 4 + 2 + 2 + 8 * 6 * 3;  // 152
+    case Type::kStop:
+    case Type::kFault:
+      return 4;
+    case Type::kStopAck:
+      return 0;
+  }
+  return 0;
+}
+
+size_t encode(const Packet& p, uint8_t* buf) {
+  Out o{buf};
+  const size_t len = payload_size(p.h.type);
+  o.put(p.h.magic);
+  o.put(p.h.version);
+  o.put(static_cast<uint16_t>(p.h.type));
+  o.put(p.h.session);
+  o.put(p.h.seq);
+  o.put(p.h.send_time_ns);
+  o.put(static_cast<uint16_t>(len));
+  o.pad(6);
+  switch (p.h.type) {
+    case Type::kHello:
+      o.put(p.hello.config_hash);
+      o.put(p.hello.joints);
+      o.put(p.hello.divider);
+      o.pad(4);
+      o.put(p.hello.position_period_ns);
+      break;
+    case Type::kHelloAck:
+      o.put(p.hello_ack.config_hash);
+      o.put(p.hello_ack.accepted);
+      o.pad(7);
+      break;
+    case Type::kEnableAck:
+      o.put(p.enable_ack.enable_tick);
+      break;
+    case Type::kState:
+      o.put(p.state.tick);
+      o.put(p.state.last_cmd_seq);
+      o.put(p.state.status);
+      o.put(p.state.ft_seq);
+      o.put(p.state.rtt_ns);
+      o.pad(4);
+      o.pad(4);
+      o.put6(p.state.q);
+      o.put6(p.state.qd);
+      o.put6(p.state.tau_applied);
+      o.put6(p.state.wrench);
+      break;
+    case Type::kCommand:
+      o.put(p.command.reply_to);
+      o.put(static_cast<uint16_t>(p.command.mode));
+      o.put(p.command.valid_for_ticks);
+      o.put6(p.command.tau);
+      o.put6(p.command.q_d);
+      o.put6(p.command.qd_d);
+      break;
+    case Type::kStop:
+    case Type::kFault:
+      o.put(p.stop.reason);
+      break;
+    case Type::kEnable:
+    case Type::kStopAck:
+      break;
+  }
+  o.put(crc32(buf, o.n));
+  return o.n;
+}
+
+ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
+  if (len < kHeaderSize + 4) return ParseError::kShort;
+  In i{buf};
+  out.h.magic = i.get<uint32_t>();
+  if (out.h.magic != kMagic) return ParseError::kMagic;
+  out.h.version = i.get<uint16_t>();
+  if (out.h.version != kVersion) return ParseError::kVersion;
+  const uint16_t type = i.get<uint16_t>();
+  if (type < 1 || type > 9) return ParseError::kType;
+  out.h.type = static_cast<Type>(type);
+  out.h.session = i.get<uint32_t>();
+  out.h.seq = i.get<uint32_t>();
+  out.h.send_time_ns = i.get<uint64_t>();
+  out.h.payload_len = i.get<uint16_t>();
+  const size_t want = payload_size(out.h.type);
+  if (out.h.payload_len != want || len != kHeaderSize + want + 4) return ParseError::kLength;
+  uint32_t crc;
+  std::memcpy(&crc, buf + kHeaderSize + want, 4);
+  if (crc != crc32(buf, kHeaderSize + want)) return ParseError::kCrc;
+  i.n = kHeaderSize;
+  switch (out.h.type) {
+    case Type::kHello:
+      out.hello.config_hash = i.get<uint64_t>();
+      out.hello.joints = i.get<uint16_t>();
+      out.hello.divider = i.get<uint16_t>();
+      i.n += 4;
+      out.hello.position_period_ns = i.get<uint64_t>();
+      break;
+    case Type::kHelloAck:
+      out.hello_ack.config_hash = i.get<uint64_t>();
+      out.hello_ack.accepted = i.get<uint8_t>();
+      break;
+    case Type::kEnableAck:
+      out.enable_ack.enable_tick = i.get<uint64_t>();
+      break;
+    case Type::kState:
+      out.state.tick = i.get<uint64_t>();
+      out.state.last_cmd_seq = i.get<uint32_t>();
+      out.state.status = i.get<uint32_t>();
+      out.state.ft_seq = i.get<uint32_t>();
+      out.state.rtt_ns = i.get<uint32_t>();
+      i.n += 8;
+      i.get6(out.state.q);
+      i.get6(out.state.qd);
+      i.get6(out.state.tau_applied);
+      i.get6(out.state.wrench);
+      break;
+    case Type::kCommand: {
+      out.command.reply_to = i.get<uint32_t>();
+      const uint16_t mode = i.get<uint16_t>();
+      if (mode > 2) return ParseError::kType;
+      out.command.mode = static_cast<Mode>(mode);
+      out.command.valid_for_ticks = i.get<uint16_t>();
+      i.get6(out.command.tau);
+      i.get6(out.command.q_d);
+      i.get6(out.command.qd_d);
+      break;
+    }
+    case Type::kStop:
+    case Type::kFault:
+      out.stop.reason = i.get<uint32_t>();
+      break;
+    case Type::kEnable:
+    case Type::kStopAck:
+      break;
+  }
+  return ParseError::kOk;
+}
+
+uint32_t crc32(const uint8_t* data, size_t len) {
+  static const auto table = [] {
+    std::array<uint32_t, 256> t{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  uint32_t c = 0xFFFFFFFFu;
+  for (size_t i = 0; i < len; ++i) c = table[(c ^ data[i]) & 0xFF] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+bool LinkCounters::accept(uint32_t seq) {
+  ++received;
+  if (!any) {
+    any = true;
+    last_seq = seq;
+    return true;
+  }
+  if (seq == last_seq) {
+    ++duplicates;
+    return false;
+  }
+  if (static_cast<int32_t>(seq - last_seq) < 0) {
+    ++reordered;
+    if (gaps > 0) --gaps;  // it was counted as a gap when a newer one arrived first
+    return false;
+  }
+  gaps += static_cast<long>(seq - last_seq - 1);
+  last_seq = seq;
+  return true;
+}
+
+std::string LinkCounters::text() const {
+  return fmt::format(
+      "{} received, {} sent, {} lost (gaps), {} duplicates, {} reordered, {} CRC failures, "
+      "{} malformed, {} wrong session, {} expired",
+      received, sent, gaps, duplicates, reordered, crc_failures, malformed, wrong_session, expired);
+}
+
+uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
+                     const double* qd_max) {
+  std::string s = fmt::format("vsfc-protocol-1;joints={};T_P_ns={};divider={};units=SI", joints,
+                              position_period_ns, divider);
+  for (int i = 0; i < joints; ++i) s += fmt::format(";tau_max={:.9g}", tau_max[i]);
+  for (int i = 0; i < joints; ++i) s += fmt::format(";qd_max={:.9g}", qd_max[i]);
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+uint64_t now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<uint64_t>(ts.tv_sec) * 1000000000ull + static_cast<uint64_t>(ts.tv_nsec);
+}
+
+void parse_udp_url(const std::string& url, std::string& host, int& port) {
+  const std::string pre = "udp://";
+  const size_t colon = url.rfind(':');
+  if (url.rfind(pre, 0) != 0 || colon == std::string::npos || colon < pre.size())
+    throw InputError(
+        fmt::format("'{}': expected udp://HOST:PORT, e.g. udp://127.0.0.1:47000", url));
+  host = url.substr(pre.size(), colon - pre.size());
+  try {
+    size_t used = 0;
+    port = std::stoi(url.substr(colon + 1), &used);
+    if (used != url.size() - colon - 1) throw std::invalid_argument("trailing");
+  } catch (const std::exception&) {
+    throw InputError(fmt::format("'{}': the port must be a number in 1..65535", url));
+  }
+  if (port < 1 || port > 65535)
+    throw InputError(fmt::format("'{}': the port must be in 1..65535", url));
+  in_addr a{};
+  if (inet_pton(AF_INET, host.c_str(), &a) != 1)
+    throw InputError(fmt::format("'{}': HOST must be an IPv4 address, e.g. 127.0.0.1", url));
+}
+
+namespace {
+sockaddr_in make_addr(const std::string& host, int port) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  if (inet_pton(AF_INET, host.c_str(), &a.sin_addr) != 1)
+    throw InputError(fmt::format("'{}' is not an IPv4 address", host));
+  return a;
+}
+}  // namespace
+
+UdpSocket::~UdpSocket() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void UdpSocket::bind(const std::string& host, int port) {
+  fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd_ < 0) throw RuntimeFailure(fmt::format("socket: {}", std::strerror(errno)));
+  const int one = 1;
+  ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  const sockaddr_in a = make_addr(host, port);
+  if (::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0)
+    throw RuntimeFailure(
+        fmt::format("cannot bind udp://{}:{}: {}", host, port, std::strerror(errno)));
+}
+
+void UdpSocket::set_peer(const std::string& host, int port) {
+  const sockaddr_in a = make_addr(host, port);
+  std::memcpy(peer_.data(), &a, sizeof a);
+  peer_set_ = true;
+}
+
+bool UdpSocket::send(const uint8_t* data, size_t len) {
+  if (!peer_set_) return false;
+  return ::sendto(fd_, data, len, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(peer_.data()),
+                  sizeof(sockaddr_in)) == static_cast<ssize_t>(len);
+}
+
+long UdpSocket::receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender) {
+  if (timeout_ns > 0) {
+    pollfd p{fd_, POLLIN, 0};
+    timespec ts{static_cast<time_t>(timeout_ns / 1000000000),
+                static_cast<long>(timeout_ns % 1000000000)};
+    if (::ppoll(&p, 1, &ts, nullptr) <= 0) return -1;
+  }
+  sockaddr_in from{};
+  socklen_t fl = sizeof from;
+  const ssize_t r =
+      ::recvfrom(fd_, buf, cap, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &fl);
+  if (r < 0) return -1;
+  if (remember_sender) {
+    std::memcpy(peer_.data(), &from, sizeof from);
+    peer_set_ = true;
+  }
+  return static_cast<long>(r);
+}
+
+}  // namespace vsfc::proto

@@ -1,0 +1,996 @@
+// `vsfc run`: ports, the real-time loop, limits, the stop sequence and the log
+// (include/vsfc/run/runner.hpp).
+#include "vsfc/run/runner.hpp"
+
+#include <fmt/format.h>
+#include <sched.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <csignal>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <thread>
+
+#include "vsfc/control/controller.hpp"
+#include "vsfc/io/errors.hpp"
+#include "vsfc/io/output.hpp"
+#include "vsfc/run/timing.hpp"
+
+namespace vsfc {
+
+uint64_t case_config_hash(const Case& c) {
+  const RobotModel m(robot_description(c));
+  const ControllerParams p = controller_params(c);
+  if (m.dof() != proto::kJoints)
+    throw InputError(
+        fmt::format("protocol v1 carries {} joints; the robot has {}", proto::kJoints, m.dof()));
+  double tau[proto::kJoints], qd[proto::kJoints];
+  for (int i = 0; i < proto::kJoints; ++i) {
+    tau[i] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
+    qd[i] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
+  }
+  return proto::config_hash(proto::kJoints, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)),
+                            p.divider, tau, qd);
+}
+
+const char* trip_name(Trip t) {
+  switch (t) {
+    case Trip::kNone:
+      return "none";
+    case Trip::kNonFinite:
+      return "non_finite";
+    case Trip::kStaleSensor:
+      return "stale_sensor";
+    case Trip::kSensorSaturated:
+      return "sensor_saturated";
+    case Trip::kForceLimit:
+      return "force_limit";
+    case Trip::kWorkspace:
+      return "workspace";
+    case Trip::kJointLimit:
+      return "joint_limit";
+    case Trip::kJointVelocity:
+      return "joint_velocity";
+    case Trip::kTorqueLimit:
+      return "torque_limit";
+    case Trip::kTrackingError:
+      return "tracking_error";
+    case Trip::kLinkLost:
+      return "link_lost";
+    case Trip::kPeerFault:
+      return "peer_fault";
+    case Trip::kOperator:
+      return "operator_stop";
+    case Trip::kReplayMismatch:
+      return "replay_mismatch";
+  }
+  return "?";
+}
+
+namespace {
+
+void sleep_until_ns(uint64_t t_ns) {
+  timespec ts{static_cast<time_t>(t_ns / 1000000000ull), static_cast<long>(t_ns % 1000000000ull)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ports
+
+/// The simulate plant in process: `simulate` and `run --robot sim` differ only in pacing.
+class SimPort : public RobotPort {
+ public:
+  SimPort(const Case& c, bool realtime) : sp_(c), monitor_(c), realtime_(realtime) {}
+  void open() override {}
+  bool read(RobotState& s, int64_t) override {
+    bool sat = false;
+    const ControllerInput& in = enabled_ ? sp_.measure(k_, sat) : monitor_.measure(mk_++, sat);
+    s.tick = tick_++;
+    s.q = in.q;
+    s.qd = in.qd;
+    if (in.force_sample) {
+      ++ft_;
+      for (int i = 0; i < 3; ++i) s.wrench[static_cast<size_t>(i)] = in.force_S[i];
+    }
+    s.ft_seq = ft_;
+    s.status = (enabled_ ? proto::kEnabled : proto::kMonitoring) | (sat ? proto::kFtSaturated : 0u);
+    s.rx_ns = proto::now_ns();
+    return true;
+  }
+  void enable() override { enabled_ = true; }
+  void write(const RobotCommand& cmd) override {
+    if (!enabled_) return;
+    sp_.apply(cmd.tau);
+    sp_.advance(k_++);
+  }
+  bool stop(uint32_t) override { return true; }
+  bool robot_clocked() const override { return false; }
+  std::string name() const override {
+    return realtime_ ? "sim (real time)" : "sim (as fast as possible)";
+  }
+  bool realtime() const { return realtime_; }
+
+ private:
+  SampledPlant sp_, monitor_;
+  bool realtime_, enabled_ = false;
+  long k_ = 0, mk_ = 0;
+  uint64_t tick_ = 0;
+  uint32_t ft_ = 0;
+};
+
+/// Protocol v1 over UDP.
+class UdpPort : public RobotPort {
+ public:
+  UdpPort(const std::string& url, const Case& c) : url_(url), c_(c) {
+    proto::parse_udp_url(url, host_, port_);
+    hash_ = case_config_hash(c);
+    const ControllerParams p = controller_params(c);
+    TP_ns_ = static_cast<uint64_t>(std::llround(p.T_P() * 1e9));
+    divider_ = p.divider;
+  }
+  void open() override {
+    sock_.bind("0.0.0.0", 0);
+    sock_.set_peer(host_, port_);
+    proto::Packet h;
+    h.h.type = proto::Type::kHello;
+    h.hello.config_hash = hash_;
+    h.hello.divider = static_cast<uint16_t>(divider_);
+    h.hello.position_period_ns = TP_ns_;
+    const uint64_t t0 = proto::now_ns();
+    while (proto::now_ns() - t0 < 2000000000ull) {
+      send(h);
+      proto::Packet a;
+      if (wait_for(proto::Type::kHelloAck, a, 100000000, /*any_session=*/true)) {
+        if (!a.hello_ack.accepted)
+          throw RuntimeFailure(fmt::format(
+              "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
+              "joint count, periods or limits differ",
+              url_, hash_, a.hello_ack.config_hash));
+        session_ = a.h.session;
+        return;
+      }
+    }
+    throw RuntimeFailure(
+        fmt::format("{}: no answer to HELLO within 2 s (is the peer running?)", url_));
+  }
+  bool read(RobotState& s, int64_t timeout_ns) override {
+    // Drain the socket and keep the newest state (stale ones are dropped, never queued).
+    uint8_t buf[proto::kMaxPacket];
+    bool got = false;
+    const uint64_t t_end =
+        proto::now_ns() + static_cast<uint64_t>(std::max<int64_t>(0, timeout_ns));
+    for (;;) {
+      const uint64_t now = proto::now_ns();
+      const int64_t wait = got ? 0 : static_cast<int64_t>(t_end > now ? t_end - now : 0);
+      if (!got && wait <= 0) return false;
+      const long n = sock_.receive(buf, sizeof buf, wait);
+      if (n < 0) {
+        if (got) return true;
+        continue;
+      }
+      proto::Packet p;
+      if (!parse(buf, static_cast<size_t>(n), p)) continue;
+      if (p.h.type == proto::Type::kFault) {
+        fault_ = true;
+        continue;
+      }
+      if (p.h.type != proto::Type::kState) continue;
+      if (enabled_ && (p.state.status & proto::kMonitoring)) continue;  // queued before ENABLE
+      s.tick = p.state.tick;
+      s.seq = p.h.seq;
+      s.status = p.state.status | (fault_ ? proto::kPeerFault : 0u);
+      s.ft_seq = p.state.ft_seq;
+      s.rtt_ns = p.state.rtt_ns;
+      s.q = VecN(proto::kJoints);
+      s.qd = VecN(proto::kJoints);
+      for (int i = 0; i < proto::kJoints; ++i) {
+        s.q[i] = p.state.q[static_cast<size_t>(i)];
+        s.qd[i] = p.state.qd[static_cast<size_t>(i)];
+      }
+      s.wrench = p.state.wrench;
+      s.rx_ns = proto::now_ns();
+      last_state_seq_ = p.h.seq;
+      got = true;
+    }
+  }
+  void enable() override {
+    proto::Packet e;
+    e.h.type = proto::Type::kEnable;
+    const uint64_t t0 = proto::now_ns();
+    while (proto::now_ns() - t0 < 1000000000ull) {
+      send(e);
+      proto::Packet a;
+      if (wait_for(proto::Type::kEnableAck, a, 20000000, false)) {
+        enabled_ = true;
+        return;
+      }
+    }
+    throw RuntimeFailure(fmt::format("{}: ENABLE not acknowledged within 1 s", url_));
+  }
+  void write(const RobotCommand& cmd) override {
+    proto::Packet p;
+    p.h.type = proto::Type::kCommand;
+    p.command.reply_to = last_state_seq_;
+    p.command.mode = cmd.mode;
+    p.command.valid_for_ticks = cmd.valid_for_ticks;
+    for (int i = 0; i < proto::kJoints; ++i) p.command.tau[static_cast<size_t>(i)] = cmd.tau[i];
+    send(p);
+  }
+  bool stop(uint32_t reason) override {
+    proto::Packet p;
+    p.h.type = proto::Type::kStop;
+    p.stop.reason = reason;
+    const uint64_t t0 = proto::now_ns();
+    while (proto::now_ns() - t0 < 200000000ull) {
+      send(p);
+      proto::Packet a;
+      if (wait_for(proto::Type::kStopAck, a, 20000000, false)) return true;
+    }
+    return false;
+  }
+  bool robot_clocked() const override { return true; }
+  std::string link_text() const override { return rx_.text(); }
+  std::string name() const override { return url_; }
+
+ private:
+  void send(proto::Packet& p) {
+    p.h.session = session_;
+    p.h.seq = ++tx_seq_;
+    p.h.send_time_ns = proto::now_ns();
+    uint8_t buf[proto::kMaxPacket];
+    const size_t n = proto::encode(p, buf);
+    sock_.send(buf, n);
+    ++rx_.sent;
+  }
+  bool parse(const uint8_t* buf, size_t n, proto::Packet& p, bool any_session = false) {
+    const proto::ParseError e = proto::decode(buf, n, p);
+    if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
+    if (e != proto::ParseError::kOk) return ++rx_.malformed, false;
+    if (!any_session && p.h.session != session_) return ++rx_.wrong_session, false;
+    // Every packet of the session counts in the sequence (acknowledgements too).
+    return any_session || rx_.accept(p.h.seq);
+  }
+  bool wait_for(proto::Type t, proto::Packet& out, int64_t timeout_ns, bool any_session) {
+    uint8_t buf[proto::kMaxPacket];
+    const uint64_t t_end = proto::now_ns() + static_cast<uint64_t>(timeout_ns);
+    for (;;) {
+      const uint64_t now = proto::now_ns();
+      if (now >= t_end) return false;
+      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now));
+      if (n < 0) continue;
+      if (parse(buf, static_cast<size_t>(n), out, any_session) && out.h.type == t) return true;
+    }
+  }
+
+  std::string url_, host_;
+  int port_ = 0;
+  const Case& c_;
+  uint64_t hash_ = 0, TP_ns_ = 0;
+  int divider_ = 6;
+  proto::UdpSocket sock_;
+  proto::LinkCounters rx_;
+  uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;
+  bool enabled_ = false, fault_ = false;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Log reading and the replay port
+
+namespace {
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char ch : line) {
+    if (ch == ',') {
+      out.push_back(cur);
+      cur.clear();
+    } else if (ch != '\r') {
+      cur += ch;
+    }
+  }
+  out.push_back(cur);
+  return out;
+}
+
+struct LogTable {
+  std::vector<std::string> comments;
+  std::map<std::string, size_t> col;
+  std::vector<std::vector<double>> rows;
+  double get(size_t r, const std::string& name, double dflt = std::nan("")) const {
+    auto it = col.find(name);
+    return it == col.end() ? dflt : rows[r][it->second];
+  }
+  bool has(const std::string& name) const { return col.count(name) > 0; }
+};
+
+LogTable read_table(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("{}: cannot open the log", path));
+  LogTable t;
+  std::string line;
+  bool header = false;
+  long lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty()) continue;
+    if (line[0] == '#') {
+      t.comments.push_back(line);
+      continue;
+    }
+    const std::vector<std::string> f = split(line);
+    if (!header) {
+      for (size_t i = 0; i < f.size(); ++i) t.col[f[i]] = i;
+      if (!t.has("t_s") || !t.has("q1_rad") || !t.has("h_z_N"))
+        throw InputError(fmt::format("{}:{}: not a vsfc trajectory (needs t_s, q1_rad, ..., h_z_N)",
+                                     path, lineno));
+      header = true;
+      continue;
+    }
+    if (f.size() != t.col.size())
+      throw InputError(
+          fmt::format("{}:{}: {} fields, the header has {}", path, lineno, f.size(), t.col.size()));
+    std::vector<double> v(f.size());
+    for (size_t i = 0; i < f.size(); ++i) {
+      char* end = nullptr;
+      v[i] = std::strtod(f[i].c_str(), &end);
+      if (end == f[i].c_str())
+        throw InputError(
+            fmt::format("{}:{}: field {} '{}' is not a number", path, lineno, i + 1, f[i]));
+    }
+    t.rows.push_back(std::move(v));
+  }
+  if (!header) throw InputError(fmt::format("{}: empty log", path));
+  return t;
+}
+
+const char* kAx[3] = {"x", "y", "z"};
+
+TrajectoryRow row_of(const LogTable& t, size_t r) {
+  TrajectoryRow x{};
+  x.t = t.get(r, "t_s");
+  x.q = VecN(6), x.qd = VecN(6), x.tau = VecN(6);
+  for (int i = 0; i < 6; ++i) {
+    x.q[i] = t.get(r, fmt::format("q{}_rad", i + 1));
+    x.qd[i] = t.get(r, fmt::format("qd{}_rad_s", i + 1));
+    x.tau[i] = t.get(r, fmt::format("tau{}_N_m", i + 1));
+  }
+  for (int a = 0; a < 3; ++a) {
+    x.p_tool[a] = t.get(r, fmt::format("tool_{}_m", kAx[a]));
+    x.f_true[a] = t.get(r, fmt::format("f_true_{}_N", kAx[a]));
+    x.f_meas[a] = t.get(r, fmt::format("f_meas_{}_N", kAx[a]));
+    x.f_filt[a] = t.get(r, fmt::format("f_filt_{}_N", kAx[a]));
+    x.f_d[a] = t.get(r, fmt::format("f_d_{}_N", kAx[a]));
+    x.h[a] = t.get(r, fmt::format("h_{}_N", kAx[a]));
+    x.z[a] = t.get(r, fmt::format("z_{}_N", kAx[a]));
+    x.w[a] = t.get(r, fmt::format("w_{}_N", kAx[a]));
+    x.X_f[a] = t.get(r, fmt::format("X_f_{}_m", kAx[a]));
+  }
+  x.V = t.get(r, "V_N2");
+  x.dV = t.get(r, "dV_N2");
+  x.V_dot = t.get(r, "V_dot_N2_s");
+  x.contact = t.get(r, "contact", 0) != 0;
+  x.saturated = t.get(r, "sensor_saturated", 0) != 0;
+  x.dls = t.get(r, "dls", 0) != 0;
+  x.tau_saturated = static_cast<int>(t.get(r, "tau_saturated_joints", 0));
+  return x;
+}
+
+/// A recorded run fed back through the controller; the loop compares its commands with the log.
+class ReplayPort : public RobotPort {
+ public:
+  explicit ReplayPort(const std::string& path) : path_(path), t_(read_table(path)) {
+    for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
+      if (!t_.has(k))
+        throw InputError(
+            fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
+  }
+  void open() override {}
+  bool read(RobotState& s, int64_t) override {
+    if (i_ >= t_.rows.size()) return false;
+    s.tick = static_cast<uint64_t>(t_.get(i_, "robot_tick"));
+    s.ft_seq = static_cast<uint32_t>(t_.get(i_, "ft_seq"));
+    s.status = static_cast<uint32_t>(t_.get(i_, "status")) & ~proto::kMonitoring;
+    s.q = VecN(6), s.qd = VecN(6);
+    for (int i = 0; i < 6; ++i) {
+      s.q[i] = t_.get(i_, fmt::format("q{}_rad", i + 1));
+      s.qd[i] = t_.get(i_, fmt::format("qd{}_rad_s", i + 1));
+    }
+    for (int a = 0; a < 3; ++a)
+      s.wrench[static_cast<size_t>(a)] = t_.get(i_, fmt::format("wrench_S_{}_N", kAx[a]));
+    s.rx_ns = proto::now_ns();
+    logged_tau_ = VecN(6);
+    for (int i = 0; i < 6; ++i) logged_tau_[i] = t_.get(i_, fmt::format("tau{}_N_m", i + 1));
+    ++i_;
+    return true;
+  }
+  void enable() override {}
+  void write(const RobotCommand& cmd) override {
+    for (int i = 0; i < 6; ++i)
+      max_diff_ = std::max(max_diff_, std::abs(cmd.tau[i] - logged_tau_[i]));
+  }
+  bool stop(uint32_t) override { return true; }
+  bool robot_clocked() const override { return false; }
+  std::string name() const override { return "replay:" + path_; }
+  double max_diff() const { return max_diff_; }
+  const VecN& logged_tau() const { return logged_tau_; }
+  size_t rows() const { return t_.rows.size(); }
+
+ private:
+  std::string path_;
+  LogTable t_;
+  size_t i_ = 0;
+  VecN logged_tau_;
+  double max_diff_ = 0;
+};
+
+}  // namespace
+
+std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path) {
+  const LogTable t = read_table(path);
+  std::vector<TrajectoryRow> rows;
+  rows.reserve(t.rows.size());
+  for (size_t r = 0; r < t.rows.size(); ++r) rows.push_back(row_of(t, r));
+  return rows;
+}
+
+std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c) {
+  if (url == "sim") return std::make_unique<SimPort>(c, true);
+  if (url == "sim:max") return std::make_unique<SimPort>(c, false);
+  if (url.rfind("udp://", 0) == 0) return std::make_unique<UdpPort>(url, c);
+  if (url.rfind("replay:", 0) == 0) return std::make_unique<ReplayPort>(url.substr(7));
+  throw InputError(
+      fmt::format("--robot {}: expected sim, sim:max, udp://HOST:PORT or replay:LOG", url));
+}
+
+// ---------------------------------------------------------------------------------------------
+// The loop
+
+namespace {
+
+std::atomic<bool> g_stop_requested{false};
+void on_signal(int) {
+  g_stop_requested = true;
+}
+
+/// One cycle's log record: the trajectory row and the runner's own columns.
+struct Record {
+  TrajectoryRow row;
+  long cycle = 0;
+  uint64_t robot_tick = 0;
+  uint32_t state_seq = 0, ft_seq = 0, status = 0;
+  std::array<double, 3> wrench{};
+  double wake_us = 0, compute_us = 0, rtt_us = 0;
+  long missed = 0;
+  int trip = 0;
+  int phase = 0;  ///< 0 running, 1 unloading, 2 holding
+};
+
+std::string record_header() {
+  return trajectory_csv_header() +
+         ",cycle,robot_tick,state_seq,ft_seq,status,wrench_S_x_N,wrench_S_y_N,wrench_S_z_N,"
+         "wake_latency_us,compute_us,round_trip_us,missed_ticks,phase,trip";
+}
+
+void append_record(std::string& out, const Record& r) {
+  append_trajectory_row(out, r.row);
+  out += fmt::format(",{},{},{},{},{},{},{},{},{:.3f},{:.3f},{:.3f},{},{},{}\n", r.cycle,
+                     r.robot_tick, r.state_seq, r.ft_seq, r.status, r.wrench[0], r.wrench[1],
+                     r.wrench[2], r.wake_us, r.compute_us, r.rtt_us, r.missed, r.phase, r.trip);
+}
+
+/// The log: the loop pushes records into a preallocated single-producer single-consumer ring;
+/// a writer thread of normal priority formats them, writes them to LOG.tmp, flushes and syncs
+/// every 200 ms, and renames the file into place at the end.
+class LogWriter {
+ public:
+  LogWriter(const std::string& path, const std::string& header_comment, size_t capacity)
+      : path_(path), ring_(capacity) {
+    if (path.empty()) return;
+    tmp_ = fmt::format("{}.tmp.{}", path, ::getpid());
+    f_ = std::fopen(tmp_.c_str(), "wb");
+    if (!f_) throw RuntimeFailure(fmt::format("{}: cannot write the log", path));
+    fmt::print(f_, "{}{}\n", header_comment, record_header());
+    thread_ = std::thread([this] { drain(); });
+  }
+  ~LogWriter() { finish(); }
+  /// Real-time side: never blocks, never allocates; a full ring drops and counts.
+  void push(const Record& r) {
+    if (!f_) return;
+    const size_t h = head_.load(std::memory_order_relaxed);
+    if (h - tail_.load(std::memory_order_acquire) >= ring_.size()) {
+      ++dropped_;
+      return;
+    }
+    ring_[h % ring_.size()] = r;
+    head_.store(h + 1, std::memory_order_release);
+  }
+  long dropped() const { return dropped_; }
+  /// Drains everything, syncs and renames. Idempotent.
+  void finish() {
+    if (!f_) return;
+    done_ = true;
+    if (thread_.joinable()) thread_.join();
+    const bool ok = std::fflush(f_) == 0 && ::fsync(::fileno(f_)) == 0;
+    std::fclose(f_);
+    f_ = nullptr;
+    if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+      std::remove(tmp_.c_str());
+      throw RuntimeFailure(fmt::format("{}: writing the log failed", path_));
+    }
+  }
+
+ private:
+  void drain() {
+    std::string buf;
+    auto last_sync = std::chrono::steady_clock::now();
+    for (;;) {
+      const size_t h = head_.load(std::memory_order_acquire);
+      size_t t = tail_.load(std::memory_order_relaxed);
+      buf.clear();
+      while (t < h) {
+        append_record(buf, ring_[t % ring_.size()]);
+        ++t;
+        tail_.store(t, std::memory_order_release);
+      }
+      if (!buf.empty()) std::fwrite(buf.data(), 1, buf.size(), f_);
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last_sync > std::chrono::milliseconds(200)) {
+        std::fflush(f_);
+        ::fsync(::fileno(f_));  // what is on disk survives a crash of the process
+        last_sync = now;
+      }
+      if (done_ && tail_.load() == head_.load()) return;
+      if (t == h) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  }
+
+  std::string path_, tmp_;
+  std::FILE* f_ = nullptr;
+  std::vector<Record> ring_;
+  std::atomic<size_t> head_{0}, tail_{0};
+  std::atomic<bool> done_{false};
+  long dropped_ = 0;
+  std::thread thread_;
+};
+
+std::string apply_rt(const std::string& mode, int prio) {
+  if (mode == "off") return "off: normal scheduling, memory not locked";
+  std::vector<std::string> failed, ok;
+  if (::mlockall(MCL_CURRENT | MCL_FUTURE) == 0)
+    ok.push_back("memory locked (mlockall)");
+  else
+    failed.push_back(fmt::format("mlockall refused ({})", std::strerror(errno)));
+  sched_param sp{};
+  sp.sched_priority = prio;
+  if (::sched_setscheduler(0, SCHED_FIFO, &sp) == 0)
+    ok.push_back(fmt::format("SCHED_FIFO priority {}", prio));
+  else
+    failed.push_back(
+        fmt::format("SCHED_FIFO priority {} refused ({})", prio, std::strerror(errno)));
+  std::ifstream rt("/sys/kernel/realtime");
+  int flag = 0;
+  const bool preempt_rt = rt && (rt >> flag) && flag == 1;
+  std::string text =
+      fmt::format("{}{}{}; kernel: {}", fmt::join(ok, ", "),
+                  ok.empty() || failed.empty() ? "" : "; ", fmt::join(failed, ", "),
+                  preempt_rt ? "PREEMPT_RT" : "not PREEMPT_RT (no /sys/kernel/realtime)");
+  if (!failed.empty() && mode == "enforce")
+    throw RuntimeFailure(fmt::format(
+        "--rt enforce: {}. Grant the user real-time rights (e.g. '@realtime - rtprio 99' and "
+        "'@realtime - memlock unlimited' in /etc/security/limits.conf) or use --rt warn",
+        fmt::join(failed, ", ")));
+  return text;
+}
+
+/// Joint-space and task-space limits from the case and the arm.
+struct Limits {
+  VecN q_min, q_max, qd_max, tau_max;
+};
+
+}  // namespace
+
+namespace {
+void (*g_enter)() = nullptr;
+void (*g_leave)() = nullptr;
+}  // namespace
+void set_run_cycle_hooks(void (*enter)(), void (*leave)()) {
+  g_enter = enter;
+  g_leave = leave;
+}
+
+RunReport run_robot(const Case& c, const RunOptions& o) {
+  if (o.rt != "enforce" && o.rt != "warn" && o.rt != "off")
+    throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", o.rt));
+  const ControllerParams params = controller_params(c);
+  const RobotModel nominal(nominal_description(c));
+  if (nominal.dof() != 6) throw InputError("vsfc run drives 6-joint arms");
+  const RunConfig& rc = c.run;
+  const double TP = params.T_P();
+  const double duration = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
+  const long K = std::lround(duration / TP);
+  Limits lim;
+  lim.q_min = lim.q_max = lim.qd_max = lim.tau_max = VecN(6);
+  for (int i = 0; i < 6; ++i) {
+    const JointSpec& j = nominal.description().joints[static_cast<size_t>(i)];
+    lim.q_min[i] = j.q_min_rad, lim.q_max[i] = j.q_max_rad;
+    lim.qd_max[i] = j.qd_max_rad_s * rc.joint_velocity_scale;
+    lim.tau_max[i] = j.tau_max_N_m;
+  }
+  std::unique_ptr<RobotPort> port = make_port(o.robot, c);
+  auto* replay = dynamic_cast<ReplayPort*>(port.get());
+  RunReport rep;
+  HybridController controller(nominal, params);
+  RobotData fk(nominal);
+  const bool uncompensated = !c.measurement.compensate_tool_gravity;
+  const double m_tool = c.tool.mass_kg;
+
+  port->open();
+  const std::string header = fmt::format(
+      "# vsfc run: case={} robot={} duration_s={} T_P_s={} config_hash={:016x}\n",
+      c.file.empty() ? "(embedded)" : c.file, port->name(), duration, TP, case_config_hash(c));
+  LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 17)));
+  // The real-time settings apply to this thread only: the log writer already runs.
+  rep.rt_obtained = apply_rt(o.rt, static_cast<int>(rc.rt_priority));
+  g_stop_requested = false;
+  auto old_int = std::signal(SIGINT, on_signal);
+  auto old_term = std::signal(SIGTERM, on_signal);
+  struct RestoreSignals {
+    decltype(old_int) i, t;
+    ~RestoreSignals() {
+      std::signal(SIGINT, i);
+      std::signal(SIGTERM, t);
+    }
+  } restore{old_int, old_term};
+
+  // Tool load predicted at q in the sensor frame (zero when the sensor unit compensates it).
+  auto tool_load_S = [&](const VecN& q) {
+    if (!uncompensated) return Vec3(Vec3::Zero());
+    forward_kinematics(nominal, fk, q);
+    return Vec3(-(fk.T_tool.linear().transpose() * (m_tool * nominal.gravity())));
+  };
+
+  // Monitoring: the link, then the bias calibration (still, out of contact).
+  RobotState s;
+  const int64_t timeout_ns = static_cast<int64_t>(rc.state_timeout_ticks * TP * 1e9);
+  long monitored = 0;
+  const long monitor_ticks = std::max(1L, std::lround(o.monitor_s / TP));
+  const long cal_ticks = std::lround(rc.calibrate_s / TP);
+  const bool can_calibrate = c.simulate.start == "approach" && !replay;
+  Vec3 sum = Vec3::Zero(), sum2 = Vec3::Zero(), bias = Vec3::Zero();
+  double max_rate = 0;
+  long samples = 0;
+  uint32_t last_ft = 0;
+  const long total_monitor = monitor_ticks + (can_calibrate ? cal_ticks : 0);
+  for (long k = 0; k < total_monitor && !replay; ++k) {
+    if (!port->read(s, std::max<int64_t>(timeout_ns, 200000000))) {
+      rep.trip = Trip::kLinkLost;
+      rep.reason = fmt::format("no STATE while monitoring ({} received)", monitored);
+      rep.link = port->link_text();
+      return rep;
+    }
+    ++monitored;
+    if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
+        static_cast<SimPort*>(port.get())->realtime())
+      std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(TP * 1e9)));
+    if (k >= monitor_ticks && s.ft_seq != last_ft) {
+      const Vec3 f(s.wrench[0], s.wrench[1], s.wrench[2]);
+      const Vec3 x = f - tool_load_S(s.q);
+      sum += x, sum2 += x.cwiseProduct(x), ++samples;
+      max_rate = std::max(max_rate, s.qd.cwiseAbs().maxCoeff());
+    }
+    last_ft = s.ft_seq;
+  }
+  if (can_calibrate) {
+    if (samples < 2)
+      throw RuntimeFailure("bias calibration: fewer than 2 force samples while monitoring");
+    bias = sum / static_cast<double>(samples);
+    const Vec3 sd =
+        (sum2 / static_cast<double>(samples) - bias.cwiseProduct(bias)).cwiseMax(0).cwiseSqrt();
+    if (sd.maxCoeff() > rc.calibrate_noise_max_N || max_rate > rc.calibrate_still_rad_s)
+      throw RuntimeFailure(fmt::format(
+          "bias calibration refused: force standard deviation [{:.4g}, {:.4g}, {:.4g}] N (at most "
+          "run.calibrate_noise_max_N = {} N), largest joint rate {:.3g} rad/s (at most "
+          "run.calibrate_still_rad_s = {} rad/s): the arm must be still and out of contact",
+          sd[0], sd[1], sd[2], rc.calibrate_noise_max_N, max_rate, rc.calibrate_still_rad_s,
+          rc.calibrate_still_rad_s));
+    rep.calibration = fmt::format(
+        "bias [{:.4f}, {:.4f}, {:.4f}] N from {} samples over {:.2f} s (std [{:.3g}, {:.3g}, "
+        "{:.3g}] N), tool load model: {}",
+        bias[0], bias[1], bias[2], samples, rc.calibrate_s, sd[0], sd[1], sd[2],
+        uncompensated ? fmt::format("{} kg removed by vsfc", m_tool) : "removed by the sensor");
+  } else {
+    rep.calibration = replay
+                          ? "replay: the logged wrench is used as recorded"
+                          : "skipped: the case starts in contact (simulate.start = \"contact\"), "
+                            "where bias and contact force cannot be told apart; zero bias is "
+                            "assumed. On an arm, calibrate before touching (start = approach)";
+  }
+  if (o.dry_run) {
+    port->stop(0);
+    rep.completed = true;
+    rep.reason = fmt::format("dry run: {} states monitored, never enabled", monitored);
+    rep.link = port->link_text();
+    log.finish();
+    return rep;
+  }
+
+  // The loop.
+  port->enable();
+  LatencyStats wake, compute, rtt;
+  wake.reserve(static_cast<size_t>(K + 16));
+  compute.reserve(static_cast<size_t>(K + 16));
+  rtt.reserve(static_cast<size_t>(K + 16));
+  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
+  std::vector<Record> last(dump_n);
+  size_t last_count = 0;
+  Record rec;
+  RobotCommand cmd;
+  cmd.tau = VecN::Zero(6);
+  cmd.valid_for_ticks = static_cast<uint16_t>(rc.command_valid_ticks);
+  ControllerInput in;
+  in.q = VecN::Zero(6), in.qd = VecN::Zero(6);
+  Vec3 p0 = Vec3::Zero();
+  uint64_t prev_tick = 0, rx_prev = 0, tick_first = 0;
+  uint32_t prev_ft = 0;
+  long since_sample = 0, unload_left = -1;
+  const long stale_ticks = rc.stale_sensor_periods * params.divider;
+  const long unload_ticks = std::lround(rc.unload_s / TP);
+  uint64_t next = proto::now_ns();
+  const bool self_paced = !port->robot_clocked();
+  const bool sleep = self_paced && dynamic_cast<SimPort*>(port.get()) &&
+                     static_cast<SimPort*>(port.get())->realtime();
+  const uint64_t TP_ns = static_cast<uint64_t>(std::llround(TP * 1e9));
+  Trip trip = Trip::kNone;
+  std::string why;
+  long k = 0;
+  for (;; ++k) {
+    if (g_enter) g_enter();
+    if (sleep) {
+      const uint64_t now = proto::now_ns();
+      if (now > next + TP_ns) {  // late: skip the slots, never burst
+        const uint64_t m = (now - next) / TP_ns;
+        rep.missed_slots += static_cast<long>(m);
+        next += m * TP_ns;
+      }
+      sleep_until_ns(next);
+    }
+    const uint64_t sched = next;
+    next += TP_ns;
+    if (!port->read(s, timeout_ns)) {
+      if (g_leave) g_leave();
+      if (replay) break;  // the end of the recording
+      trip = Trip::kLinkLost;
+      why = fmt::format("no STATE for {} ticks ({:.1f} ms) after robot tick {}",
+                        rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, prev_tick);
+      break;
+    }
+    const uint64_t t_rx = proto::now_ns();
+    // Wake latency: against this loop's schedule, or against the robot's tick grid.
+    // Wake latency: against this loop's schedule; robot-clocked, the period jitter (the time
+    // since the previous state against the robot ticks between them).
+    const int64_t lat = sleep ? static_cast<int64_t>(t_rx - sched)
+                        : port->robot_clocked() && k > 0
+                            ? static_cast<int64_t>(t_rx - rx_prev) -
+                                  static_cast<int64_t>((s.tick - prev_tick) * TP_ns)
+                            : 0;
+    rx_prev = t_rx;
+    if (k == 0) tick_first = s.tick;
+    const long missed = k == 0 ? 0 : static_cast<long>(s.tick - prev_tick) - 1;
+    rep.missed_slots += std::max(0L, missed);
+    prev_tick = s.tick;
+    in.q = s.q;
+    in.qd = s.qd;
+    in.force_sample = k == 0 || s.ft_seq != prev_ft;
+    prev_ft = s.ft_seq;
+    since_sample = in.force_sample ? 0 : since_sample + 1;
+    in.force_S = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]) - bias - tool_load_S(s.q);
+    if (k == 0) {
+      controller.reset(in);
+      forward_kinematics(nominal, fk, s.q);
+      p0 = params.R_K.transpose() * fk.T_tool.translation();
+    }
+    // Missed states: the controller's clock is its tick count, so it steps over them with the
+    // last measurement held (bounded by the state timeout).
+    for (long m = 0; m < std::min(missed, rc.state_timeout_ticks); ++m) controller.step(in);
+    // Checks on what the robot reports, in the documented order.
+    Trip t = Trip::kNone;
+    const bool finite = in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite();
+    if (!finite) {
+      t = Trip::kNonFinite;
+      why = "NaN or Inf in the robot state (q, q' or the wrench)";
+    } else if (since_sample > stale_ticks) {
+      t = Trip::kStaleSensor;
+      why = fmt::format("no new force sample for {} position ticks (run.stale_sensor_periods = {})",
+                        since_sample, rc.stale_sensor_periods);
+    } else if (s.status & proto::kFtSaturated) {
+      t = Trip::kSensorSaturated;
+      why = fmt::format("the sensor reports saturation: wrench [{:.4g}, {:.4g}, {:.4g}] N",
+                        s.wrench[0], s.wrench[1], s.wrench[2]);
+    } else if (s.status &
+               (proto::kHolding | proto::kDisabled | proto::kWatchdog | proto::kPeerFault)) {
+      t = Trip::kPeerFault;
+      why = fmt::format("the robot holds or disabled itself (status {:#x})", s.status);
+    }
+    const VecN& tau = finite ? controller.step(in) : cmd.tau;
+    const ControllerSnapshot& snap = controller.snapshot();
+    if (t == Trip::kNone) {
+      forward_kinematics(nominal, fk, s.q);
+      const Vec3 p = params.R_K.transpose() * fk.T_tool.translation() - p0;
+      int j = 0;
+      if (!tau.allFinite()) {
+        t = Trip::kNonFinite;
+        why = "NaN or Inf in the commanded torque";
+      } else if (snap.f_m.cwiseAbs().maxCoeff(&j) > rc.force_limit_N) {
+        t = Trip::kForceLimit;
+        why = fmt::format("|f_{}| = {:.4g} N > run.force_limit_N = {} N", kAx[j], snap.f_m[j],
+                          rc.force_limit_N);
+      } else if ((p.cwiseAbs() - Vec3(rc.workspace_half_size_m.data())).maxCoeff(&j) > 0) {
+        t = Trip::kWorkspace;
+        why = fmt::format(
+            "tool {:.4g} m from its start along task {} (run.workspace_half_size_m "
+            "= {} m)",
+            p[j], kAx[j], rc.workspace_half_size_m[static_cast<size_t>(j)]);
+      } else {
+        for (int i = 0; i < 6 && t == Trip::kNone && rc.check_joint_limits; ++i) {
+          // Angles are compared modulo 2 pi: a revolute joint's encoder may count from another
+          // turn than the model's limits (Corke's PUMA 560 nominal pose has q3 = pi, outside
+          // [-225, 45] deg unless read as -pi).
+          const double span = lim.q_max[i] - lim.q_min[i];
+          double qi = s.q[i];
+          if (std::isfinite(span) && span < 2 * M_PI)
+            qi = lim.q_min[i] +
+                 std::fmod(std::fmod(qi - lim.q_min[i], 2 * M_PI) + 2 * M_PI, 2 * M_PI);
+          if (qi < lim.q_min[i] || qi > lim.q_max[i]) {
+            t = Trip::kJointLimit;
+            why = fmt::format("q{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1, s.q[i],
+                              lim.q_min[i], lim.q_max[i]);
+          }
+        }
+        for (int i = 0; i < 6 && t == Trip::kNone; ++i) {
+          if (std::abs(s.qd[i]) > lim.qd_max[i]) {
+            t = Trip::kJointVelocity;
+            why = fmt::format("|q{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1, std::abs(s.qd[i]),
+                              lim.qd_max[i]);
+          }
+        }
+        if (t == Trip::kNone && snap.saturated_joints > 0) {
+          t = Trip::kTorqueLimit;
+          why = fmt::format("{} joint torques at their limit", snap.saturated_joints);
+        }
+        if (t == Trip::kNone &&
+            snap.task_error.head<3>().cwiseAbs().maxCoeff(&j) > rc.tracking_error_max_m) {
+          t = Trip::kTrackingError;
+          why = fmt::format("|X_r - X| along task {} = {:.4g} m > run.tracking_error_max_m = {} m",
+                            kAx[j], snap.task_error[j], rc.tracking_error_max_m);
+        }
+      }
+    }
+    if (t == Trip::kNone && g_stop_requested && trip == Trip::kNone) {
+      t = Trip::kOperator;
+      why = "operator stop (SIGINT or SIGTERM)";
+    }
+    // A trip starts the stop sequence: with a healthy sensor and link the controller unloads
+    // the contact (force reference ramped to zero), then the robot holds and disables; with a
+    // sensor, link or robot fault it holds and disables at once.
+    const bool sensor_fault = t == Trip::kNonFinite || t == Trip::kStaleSensor ||
+                              t == Trip::kSensorSaturated || t == Trip::kPeerFault;
+    if (trip == Trip::kNone && t != Trip::kNone) {
+      trip = t;
+      rep.reason = why;
+      rep.t_end_s = static_cast<double>(k) * TP;
+      if (!sensor_fault && unload_ticks > 0) {
+        controller.begin_unload(rc.unload_s);
+        unload_left = unload_ticks + 1;  // the last cycle commands zero force
+      } else {
+        unload_left = 0;
+      }
+    } else if (trip != Trip::kNone && sensor_fault) {
+      unload_left = 0;  // the sensor failed while unloading: hold at once
+    }
+    if (replay) {
+      cmd.tau = tau;
+      port->write(cmd);
+      if (replay->max_diff() > o.replay_tolerance && trip == Trip::kNone) {
+        trip = Trip::kReplayMismatch;
+        rep.reason = fmt::format(
+            "replay: commanded torque differs from the log by {:.3g} N m at "
+            "t = {:.4f} s (tolerance {:.3g} N m)",
+            replay->max_diff(), static_cast<double>(k) * TP, o.replay_tolerance);
+        unload_left = 0;
+      }
+    } else if (unload_left != 0) {
+      cmd.mode = proto::Mode::kTorque;
+      cmd.tau = tau;
+      port->write(cmd);
+    } else {
+      cmd.mode = proto::Mode::kHold;
+      port->write(cmd);
+    }
+    const uint64_t t_done = proto::now_ns();
+    const int64_t comp = static_cast<int64_t>(t_done - t_rx);
+    if (comp > static_cast<int64_t>(rc.deadline_fraction * static_cast<double>(TP_ns)))
+      ++rep.deadline_misses;
+    if (trip == Trip::kNone) {
+      wake.add(std::abs(lat));
+      compute.add(comp);
+      if (s.rtt_ns > 0) rtt.add(s.rtt_ns);
+    }
+    // The log record.
+    TrajectoryRow& r = rec.row;
+    r.t = static_cast<double>(s.tick - tick_first) * TP;  // the robot's clock
+    r.q = s.q, r.qd = s.qd, r.tau = cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau;
+    forward_kinematics(nominal, fk, s.q);
+    r.p_tool = fk.T_tool.translation();
+    r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
+    set_force_loop_columns(r, snap);
+    r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
+    r.contact = snap.f_m.z() > params.contact_threshold;
+    r.saturated = (s.status & proto::kFtSaturated) != 0;
+    r.dls = snap.dls;
+    r.tau_saturated = snap.saturated_joints;
+    rec.cycle = k;
+    rec.robot_tick = s.tick;
+    rec.state_seq = s.seq;
+    rec.ft_seq = s.ft_seq;
+    rec.status = s.status;
+    rec.wrench = {s.wrench[0], s.wrench[1], s.wrench[2]};
+    rec.wake_us = static_cast<double>(lat) * 1e-3;
+    rec.compute_us = static_cast<double>(comp) * 1e-3;
+    rec.rtt_us = static_cast<double>(s.rtt_ns) * 1e-3;
+    rec.missed = std::max(0L, missed);
+    rec.trip = static_cast<int>(trip);
+    rec.phase = trip == Trip::kNone ? 0 : unload_left != 0 ? 1 : 2;
+    log.push(rec);
+    last[last_count++ % dump_n] = rec;
+    ++rep.cycles;
+    if (g_leave) g_leave();
+    if (trip != Trip::kNone) {
+      if (unload_left > 0 && --unload_left > 0) continue;
+      break;
+    }
+    if (k >= K) break;
+  }
+  // Stop: the robot holds and disables; never an automatic resume.
+  const bool acked = port->stop(static_cast<uint32_t>(trip));
+  rep.trip = trip;
+  if (trip == Trip::kNone) {
+    rep.completed = true;
+    rep.t_end_s = static_cast<double>(k) * TP;
+  } else if (rep.reason.empty()) {
+    rep.reason = why;
+  }
+  if (!acked && trip != Trip::kLinkLost)
+    rep.reason += (rep.reason.empty() ? "" : "; ") + std::string("STOP not acknowledged");
+  rep.wake_p50_ns = wake.percentile(50), rep.wake_p99_ns = wake.percentile(99);
+  rep.wake_max_ns = wake.max();
+  rep.compute_p50_ns = compute.percentile(50), rep.compute_p99_ns = compute.percentile(99);
+  rep.compute_max_ns = compute.max();
+  rep.rtt_p50_ns = rtt.percentile(50), rep.rtt_p99_ns = rtt.percentile(99);
+  rep.rtt_max_ns = rtt.max();
+  rep.link = port->link_text();
+  if (replay) rep.replay_max_diff = replay->max_diff();
+  log.finish();
+  rep.log_dropped = log.dropped();
+  if (trip != Trip::kNone && !o.log.empty()) {
+    // The last cycles before and during the stop, as evidence next to the log.
+    std::string dump = header + record_header() + "\n";
+    const size_t n = std::min(last_count, dump_n);
+    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
+    rep.fault_dump = o.log + ".fault.csv";
+    write_file_atomic(rep.fault_dump, dump);
+  }
+  return rep;
+}
+
+}  // namespace vsfc

@@ -1,0 +1,282 @@
+// vsfc run against vsfc plant on loopback: the controller is shared (equivalence with simulate),
+// and every fault of the issue stops or degrades the way docs/runner.md says. All in process:
+// the peer runs in a thread, on a port of its own per test. Bounded in time: 1.2 s runs.
+#include "vsfc/run/runner.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <thread>
+
+#include "vsfc/io/case.hpp"
+#include "vsfc/run/peer.hpp"
+
+namespace vsfc {
+namespace {
+
+int next_port() {
+  static int k = 0;
+  return 20000 + (static_cast<int>(::getpid()) * 7 + 100 * k++) % 40000;
+}
+
+Case short_case(double duration = 1.2) {
+  return load_case(
+      VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",
+      {"simulate.duration_s=" + std::to_string(duration), "reference.segment[1].start_s=0.3"});
+}
+
+struct Outcome {
+  RunReport run;
+  PeerReport peer;
+  std::vector<TrajectoryRow> log;
+  std::string log_path;
+};
+
+Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = true) {
+  const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+  PeerOptions po;
+  po.listen = url;
+  po.realtime = realtime;
+  po.faults = faults;
+  po.quiet = true;
+  po.wait_hello_s = 5;
+  Outcome out;
+  std::thread peer([&] { out.peer = run_peer(c, po); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  RunOptions ro;
+  ro.robot = url;
+  ro.rt = "off";
+  ro.quiet = true;
+  out.log_path = "/tmp/vsfc_run_test_" + std::to_string(::getpid()) + "_" +
+                 std::to_string(next_port()) + ".csv";
+  ro.log = out.log_path;
+  out.run = run_robot(c, ro);
+  peer.join();
+  out.log = read_trajectory_csv(out.log_path);
+  return out;
+}
+
+void cleanup(const Outcome& o) {
+  std::filesystem::remove(o.log_path);
+  std::filesystem::remove(o.log_path + ".fault.csv");
+}
+
+// The log holds every cycle from the first up to the stop: consecutive position ticks.
+void expect_complete_log(const Outcome& o) {
+  ASSERT_FALSE(o.log.empty());
+  EXPECT_EQ(static_cast<long>(o.log.size()), o.run.cycles);
+  const double TP = 0.0106 / 6;
+  for (size_t i = 1; i < o.log.size(); ++i)
+    ASSERT_NEAR(o.log[i].t - o.log[i - 1].t, TP, 1e-9) << "row " << i;
+}
+
+TEST(Runner, LoopbackRunReproducesSimulateExactly) {
+  const Case c = short_case();
+  const SimulationResult sim = simulate(c);
+  // Lock-step pacing: the peer integrates each tick with the answer to its state, however late
+  // the host's scheduler lets it arrive (in real time a late answer is a different, physical
+  // run: the previous torque is held; LoopbackRealTimeRun below).
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/false);
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  ASSERT_EQ(o.log.size(), sim.rows.size());
+  // Same plant code, same controller object type and inputs, doubles carried bit for bit by the
+  // protocol and the log: the trajectories agree to the last bit; 1e-12 allows nothing physical.
+  double worst = 0;
+  for (size_t i = 0; i < sim.rows.size(); ++i) {
+    const auto& a = sim.rows[i];
+    const auto& b = o.log[i];
+    worst =
+        std::max({worst, (a.q - b.q).cwiseAbs().maxCoeff(), (a.qd - b.qd).cwiseAbs().maxCoeff(),
+                  (a.tau - b.tau).cwiseAbs().maxCoeff(),
+                  (a.f_meas - b.f_meas).cwiseAbs().maxCoeff(), (a.h - b.h).cwiseAbs().maxCoeff()});
+    if (worst > 1e-12) {
+      ADD_FAILURE() << "first difference at row " << i << " t = " << a.t << ": tau "
+                    << (a.tau - b.tau).cwiseAbs().maxCoeff() << " q "
+                    << (a.q - b.q).cwiseAbs().maxCoeff() << " f_meas "
+                    << (a.f_meas - b.f_meas).cwiseAbs().maxCoeff();
+      break;
+    }
+  }
+  EXPECT_LE(worst, 1e-12);
+  EXPECT_FALSE(o.peer.watchdog);
+  cleanup(o);
+}
+
+TEST(Runner, LoopbackRealTimeRunCompletesAndMatchesWhileNoCommandIsLate) {
+  const Case c = short_case();
+  const SimulationResult sim = simulate(c);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/true);
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  ASSERT_EQ(o.log.size(), sim.rows.size());
+  if (o.peer.late_commands == 0) {
+    for (size_t i = 0; i < sim.rows.size(); ++i) ASSERT_EQ(o.log[i].tau, sim.rows[i].tau) << i;
+  } else {
+    // A late answer holds the previous torque for one tick: a small, bounded difference.
+    const auto& a = sim.rows.back();
+    const auto& b = o.log.back();
+    EXPECT_NEAR(a.f_meas.z(), b.f_meas.z(), 0.1) << o.peer.late_commands << " late commands";
+  }
+  cleanup(o);
+}
+
+TEST(Runner, SimBackendIsTheSamePlant) {
+  const Case c = short_case();
+  const SimulationResult sim = simulate(c);
+  RunOptions ro;
+  ro.robot = "sim:max";
+  ro.rt = "off";
+  ro.log = "/tmp/vsfc_run_sim_" + std::to_string(::getpid()) + ".csv";
+  const RunReport r = run_robot(c, ro);
+  EXPECT_TRUE(r.completed) << r.reason;
+  const auto log = read_trajectory_csv(ro.log);
+  ASSERT_EQ(log.size(), sim.rows.size());
+  for (size_t i = 0; i < log.size(); ++i) ASSERT_EQ(log[i].tau, sim.rows[i].tau) << i;
+  // Replaying the recording through the controller gives the logged commands.
+  RunOptions rp;
+  rp.robot = "replay:" + ro.log;
+  rp.rt = "off";
+  const RunReport rr = run_robot(c, rp);
+  EXPECT_EQ(rr.trip, Trip::kNone) << rr.reason;
+  EXPECT_LE(rr.replay_max_diff, 1e-9);
+  std::filesystem::remove(ro.log);
+}
+
+TEST(Runner, PeerThatStopsAnsweringIsDetectedWithinThreeTicks) {
+  PeerFaults f;
+  f.stop_at_s = 0.5;
+  const Outcome o = run_against_peer(short_case(), f);
+  EXPECT_EQ(o.run.trip, Trip::kLinkLost) << o.run.reason;
+  EXPECT_NE(o.run.reason.find("no STATE for 3 ticks"), std::string::npos) << o.run.reason;
+  // The last state was the one before 0.5 s; the runner gives up 3 ticks (5.3 ms) later.
+  ASSERT_FALSE(o.log.empty());
+  EXPECT_NEAR(o.log.back().t, 0.5, 2 * 0.0106 / 6);
+  expect_complete_log(o);
+  cleanup(o);
+}
+
+TEST(Runner, FivePercentLossIsCountedAndTheRunStaysWithinItsLimits) {
+  PeerFaults f;
+  f.loss = 0.05;
+  f.seed = 3;
+  const Case c = short_case();
+  const Outcome o = run_against_peer(c, f);
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  EXPECT_GT(o.run.missed_slots, 0);  // lost states show up as skipped robot ticks
+  EXPECT_NE(o.run.link.find("lost"), std::string::npos);
+  double fmax = 0;
+  for (const auto& r : o.log) fmax = std::max(fmax, r.f_meas.cwiseAbs().maxCoeff());
+  EXPECT_LT(fmax, c.run.force_limit_N);
+  EXPECT_FALSE(o.peer.watchdog);
+  cleanup(o);
+}
+
+TEST(Runner, BurstLongerThanTheWatchdogStopsBothSides) {
+  PeerFaults f;
+  f.burst_at_s = 0.4;
+  f.burst_ticks = 30;  // > command_valid_ticks (10) and > state_timeout_ticks (3)
+  const Outcome o = run_against_peer(short_case(), f);
+  EXPECT_EQ(o.run.trip, Trip::kLinkLost) << o.run.reason;
+  EXPECT_TRUE(o.peer.watchdog) << o.peer.end;
+  EXPECT_NE(o.peer.end.find("watchdog"), std::string::npos);
+  expect_complete_log(o);
+  cleanup(o);
+}
+
+TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
+  PeerFaults f;
+  f.corrupt = 0.05, f.wrong_session = 0.05, f.garbage = 0.05, f.duplicate = 0.05;
+  f.seed = 5;
+  const Outcome o = run_against_peer(short_case(), f);
+  // A corrupted state is a lost state: the run goes on.
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  for (const char* what : {" CRC failures", " malformed", " wrong session", " duplicates"}) {
+    const size_t at = o.run.link.find(what);
+    ASSERT_NE(at, std::string::npos) << o.run.link;
+    const size_t start = o.run.link.rfind(", ", at);
+    EXPECT_NE(o.run.link.substr(start + 2, at - start - 2), "0") << what << ": " << o.run.link;
+  }
+  cleanup(o);
+}
+
+TEST(Runner, ForceSpikeTripsWithinOneCycle) {
+  PeerFaults f;
+  f.spike_at_s = 0.6;
+  f.spike_N = 100;
+  const Case c = short_case();
+  const Outcome o = run_against_peer(c, f);
+  EXPECT_EQ(o.run.trip, Trip::kForceLimit) << o.run.reason;
+  // The cycle that first sees the spike is the cycle that trips: the log marks it.
+  size_t first = o.log.size();
+  for (size_t i = 0; i < o.log.size() && first == o.log.size(); ++i)
+    if (o.log[i].f_meas.cwiseAbs().maxCoeff() > c.run.force_limit_N) first = i;
+  ASSERT_LT(first, o.log.size());
+  EXPECT_NEAR(o.run.t_end_s, o.log[first].t, 1e-9);
+  EXPECT_TRUE(std::filesystem::exists(o.log_path + ".fault.csv"));
+  // The stop sequence unloads: the desired force ramps to zero before the robot is stopped.
+  EXPECT_NEAR(o.log.back().f_d.z(), 0.0, 0.1);
+  expect_complete_log(o);
+  cleanup(o);
+}
+
+TEST(Runner, NanFrozenAndSaturatedSensorsTrip) {
+  const std::vector<std::pair<Trip, PeerFaults>> faults = [] {
+    PeerFaults nan, frozen, sat;
+    nan.nan_at_s = 0.5;
+    frozen.freeze_sensor_at_s = 0.5;
+    sat.saturate_at_s = 0.5;
+    return std::vector<std::pair<Trip, PeerFaults>>{
+        {Trip::kNonFinite, nan}, {Trip::kStaleSensor, frozen}, {Trip::kSensorSaturated, sat}};
+  }();
+  for (const auto& [want, f] : faults) {
+    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false);
+    EXPECT_EQ(o.run.trip, want) << trip_name(want) << ": " << o.run.reason;
+    EXPECT_NEAR(o.run.t_end_s, 0.5, 4 * 0.0106);  // the stale check waits 3 force periods
+    expect_complete_log(o);
+    cleanup(o);
+  }
+}
+
+TEST(Runner, LossOfContactTripsTheWorkspaceBox) {
+  PeerFaults f;
+  f.lose_contact_at_s = 0.4;
+  // With the surface gone the force loop drives the tool on at K_i u0 (an admittance: 0.16 mm/s
+  // here) until the workspace box, 0.1 mm deep along the normal, stops it.
+  const Case c = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",
+                           {"simulate.duration_s=3", "reference.segment[1].start_s=0.3",
+                            "controller.integrator_gain_m_per_N_s=[1.6e-4, 1.6e-4, 1.6e-4]",
+                            "run.workspace_half_size_m=[0.05, 0.05, 1e-4]"});
+  const Outcome o = run_against_peer(c, f, /*realtime=*/false);
+  EXPECT_EQ(o.run.trip, Trip::kWorkspace) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_GT(o.run.t_end_s, 0.4);
+  expect_complete_log(o);
+  cleanup(o);
+}
+
+TEST(Runner, ConfigurationMismatchIsRefused) {
+  const Case c = short_case();
+  const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+  PeerOptions po;
+  po.listen = url;
+  po.quiet = true;
+  po.wait_hello_s = 1;
+  // The peer's arm has other torque limits: its configuration hash differs.
+  const Case other = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",
+                               {"robot.tau_max_N_m=[90, 90, 90, 10, 10, 10]"});
+  std::thread peer([&] { run_peer(other, po); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  RunOptions ro;
+  ro.robot = url;
+  ro.rt = "off";
+  try {
+    run_robot(c, ro);
+    ADD_FAILURE() << "no error";
+  } catch (const RuntimeFailure& e) {
+    EXPECT_NE(std::string(e.what()).find("refused the configuration"), std::string::npos);
+  }
+  peer.join();
+}
+
+}  // namespace
+}  // namespace vsfc
