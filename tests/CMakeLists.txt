@@ -2,13 +2,16 @@ find_package(GTest REQUIRED)
 find_package(orocos_kdl REQUIRED)  # test-only oracle
 include(GoogleTest)
 
-function(vsfc_test name)
+function(vsfc_test_target name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE vsfc_core GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_options(${name} PRIVATE ${VSFC_WARNINGS})
   target_compile_definitions(${name} PRIVATE
     VSFC_SOURCE_DIR="${PROJECT_SOURCE_DIR}" VSFC_BIN="$<TARGET_FILE:vsfc>")
+endfunction()
+function(vsfc_test name)
+  vsfc_test_target(${name} ${ARGN})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -34,5 +37,7 @@ vsfc_test(test_no_alloc dynamics/no_alloc_test.cpp sim/no_alloc_sim_test.cpp run
 target_link_libraries(test_no_alloc PRIVATE Threads::Threads)
 vsfc_test(test_optimize optimize/optimize_test.cpp)
 vsfc_test(test_protocol run/protocol_test.cpp fuzz/packet_fuzz.cpp)
-vsfc_test(test_runner run/runner_test.cpp)
+vsfc_test_target(test_runner run/runner_test.cpp)
 target_link_libraries(test_runner PRIVATE Threads::Threads)
+# Loopback runs measure wall time (state timeouts): alone, not next to a busy test.
+gtest_discover_tests(test_runner DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)

@@ -1,6 +1,9 @@
 // vsfc run against vsfc plant on loopback: the controller is shared (equivalence with simulate),
 // and every fault of the issue stops or degrades the way docs/runner.md says. All in process:
-// the peer runs in a thread, on a port of its own per test. Bounded in time: 1.2 s runs.
+// the peer runs in a thread, on a port of its own per test. Bounded in time: 1.2 s runs. The
+// peer runs lock-step (it integrates each tick with the answer to its state) unless a test asks
+// for real time: the faults are defined in ticks, and a loaded CI machine must not turn a late
+// answer into a different run.
 #include "vsfc/run/runner.hpp"
 
 #include <gtest/gtest.h>
@@ -34,7 +37,7 @@ struct Outcome {
   std::string log_path;
 };
 
-Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = true) {
+Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = false) {
   const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
   PeerOptions po;
   po.listen = url;
@@ -161,7 +164,8 @@ TEST(Runner, FivePercentLossIsCountedAndTheRunStaysWithinItsLimits) {
   f.loss = 0.05;
   f.seed = 3;
   const Case c = short_case();
-  const Outcome o = run_against_peer(c, f);
+  // Real time: a lost state is a tick the host never sees; the peer's next state comes on time.
+  const Outcome o = run_against_peer(c, f, /*realtime=*/true);
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   EXPECT_GT(o.run.missed_slots, 0);  // lost states show up as skipped robot ticks
   EXPECT_NE(o.run.link.find("lost"), std::string::npos);
@@ -188,7 +192,7 @@ TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
   PeerFaults f;
   f.corrupt = 0.05, f.wrong_session = 0.05, f.garbage = 0.05, f.duplicate = 0.05;
   f.seed = 5;
-  const Outcome o = run_against_peer(short_case(), f);
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/true);
   // A corrupted state is a lost state: the run goes on.
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   for (const char* what : {" CRC failures", " malformed", " wrong session", " duplicates"}) {
