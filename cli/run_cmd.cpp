@@ -104,9 +104,9 @@ int run_plant(PlantCli& p) {
   const PeerReport r = run_peer(c, p.o);
   fmt::print(
       "vsfc plant: {}; {} ticks ({} of the plant); wake latency p50 {}, p99 {}, max {}; {} "
-      "late commands, {} missed slots\n  link: {}\n",
+      "late commands, {} missed slots\n  real time: {}\n  link: {}\n",
       r.end, r.ticks, r.plant_ticks, us(r.wake_p50_ns), us(r.wake_p99_ns), us(r.wake_max_ns),
-      r.late_commands, r.missed_slots, r.link);
+      r.late_commands, r.missed_slots, r.rt_obtained, r.link);
   if (r.end == "no HELLO arrived") return kExitRuntime;
   return r.watchdog ? kExitRuntime : kExitOk;
 }
@@ -177,6 +177,7 @@ void setup_run(CLI::App& app, Runner& run) {
   pl->add_option("--listen", p->o.listen, "udp://HOST:PORT (default udp://127.0.0.1:47000)");
   pl->add_option("--pace", p->pace, "realtime (its own clock at T_P) | max (as fast as answered)");
   pl->add_option("--wait-hello", p->o.wait_hello_s, "s to wait for a host (30)");
+  pl->add_option("--rt", p->o.rt, "enforce | warn | off: SCHED_FIFO and locked memory (off)");
   pl->add_option("--max-time", p->o.max_s, "plant s before it stops (simulate.duration_s + 10)");
   PeerFaults& f = p->o.faults;
   pl->add_option("--loss", f.loss, "probability of losing each STATE and COMMAND");

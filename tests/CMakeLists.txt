@@ -29,7 +29,9 @@ find_package(Threads REQUIRED)
 target_link_libraries(test_sim PRIVATE nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
 vsfc_test(test_verify verify/verify_test.cpp)
 target_link_libraries(test_verify PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
-vsfc_test(test_cli cli/cli_test.cpp)
+vsfc_test_target(test_cli cli/cli_test.cpp)
+# Some CLI tests run a loopback robot in real time: run them alone.
+gtest_discover_tests(test_cli DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)
 add_dependencies(test_cli vsfc)
 # Counts every heap allocation (malloc interposed), so it runs as its own executable.
 vsfc_test(test_no_alloc dynamics/no_alloc_test.cpp sim/no_alloc_sim_test.cpp run/no_alloc_run_test.cpp

@@ -432,7 +432,10 @@ class Peer {
 
 PeerReport run_peer(const Case& c, const PeerOptions& o) {
   Peer p(c, o);
-  return p.run();
+  const std::string rt = apply_realtime(o.rt, static_cast<int>(c.run.rt_priority));
+  PeerReport r = p.run();
+  r.rt_obtained = rt;
+  return r;
 }
 
 }  // namespace vsfc

@@ -564,7 +564,9 @@ class LogWriter {
   std::thread thread_;
 };
 
-std::string apply_rt(const std::string& mode, int prio) {
+}  // namespace
+
+std::string apply_realtime(const std::string& mode, int prio) {
   if (mode == "off") return "off: normal scheduling, memory not locked";
   std::vector<std::string> failed, ok;
   if (::mlockall(MCL_CURRENT | MCL_FUTURE) == 0)
@@ -592,6 +594,8 @@ std::string apply_rt(const std::string& mode, int prio) {
         fmt::join(failed, ", ")));
   return text;
 }
+
+namespace {
 
 /// Joint-space and task-space limits from the case and the arm.
 struct Limits {
@@ -641,7 +645,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       c.file.empty() ? "(embedded)" : c.file, port->name(), duration, TP, case_config_hash(c));
   LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 17)));
   // The real-time settings apply to this thread only: the log writer already runs.
-  rep.rt_obtained = apply_rt(o.rt, static_cast<int>(rc.rt_priority));
+  rep.rt_obtained = apply_realtime(o.rt, static_cast<int>(rc.rt_priority));
   g_stop_requested = false;
   auto old_int = std::signal(SIGINT, on_signal);
   auto old_term = std::signal(SIGTERM, on_signal);
@@ -771,6 +775,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       if (g_leave) g_leave();
       if (replay) break;  // the end of the recording
       trip = Trip::kLinkLost;
+      rep.t_end_s = static_cast<double>(prev_tick - tick_first) * TP;
       why = fmt::format("no STATE for {} ticks ({:.1f} ms) after robot tick {}",
                         rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, prev_tick);
       break;

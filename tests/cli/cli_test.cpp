@@ -3,8 +3,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -275,6 +277,56 @@ TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
 TEST(Cli, TheShippedTunedCasePassesItsChecks) {
   const Result r = run(std::string("check ") + VSFC_SOURCE_DIR + "/cases/tuned-sign.toml");
   EXPECT_EQ(r.status, 0) << r.out;
+}
+
+// The acceptance sequence of the runner: vsfc plant in the background, vsfc run against it, vsfc
+// analyze on the log; then a peer killed mid-run.
+TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
+  const std::string port = std::to_string(41000 + ::getpid() % 9000);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string sets = " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3";
+  const std::string log = "/tmp/vsfc_cli_run_" + port + ".csv";
+  const std::string peer_out = "/tmp/vsfc_cli_peer_" + port + ".txt";
+  std::system((std::string(VSFC_BIN) + " plant " + fig4 + sets +
+               " --listen udp://127.0.0.1:" + port + " --wait-hello 10 > " + peer_out + " 2>&1 &")
+                  .c_str());
+  ::usleep(200000);
+  const Result r = run("run " + fig4 + sets + " --robot udp://127.0.0.1:" + port + " --log " + log +
+                       " --rt off");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("completed"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("wake latency p50"), std::string::npos);
+  const Result a = run("analyze " + log + sets);
+  EXPECT_EQ(a.status, 0) << a.out;
+  EXPECT_NE(a.out.find("settling time"), std::string::npos) << a.out;
+  EXPECT_NE(a.out.find("condition 4 (Sarpturk, sampled): holds"), std::string::npos) << a.out;
+  ::usleep(800000);  // the peer holds, disables and reports
+  EXPECT_NE(slurp(peer_out).find("stopped by the host"), std::string::npos) << slurp(peer_out);
+  std::filesystem::remove(log);
+  std::filesystem::remove(peer_out);
+}
+
+TEST(Cli, KilledPeerStopsTheRunWithinThreeTicks) {
+  const std::string port = std::to_string(51000 + ::getpid() % 9000);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string log = "/tmp/vsfc_cli_kill_" + port + ".csv";
+  const std::string pidfile = "/tmp/vsfc_cli_kill_" + port + ".pid";
+  std::system((std::string(VSFC_BIN) + " plant " + fig4 + " --listen udp://127.0.0.1:" + port +
+               " -q > /dev/null 2>&1 & echo $! > " + pidfile)
+                  .c_str());
+  ::usleep(200000);
+  // Kill the peer 0.8 s into the run.
+  std::system(("(sleep 0.8; kill -9 $(cat " + pidfile + ")) &").c_str());
+  const Result r =
+      run("run " + fig4 + " --robot udp://127.0.0.1:" + port + " --log " + log + " --rt off");
+  EXPECT_EQ(r.status, 3) << r.out;  // link lost
+  EXPECT_NE(r.out.find("link_lost"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("no STATE for 3 ticks"), std::string::npos) << r.out;
+  // The log is complete up to the fault and the last cycles are dumped next to it.
+  const std::string text = slurp(log);
+  EXPECT_GT(std::count(text.begin(), text.end(), '\n'), 300);
+  EXPECT_TRUE(std::filesystem::exists(log + ".fault.csv"));
+  for (const std::string& f : {log, log + ".fault.csv", pidfile}) std::filesystem::remove(f);
 }
 
 }  // namespace

@@ -36,6 +36,7 @@ struct PeerOptions {
   double max_s = 0;          ///< stop after this plant time (s); 0: simulate.duration_s + 10 s
   PeerFaults faults;
   bool quiet = false;
+  std::string rt = "off";  ///< enforce | warn | off, as vsfc run --rt
 };
 
 struct PeerReport {
@@ -44,8 +45,9 @@ struct PeerReport {
   long ticks = 0, plant_ticks = 0;
   std::string link;  ///< LinkCounters::text()
   int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;
-  long late_commands = 0;  ///< commands that missed the tick they answer
-  long missed_slots = 0;   ///< periods skipped because the peer itself was late
+  long late_commands = 0;   ///< commands that missed the tick they answer
+  long missed_slots = 0;    ///< periods skipped because the peer itself was late
+  std::string rt_obtained;  ///< what --rt could do
 };
 
 /// Serves one session; returns when the host has stopped it, its watchdog has disabled the arm,

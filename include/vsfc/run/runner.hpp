@@ -111,6 +111,11 @@ struct RunReport {
 /// 3; bad input throws InputError.
 RunReport run_robot(const Case& c, const RunOptions& o);
 
+/// --rt: enforce | warn | off. Locks memory (mlockall) and puts the calling thread under
+/// SCHED_FIFO at prio; returns what was obtained in words. enforce throws RuntimeFailure with the
+/// remedy when the system refuses.
+std::string apply_realtime(const std::string& mode, int prio);
+
 /// Test hooks called at the start and the end of every loop cycle (the allocation test arms its
 /// counter between them). Null: none.
 void set_run_cycle_hooks(void (*enter)(), void (*leave)());
