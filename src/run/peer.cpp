@@ -23,12 +23,6 @@ namespace {
 using proto::Packet;
 using proto::Type;
 
-void sleep_until(uint64_t t_ns) {
-  timespec ts{static_cast<time_t>(t_ns / 1000000000ull), static_cast<long>(t_ns % 1000000000ull)};
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-  }
-}
-
 enum class Phase { kWaitHello, kMonitoring, kEnabled, kHolding, kDisabled };
 
 class Peer {
@@ -76,7 +70,7 @@ class Peer {
           rep_.missed_slots += static_cast<long>(missed);
           next += missed * TP_ns_;
         }
-        sleep_until(next);
+        proto::sleep_until(next);
         wake_.add(static_cast<int64_t>(proto::now_ns() - next));
       }
       const uint64_t tick_start = o_.realtime ? next : proto::now_ns();
@@ -125,15 +119,7 @@ class Peer {
     return rep_;
   }
 
-  void send(Packet& p) {
-    p.h.session = session_;
-    p.h.seq = ++tx_seq_;
-    p.h.send_time_ns = proto::now_ns();
-    uint8_t buf[proto::kMaxPacket];
-    const size_t n = proto::encode(p, buf);
-    sock_.send(buf, n);
-    ++rx_.sent;
-  }
+  void send(Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
 
   // Reads every pending packet (waiting up to timeout_ns for the first).
   void receive(int64_t timeout_ns) {
@@ -287,8 +273,8 @@ class Peer {
       return;
     }
     if (faults && (f_.delay_us > 0 || f_.jitter_us > 0))
-      sleep_until(proto::now_ns() +
-                  static_cast<uint64_t>(1e3 * (f_.delay_us + f_.jitter_us * uni_(rng_))));
+      proto::sleep_until(proto::now_ns() +
+                         static_cast<uint64_t>(1e3 * (f_.delay_us + f_.jitter_us * uni_(rng_))));
     p.h.session = session_;
     p.h.seq = ++tx_seq_;
     p.h.send_time_ns = proto::now_ns();

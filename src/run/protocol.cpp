@@ -288,6 +288,22 @@ uint64_t now_ns() {
   return static_cast<uint64_t>(ts.tv_sec) * 1000000000ull + static_cast<uint64_t>(ts.tv_nsec);
 }
 
+void sleep_until(uint64_t t_ns) {
+  timespec ts{static_cast<time_t>(t_ns / 1000000000ull), static_cast<long>(t_ns % 1000000000ull)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+void UdpSocket::send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c) {
+  p.h.session = session;
+  p.h.seq = ++seq;
+  p.h.send_time_ns = now_ns();
+  uint8_t buf[kMaxPacket];
+  const size_t n = encode(p, buf);
+  send(buf, n);
+  ++c.sent;
+}
+
 void parse_udp_url(const std::string& url, std::string& host, int& port) {
   const std::string pre = "udp://";
   const size_t colon = url.rfind(':');

@@ -76,12 +76,6 @@ const char* trip_name(Trip t) {
 
 namespace {
 
-void sleep_until_ns(uint64_t t_ns) {
-  timespec ts{static_cast<time_t>(t_ns / 1000000000ull), static_cast<long>(t_ns % 1000000000ull)};
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-  }
-}
-
 // ---------------------------------------------------------------------------------------------
 // Ports
 
@@ -241,15 +235,7 @@ class UdpPort : public RobotPort {
   std::string name() const override { return url_; }
 
  private:
-  void send(proto::Packet& p) {
-    p.h.session = session_;
-    p.h.seq = ++tx_seq_;
-    p.h.send_time_ns = proto::now_ns();
-    uint8_t buf[proto::kMaxPacket];
-    const size_t n = proto::encode(p, buf);
-    sock_.send(buf, n);
-    ++rx_.sent;
-  }
+  void send(proto::Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
   bool parse(const uint8_t* buf, size_t n, proto::Packet& p, bool any_session = false) {
     const proto::ParseError e = proto::decode(buf, n, p);
     if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
@@ -767,7 +753,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
         rep.missed_slots += static_cast<long>(m);
         next += m * TP_ns;
       }
-      sleep_until_ns(next);
+      proto::sleep_until(next);
     }
     const uint64_t sched = next;
     next += TP_ns;

@@ -144,6 +144,8 @@ uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const
 
 /// CLOCK_MONOTONIC now, ns.
 uint64_t now_ns();
+/// Sleeps until the CLOCK_MONOTONIC time t_ns (absolute: a schedule built on it does not drift).
+void sleep_until(uint64_t t_ns);
 
 /// host:port of udp://HOST:PORT; throws InputError naming the text.
 void parse_udp_url(const std::string& url, std::string& host, int& port);
@@ -163,6 +165,9 @@ class UdpSocket {
   /// Waits up to timeout_ns (0: poll) for one datagram; returns its size, or -1.
   long receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender = false);
   bool has_peer() const { return peer_set_; }
+  /// Stamps p with the session, the next sequence number (++seq) and the time, encodes it and
+  /// sends it; counts it in c.sent.
+  void send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c);
 
  private:
   int fd_ = -1;
