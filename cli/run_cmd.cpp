@@ -62,6 +62,7 @@ int run_run(RunCli& r) {
       rep.cycles, us(rep.wake_p50_ns), us(rep.wake_p99_ns), us(rep.wake_max_ns),
       us(rep.compute_p50_ns), us(rep.compute_p99_ns), us(rep.compute_max_ns), us(rep.rtt_p50_ns),
       us(rep.rtt_p99_ns), us(rep.rtt_max_ns));
+  if (!rep.wake_histogram.empty()) fmt::print("  wake latency histogram: {}\n", rep.wake_histogram);
   fmt::print("  deadline misses {}, missed robot ticks {}, log rows dropped {}\n",
              rep.deadline_misses, rep.missed_slots, rep.log_dropped);
   if (!rep.link.empty()) fmt::print("  link: {}\n", rep.link);

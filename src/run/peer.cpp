@@ -196,6 +196,7 @@ class Peer {
         break;
       case Type::kStop: {
         if (phase_ == Phase::kEnabled) enter_hold(false);
+        if (phase_ == Phase::kMonitoring) phase_ = Phase::kDisabled;  // never enabled: done
         if (end_reason_.empty()) end_reason_ = "stopped by the host";
         Packet a;
         a.h.type = Type::kStopAck;

@@ -882,7 +882,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       rep.t_end_s = static_cast<double>(k) * TP;
       if (!sensor_fault && unload_ticks > 0) {
         controller.begin_unload(rc.unload_s);
-        unload_left = unload_ticks + 1;  // the last cycle commands zero force
+        unload_left = unload_ticks + 3;  // the last cycles command zero force
       } else {
         unload_left = 0;
       }
@@ -965,6 +965,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     rep.reason += (rep.reason.empty() ? "" : "; ") + std::string("STOP not acknowledged");
   rep.wake_p50_ns = wake.percentile(50), rep.wake_p99_ns = wake.percentile(99);
   rep.wake_max_ns = wake.max();
+  rep.wake_histogram = wake.histogram();
   rep.compute_p50_ns = compute.percentile(50), rep.compute_p99_ns = compute.percentile(99);
   rep.compute_max_ns = compute.max();
   rep.rtt_p50_ns = rtt.percentile(50), rep.rtt_p99_ns = rtt.percentile(99);

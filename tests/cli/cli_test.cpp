@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -327,6 +328,47 @@ TEST(Cli, KilledPeerStopsTheRunWithinThreeTicks) {
   EXPECT_GT(std::count(text.begin(), text.end(), '\n'), 300);
   EXPECT_TRUE(std::filesystem::exists(log + ".fault.csv"));
   for (const std::string& f : {log, log + ".fault.csv", pidfile}) std::filesystem::remove(f);
+}
+
+TEST(Cli, CtrlCTakesTheStopSequenceAndDryRunNeverEnables) {
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string log = "/tmp/vsfc_cli_int_" + std::to_string(::getpid()) + ".csv";
+  const Result r =
+      run("--version > /dev/null; timeout --preserve-status -s INT 0.8 " + std::string(VSFC_BIN) +
+          " run " + fig4 + " --robot sim --rt off --log " + log);
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("operator_stop"), std::string::npos) << r.out;
+  // The log has the unloading cycles (phase 1, trip 12 = operator_stop), and the last one
+  // commands zero force.
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find(",1,12\n"), std::string::npos);
+  std::istringstream in(text);
+  std::string line, header, last;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] != '#') (header.empty() ? header : last) = line;
+  auto split = [](const std::string& l) {
+    std::vector<std::string> f;
+    std::istringstream ls(l);
+    for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+    return f;
+  };
+  const std::vector<std::string> names = split(header), values = split(last);
+  const size_t col =
+      static_cast<size_t>(std::find(names.begin(), names.end(), "f_d_z_N") - names.begin());
+  ASSERT_LT(col, values.size());
+  EXPECT_EQ(std::stod(values[col]), 0.0) << last;
+  std::filesystem::remove(log);
+  std::filesystem::remove(log + ".fault.csv");
+
+  const std::string port = std::to_string(45000 + ::getpid() % 5000);
+  std::system((std::string(VSFC_BIN) + " plant " + fig4 + " -q --listen udp://127.0.0.1:" + port +
+               " --wait-hello 5 > /dev/null 2>&1 &")
+                  .c_str());
+  ::usleep(200000);
+  const Result d = run("run " + fig4 + " --robot udp://127.0.0.1:" + port + " --dry-run --rt off");
+  EXPECT_EQ(d.status, 0) << d.out;
+  EXPECT_NE(d.out.find("dry run"), std::string::npos) << d.out;
+  EXPECT_NE(d.out.find("never enabled"), std::string::npos) << d.out;
 }
 
 }  // namespace

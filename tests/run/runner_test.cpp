@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <thread>
 
@@ -256,6 +257,33 @@ TEST(Runner, LossOfContactTripsTheWorkspaceBox) {
   EXPECT_GT(o.run.t_end_s, 0.4);
   expect_complete_log(o);
   cleanup(o);
+}
+
+TEST(Runner, BiasIsCalibratedStillAndOutOfContactOrRefused) {
+  const std::vector<std::string> sets = {"simulate.start=approach", "simulate.duration_s=0.4",
+                                         "measurement.bias_N=[0.3, -0.2, 0.5]",
+                                         "measurement.noise_std_N=0.01"};
+  RunOptions ro;
+  ro.robot = "sim:max";
+  ro.rt = "off";
+  const RunReport r = run_robot(load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", sets), ro);
+  EXPECT_TRUE(r.completed) << r.reason;
+  double b[3] = {0, 0, 0};
+  ASSERT_EQ(std::sscanf(r.calibration.c_str(), "bias [%lf, %lf, %lf]", &b[0], &b[1], &b[2]), 3)
+      << r.calibration;
+  // 47 samples of 0.01 N noise over 0.5 s: the mean is within 5 sigma = 0.0073 N. The bias is in
+  // the sensor frame (tool z down): the task frame sees it rotated; compare magnitudes per axis.
+  const double want[3] = {0.3, -0.2, 0.5};
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(std::abs(b[i]), std::abs(want[i]), 0.0073) << i;
+  // A vibrating sensor (0.5 N noise) is refused before anything moves.
+  std::vector<std::string> noisy = sets;
+  noisy.back() = "measurement.noise_std_N=0.5";
+  try {
+    run_robot(load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", noisy), ro);
+    ADD_FAILURE() << "no error";
+  } catch (const RuntimeFailure& e) {
+    EXPECT_NE(std::string(e.what()).find("calibration refused"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Runner, ConfigurationMismatchIsRefused) {

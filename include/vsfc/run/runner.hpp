@@ -100,8 +100,9 @@ struct RunReport {
   int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;
   int64_t compute_p50_ns = 0, compute_p99_ns = 0, compute_max_ns = 0;
   int64_t rtt_p50_ns = 0, rtt_p99_ns = 0, rtt_max_ns = 0;
-  std::string rt_obtained;  ///< what --rt could do here
-  std::string calibration;  ///< what the preflight calibration did
+  std::string wake_histogram;  ///< LatencyStats::histogram() of the wake latency
+  std::string rt_obtained;     ///< what --rt could do here
+  std::string calibration;     ///< what the preflight calibration did
   std::string link;
   std::string fault_dump;  ///< path of LOG.fault.csv when written
   double replay_max_diff = 0;
