@@ -285,7 +285,10 @@ TEST(Cli, TheShippedTunedCasePassesItsChecks) {
 TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
   const std::string port = std::to_string(41000 + ::getpid() % 9000);
   const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
-  const std::string sets = " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3";
+  // A 10-tick state timeout: a stall of a loaded CI machine is not a lost link here.
+  const std::string sets =
+      " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3"
+      " --set run.state_timeout_ticks=10";
   const std::string log = "/tmp/vsfc_cli_run_" + port + ".csv";
   const std::string peer_out = "/tmp/vsfc_cli_peer_" + port + ".txt";
   std::system((std::string(VSFC_BIN) + " plant " + fig4 + sets +

@@ -31,6 +31,15 @@ Case short_case(double duration = 1.2) {
       {"simulate.duration_s=" + std::to_string(duration), "reference.segment[1].start_s=0.3"});
 }
 
+// For the real-time runs that must complete: a state timeout of 10 ticks (17.7 ms), so that a
+// scheduler stall of a loaded CI machine is not taken for a lost link (the 3-tick default is
+// what the link-loss tests check).
+Case tolerant_case() {
+  Case c = short_case();
+  c.run.state_timeout_ticks = 10;
+  return c;
+}
+
 struct Outcome {
   RunReport run;
   PeerReport peer;
@@ -109,7 +118,7 @@ TEST(Runner, LoopbackRunReproducesSimulateExactly) {
 }
 
 TEST(Runner, LoopbackRealTimeRunCompletesAndMatchesWhileNoCommandIsLate) {
-  const Case c = short_case();
+  const Case c = tolerant_case();
   const SimulationResult sim = simulate(c);
   const Outcome o = run_against_peer(c, {}, /*realtime=*/true);
   EXPECT_TRUE(o.run.completed) << o.run.reason;
@@ -164,7 +173,7 @@ TEST(Runner, FivePercentLossIsCountedAndTheRunStaysWithinItsLimits) {
   PeerFaults f;
   f.loss = 0.05;
   f.seed = 3;
-  const Case c = short_case();
+  const Case c = tolerant_case();
   // Real time: a lost state is a tick the host never sees; the peer's next state comes on time.
   const Outcome o = run_against_peer(c, f, /*realtime=*/true);
   EXPECT_TRUE(o.run.completed) << o.run.reason;
@@ -193,7 +202,7 @@ TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
   PeerFaults f;
   f.corrupt = 0.05, f.wrong_session = 0.05, f.garbage = 0.05, f.duplicate = 0.05;
   f.seed = 5;
-  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/true);
+  const Outcome o = run_against_peer(tolerant_case(), f, /*realtime=*/true);
   // A corrupted state is a lost state: the run goes on.
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   for (const char* what : {" CRC failures", " malformed", " wrong session", " duplicates"}) {
