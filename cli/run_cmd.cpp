@@ -10,6 +10,7 @@
 #include "vsfc/io/errors.hpp"
 #include "vsfc/run/peer.hpp"
 #include "vsfc/run/runner.hpp"
+#include "vsfc/sim/plot.hpp"
 #include "vsfc/verify/verify.hpp"
 
 namespace vsfc::cli {
@@ -113,7 +114,7 @@ int run_plant(PlantCli& p) {
 }
 
 struct AnalyzeCli {
-  std::string log, file;
+  std::string log, file, plot;
   std::vector<std::string> sets;
 };
 
@@ -130,7 +131,9 @@ int run_analyze(const AnalyzeCli& a) {
     }
   }
   const Case c = load(file, a.sets);
-  const SampleResult r = analyze_trajectory(c, read_trajectory_csv(a.log));
+  SimulationResult traj;
+  traj.rows = read_trajectory_csv(a.log);
+  const SampleResult r = analyze_trajectory(c, traj.rows);
   const Summary& m = r.metrics;
   fmt::print("vsfc analyze: {} against {}\n", a.log,
              file.empty() ? "(embedded paper Fig. 4 case)" : file);
@@ -149,6 +152,10 @@ int run_analyze(const AnalyzeCli& a) {
   fmt::print(
       "  conditions 1-3: not evaluable from a log (they need the plant state and the position "
       "loop's error rates); run vsfc verify on the case\n");
+  if (!a.plot.empty()) {
+    traj.summary = r.metrics;
+    for (const auto& path : write_plots(a.plot, c, traj)) fmt::print("  wrote {}\n", path);
+  }
   return c4.holds ? kExitOk : kExitCheckFailed;
 }
 
@@ -207,6 +214,7 @@ void setup_run(CLI::App& app, Runner& run) {
       "analyze", "Report on a trajectory CSV (vsfc run's log or vsfc simulate's output)");
   an->add_option("LOG", a->log, "Trajectory CSV")->required();
   an->add_option("--case", a->file, "Case file (default: the one named in the log, or embedded)");
+  an->add_option("--plot", a->plot, "PREFIX-force.svg, PREFIX-h.svg, PREFIX-lyapunov.svg");
   add_set_option(*an, a->sets);
   an->callback([&run, a] { run = [a] { return run_analyze(*a); }; });
 }

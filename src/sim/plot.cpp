@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 
@@ -35,8 +37,15 @@ std::vector<std::string> write_plots(const std::string& prefix, const Case& c,
                         s.settling_time_s ? fmt::format("{:.2f} s", *s.settling_time_s) : "never");
   f.x_label = "time t [s]";
   f.y_label = fmt::format("force f_{} [N]", axn[ax]);
-  f.series.push_back(series(
-      "true contact force", [&](const auto& q) { return q.f_true[ax]; }, "#1f77b4", false, 1.2));
+  // A robot's log has no true force (NaN): its latest force sample is shown instead.
+  const bool truth = !r.rows.empty() && std::isfinite(r.rows.front().f_true[ax]);
+  if (truth)
+    f.series.push_back(series(
+        "true contact force", [&](const auto& q) { return q.f_true[ax]; }, "#1f77b4", false, 1.2));
+  else
+    f.series.push_back(series(
+        "measured force (latest sample)", [&](const auto& q) { return q.f_meas[ax]; }, "#1f77b4",
+        false, 1.2));
   f.series.push_back(series(
       "filtered measurement", [&](const auto& q) { return q.f_filt[ax]; }, "#ff7f0e"));
   f.series.push_back(series(
@@ -58,7 +67,8 @@ std::vector<std::string> write_plots(const std::string& prefix, const Case& c,
   for (int j = 0; j < 3; ++j) {
     if (j == ax) continue;
     fxy.series.push_back(series(
-        fmt::format("true f_{}", axn[j]).c_str(), [&, j](const auto& q) { return q.f_true[j]; },
+        fmt::format("{} f_{}", truth ? "true" : "measured", axn[j]).c_str(),
+        [&, j](const auto& q) { return truth ? q.f_true[j] : q.f_meas[j]; },
         j == 0 ? "#d62728" : "#9467bd"));
   }
   const std::string pf = prefix + "-force.svg";

@@ -300,10 +300,13 @@ TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("completed"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("wake latency p50"), std::string::npos);
-  const Result a = run("analyze " + log + sets);
+  const Result a = run("analyze " + log + sets + " --plot " + log + "-plot");
   EXPECT_EQ(a.status, 0) << a.out;
   EXPECT_NE(a.out.find("settling time"), std::string::npos) << a.out;
   EXPECT_NE(a.out.find("condition 4 (Sarpturk, sampled): holds"), std::string::npos) << a.out;
+  EXPECT_NE(slurp(log + "-plot-force.svg").find("measured force"), std::string::npos);
+  for (const char* p : {"-plot-force.svg", "-plot-h.svg", "-plot-lyapunov.svg"})
+    std::filesystem::remove(log + p);
   ::usleep(800000);  // the peer holds, disables and reports
   EXPECT_NE(slurp(peer_out).find("stopped by the host"), std::string::npos) << slurp(peer_out);
   std::filesystem::remove(log);
