@@ -58,7 +58,7 @@ case "$cmd" in
   bench)
     install_missing
     build_all
-    for b in bench_dynamics bench_simulate bench_verify bench_optimize; do
+    for b in bench_dynamics bench_simulate bench_verify bench_optimize bench_run; do
       "$build/tests/bench/$b" --benchmark_repetitions=10 --benchmark_report_aggregates_only=true
     done
     ;;
