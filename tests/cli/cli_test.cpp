@@ -377,4 +377,29 @@ TEST(Cli, CtrlCTakesTheStopSequenceAndDryRunNeverEnables) {
   EXPECT_NE(d.out.find("never enabled"), std::string::npos) << d.out;
 }
 
+TEST(Cli, RunPlantAndAnalyzeBadInputAndADeadPeer) {
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  for (const std::string& args : {
+           "run " + fig4 + " --robot ftp://x",
+           "run " + fig4 + " --robot udp://127.0.0.1:99999",
+           "run " + fig4 + " --robot sim --rt always",
+           "run " + fig4 + " --robot udp://10.0.0.1:47000",  // a real arm without --yes
+           "run " + fig4 + " --set run.force_limit_N=-1",
+           "plant " + fig4 + " --listen udp://localhost:47000",
+           "plant " + fig4 + " --loss 2",
+           "plant " + fig4 + " --pace sometimes",
+           "analyze " + fig4,
+       }) {
+    const Result r = run(args);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find("error"), std::string::npos) << r.out;
+  }
+  // Nobody listening: a runtime failure that says so, nothing written.
+  const std::string log = "/tmp/vsfc_cli_dead_" + std::to_string(::getpid()) + ".csv";
+  const Result d = run("run " + fig4 + " --robot udp://127.0.0.1:9 --log " + log + " --rt off");
+  EXPECT_EQ(d.status, 3) << d.out;
+  EXPECT_NE(d.out.find("no answer to HELLO"), std::string::npos) << d.out;
+  EXPECT_FALSE(std::filesystem::exists(log));
+}
+
 }  // namespace
