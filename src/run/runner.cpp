@@ -785,11 +785,14 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     in.force_sample = k == 0 || s.ft_seq != prev_ft;
     prev_ft = s.ft_seq;
     since_sample = in.force_sample ? 0 : since_sample + 1;
+    // The tool pose at the measured angles, once per cycle: the tool load, the workspace check
+    // and the log use it.
+    forward_kinematics(nominal, fk, s.q);
+    const Vec3 p_tool = fk.T_tool.translation();
     in.force_S = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]) - bias - tool_load_S(s.q);
     if (k == 0) {
       controller.reset(in);
-      forward_kinematics(nominal, fk, s.q);
-      p0 = params.R_K.transpose() * fk.T_tool.translation();
+      p0 = params.R_K.transpose() * p_tool;
     }
     // Missed states: the controller's clock is its tick count, so it steps over them with the
     // last measurement held (bounded by the state timeout).
@@ -816,8 +819,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     const VecN& tau = finite ? controller.step(in) : cmd.tau;
     const ControllerSnapshot& snap = controller.snapshot();
     if (t == Trip::kNone) {
-      forward_kinematics(nominal, fk, s.q);
-      const Vec3 p = params.R_K.transpose() * fk.T_tool.translation() - p0;
+      const Vec3 p = params.R_K.transpose() * p_tool - p0;
       int j = 0;
       if (!tau.allFinite()) {
         t = Trip::kNonFinite;
@@ -921,8 +923,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     TrajectoryRow& r = rec.row;
     r.t = static_cast<double>(s.tick - tick_first) * TP;  // the robot's clock
     r.q = s.q, r.qd = s.qd, r.tau = cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau;
-    forward_kinematics(nominal, fk, s.q);
-    r.p_tool = fk.T_tool.translation();
+    r.p_tool = p_tool;
     r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
     set_force_loop_columns(r, snap);
     r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
