@@ -375,29 +375,32 @@ TrajectoryRow row_of(const LogTable& t, size_t r) {
 /// A recorded run fed back through the controller; the loop compares its commands with the log.
 class ReplayPort : public RobotPort {
  public:
-  explicit ReplayPort(const std::string& path) : path_(path), t_(read_table(path)) {
+  /// Reads the whole log up front, so a cycle only copies one recorded state.
+  explicit ReplayPort(const std::string& path) : path_(path) {
+    const LogTable t = read_table(path);
     for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
-      if (!t_.has(k))
+      if (!t.has(k))
         throw InputError(
             fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
+    for (size_t r = 0; r < t.rows.size(); ++r) {
+      const TrajectoryRow row = row_of(t, r);
+      RobotState st;
+      st.tick = static_cast<uint64_t>(t.get(r, "robot_tick"));
+      st.ft_seq = static_cast<uint32_t>(t.get(r, "ft_seq"));
+      st.status = static_cast<uint32_t>(t.get(r, "status")) & ~proto::kMonitoring;
+      st.q = row.q, st.qd = row.qd;
+      for (int a = 0; a < 3; ++a)
+        st.wrench[static_cast<size_t>(a)] = t.get(r, fmt::format("wrench_S_{}_N", kAx[a]));
+      states_.push_back(st);
+      taus_.push_back(row.tau);
+    }
   }
   void open() override {}
   bool read(RobotState& s, int64_t) override {
-    if (i_ >= t_.rows.size()) return false;
-    s.tick = static_cast<uint64_t>(t_.get(i_, "robot_tick"));
-    s.ft_seq = static_cast<uint32_t>(t_.get(i_, "ft_seq"));
-    s.status = static_cast<uint32_t>(t_.get(i_, "status")) & ~proto::kMonitoring;
-    s.q = VecN(6), s.qd = VecN(6);
-    for (int i = 0; i < 6; ++i) {
-      s.q[i] = t_.get(i_, fmt::format("q{}_rad", i + 1));
-      s.qd[i] = t_.get(i_, fmt::format("qd{}_rad_s", i + 1));
-    }
-    for (int a = 0; a < 3; ++a)
-      s.wrench[static_cast<size_t>(a)] = t_.get(i_, fmt::format("wrench_S_{}_N", kAx[a]));
+    if (i_ >= states_.size()) return false;
+    s = states_[i_];
     s.rx_ns = proto::now_ns();
-    logged_tau_ = VecN(6);
-    for (int i = 0; i < 6; ++i) logged_tau_[i] = t_.get(i_, fmt::format("tau{}_N_m", i + 1));
-    ++i_;
+    logged_tau_ = taus_[i_++];
     return true;
   }
   void enable() override {}
@@ -409,12 +412,11 @@ class ReplayPort : public RobotPort {
   bool robot_clocked() const override { return false; }
   std::string name() const override { return "replay:" + path_; }
   double max_diff() const { return max_diff_; }
-  const VecN& logged_tau() const { return logged_tau_; }
-  size_t rows() const { return t_.rows.size(); }
 
  private:
   std::string path_;
-  LogTable t_;
+  std::vector<RobotState> states_;
+  std::vector<VecN> taus_;
   size_t i_ = 0;
   VecN logged_tau_;
   double max_diff_ = 0;
