@@ -70,12 +70,7 @@ void OptimizeConfig::visit(V& v) {
                 .help = "grid points over the [verify] box that re-check the result"});
 }
 
-#define VSFC_INSTANTIATE(T)                \
-  template void T::visit(schema::Reader&); \
-  template void T::visit(schema::Writer&); \
-  template void T::visit(schema::KeyLister&);
-VSFC_INSTANTIATE(OptimizeVariable)
-VSFC_INSTANTIATE(OptimizeConfig)
-#undef VSFC_INSTANTIATE
+VSFC_SCHEMA_INSTANTIATE(OptimizeVariable)
+VSFC_SCHEMA_INSTANTIATE(OptimizeConfig)
 
 }  // namespace vsfc

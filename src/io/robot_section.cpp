@@ -87,9 +87,7 @@ void RobotConfig::visit(V& v) {
   v.table_array("joint", joint, "DH table, one entry per joint, base to tip (model = \"dh\")");
 }
 
-template void RobotConfig::visit(schema::Reader&);
-template void RobotConfig::visit(schema::Writer&);
-template void RobotConfig::visit(schema::KeyLister&);
+VSFC_SCHEMA_INSTANTIATE(RobotConfig)
 
 Eigen::Matrix3d rpy_to_matrix(const Eigen::Vector3d& rpy) {
   using Eigen::AngleAxisd;

@@ -61,8 +61,6 @@ void RunConfig::visit(V& v) {
             Num{.unit = "", .min = 1, .max = 99, .help = "SCHED_FIFO priority (--rt)"});
 }
 
-template void RunConfig::visit(schema::Reader&);
-template void RunConfig::visit(schema::Writer&);
-template void RunConfig::visit(schema::KeyLister&);
+VSFC_SCHEMA_INSTANTIATE(RunConfig)
 
 }  // namespace vsfc

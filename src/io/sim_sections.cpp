@@ -205,18 +205,13 @@ void SimulateConfig::visit(V& v) {
                .help = "settling band, % of the step"});
 }
 
-#define VSFC_INSTANTIATE(T)                \
-  template void T::visit(schema::Reader&); \
-  template void T::visit(schema::Writer&); \
-  template void T::visit(schema::KeyLister&);
-VSFC_INSTANTIATE(EnvironmentConfig)
-VSFC_INSTANTIATE(ToolConfig)
-VSFC_INSTANTIATE(PlantConfig)
-VSFC_INSTANTIATE(MeasurementConfig)
-VSFC_INSTANTIATE(ControllerConfig)
-VSFC_INSTANTIATE(ReferenceConfig)
-VSFC_INSTANTIATE(ReferenceSegment)
-VSFC_INSTANTIATE(SimulateConfig)
-#undef VSFC_INSTANTIATE
+VSFC_SCHEMA_INSTANTIATE(EnvironmentConfig)
+VSFC_SCHEMA_INSTANTIATE(ToolConfig)
+VSFC_SCHEMA_INSTANTIATE(PlantConfig)
+VSFC_SCHEMA_INSTANTIATE(MeasurementConfig)
+VSFC_SCHEMA_INSTANTIATE(ControllerConfig)
+VSFC_SCHEMA_INSTANTIATE(ReferenceConfig)
+VSFC_SCHEMA_INSTANTIATE(ReferenceSegment)
+VSFC_SCHEMA_INSTANTIATE(SimulateConfig)
 
 }  // namespace vsfc

@@ -70,12 +70,7 @@ void ExpectConfig::visit(V& v) {
   v.number("sweep_overshoot_pct_max", sweep_overshoot_pct_max, sov);
 }
 
-#define VSFC_INSTANTIATE(T)                \
-  template void T::visit(schema::Reader&); \
-  template void T::visit(schema::Writer&); \
-  template void T::visit(schema::KeyLister&);
-VSFC_INSTANTIATE(VerifyConfig)
-VSFC_INSTANTIATE(ExpectConfig)
-#undef VSFC_INSTANTIATE
+VSFC_SCHEMA_INSTANTIATE(VerifyConfig)
+VSFC_SCHEMA_INSTANTIATE(ExpectConfig)
 
 }  // namespace vsfc

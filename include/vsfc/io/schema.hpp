@@ -203,3 +203,10 @@ std::string toml_number(double v);
 std::string toml_string(const std::string& s);
 
 }  // namespace vsfc::schema
+
+/// Instantiates a section's visit() for the three visitors (reader, writer, key lister), in the
+/// file that defines it.
+#define VSFC_SCHEMA_INSTANTIATE(T)                 \
+  template void T::visit(::vsfc::schema::Reader&); \
+  template void T::visit(::vsfc::schema::Writer&); \
+  template void T::visit(::vsfc::schema::KeyLister&);
