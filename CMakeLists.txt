@@ -50,6 +50,7 @@ add_library(vsfc_core
   src/sim/simulator.cpp
   src/sim/continuous.cpp
   src/verify/verify.cpp
+  src/verify/certificate.cpp
   src/optimize/optimize.cpp
   src/run/protocol.cpp
   src/run/peer.cpp

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <thread>
 
 #include "commands.hpp"
@@ -13,6 +14,7 @@
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 #include "vsfc/optimize/optimize.hpp"
+#include "vsfc/verify/certificate.hpp"
 
 namespace vsfc::cli {
 
@@ -57,8 +59,10 @@ std::string history_csv(const Case& c, const CaseProblem& p, const OptimizerResu
     out += fmt::format(",{},{},{},{}", num(e.objective), num(e.penalised), e.feasible ? 1 : 0,
                        num(gmax));
     for (double v : e.info) add(v);
-    for (double v : e.J) add(v);
-    for (double v : e.g) add(v);
+    // Evaluations of earlier adaptive rounds have fewer scenarios: their later columns are empty.
+    for (size_t j = 0; j < p.scenarios(); ++j) j < e.J.size() ? add(e.J[j]) : (void)(out += ',');
+    const size_t ng = p.constraint_names().size();
+    for (size_t j = 0; j < ng; ++j) j < e.g.size() ? add(e.g[j]) : (void)(out += ',');
     out += "\n";
   }
   return out;
@@ -174,85 +178,270 @@ int run_optimize(const OptimizeOptions& o) {
     throw InputError(fmt::format("--max-time {}: must be >= 0 s", o.max_time));
   if (c.optimize.algorithm == "none" && c.optimize.local == "none")
     throw InputError("--algorithm none with --local none: nothing to run");
-  CaseProblem problem(c, o.jobs);
   const int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::thread::hardware_concurrency());
-
-  OptimizerOptions opt;
-  opt.global = c.optimize.algorithm;
-  opt.local = c.optimize.local;
-  opt.max_evals = c.optimize.max_evals;
-  opt.max_time_s = c.optimize.max_time_s;
-  opt.local_share = c.optimize.local_share;
-  opt.seed = static_cast<uint64_t>(c.optimize.seed);
-  opt.penalty = c.optimize.penalty_s;
-  opt.start = problem.start();
-  const bool tty = ::isatty(2);
-  if (!o.quiet)
-    opt.progress = [tty](const Evaluation& e, const Evaluation* best, long budget) {
-      const std::string b =
-          best ? fmt::format("best feasible {:.4f} s", best->objective) : "no feasible point yet";
-      const std::string ts = e.info.empty() ? "" : settling_text(e.info[0]);
-      if (tty)
-        fmt::print(stderr, "\r  optimize: {:>4}/{} [{:<6}] this {:.4f} s ({}){}; {}    ",
-                   e.index + 1, budget, e.stage, e.objective, ts, e.feasible ? "" : ", infeasible",
-                   b);
-      else if ((e.index + 1) % std::max(1L, budget / 20) == 0 || e.index + 1 == budget)
-        fmt::print(stderr, "  optimize: {}/{} evaluations ({}); {}\n", e.index + 1, budget, e.stage,
-                   b);
-    };
+  const OptimizeConfig& oc = c.optimize;
+  if (c.optimize.variable.empty())
+    throw InputError(fmt::format("{}: [optimize] has no [[optimize.variable]] (key, min, max)",
+                                 c.file.empty() ? "(case)" : c.file));
+  // The law and the force period may be chosen too: one tuning per combination, then the best
+  // whose hold-out passes.
+  std::vector<std::string> laws;
+  {
+    std::string l = oc.laws.empty() ? c.controller.law : oc.laws;
+    size_t pos = 0;
+    while (pos <= l.size()) {
+      const size_t q = l.find(',', pos);
+      std::string w = l.substr(pos, q == std::string::npos ? std::string::npos : q - pos);
+      w.erase(0, w.find_first_not_of(' '));
+      w.erase(w.find_last_not_of(' ') + 1);
+      if (w != "sign" && w != "sat")
+        throw InputError(
+            fmt::format("{}: optimize.laws = \"{}\": allowed sign, sat (the laws "
+                        "vsfc verify can judge)",
+                        c.where("optimize.laws"), l));
+      laws.push_back(w);
+      if (q == std::string::npos) break;
+      pos = q + 1;
+    }
+  }
+  std::vector<double> multiples = oc.force_period_multiples;
+  const double ratio0 = c.controller.force_period_s / c.controller.position_period_s;
+  if (multiples.empty()) multiples.push_back(std::round(ratio0));
+  for (double m : multiples)
+    if (!(m >= 1) || m != std::round(m) || m > 100)
+      throw InputError(
+          fmt::format("{}: optimize.force_period_multiples: {} is not a whole "
+                      "number in 1..100",
+                      c.where("optimize.force_period_multiples"), m));
+  if (oc.holdout_seed >= oc.recheck_seed && oc.holdout_seed <= oc.recheck_seed + oc.adaptive_rounds)
+    throw InputError(
+        fmt::format("{}: optimize.holdout_seed = {} is one of the re-check seeds "
+                    "{}..{}: the hold-out must be points the optimizer never saw",
+                    c.where("optimize.holdout_seed"), oc.holdout_seed, oc.recheck_seed,
+                    oc.recheck_seed + oc.adaptive_rounds));
   const std::string name = c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file;
-  fmt::print("vsfc optimize: {} (law {}, force period {:.4g} ms, position period {:.4g} ms)\n",
-             name, c.controller.law, 1e3 * c.controller.force_period_s,
-             1e3 * c.controller.position_period_s);
-  const VerifyBox& box = problem.box();
+  const long combos = static_cast<long>(laws.size() * multiples.size());
+  const long budget = std::max(1L, oc.max_evals / combos);
+  struct Outcome {
+    std::string law;
+    double multiple = 6;
+    bool feasible = false, holdout_ok = false;
+    std::optional<double> claim_s;  ///< worst settling on the hold-out
+    double ripple = 0, overshoot = 0;
+    Case tuned;
+    std::unique_ptr<CaseProblem> problem;
+    OptimizerResult result;
+    size_t best = 0;
+    CaseProblem::Check holdout;
+  };
+  std::vector<Outcome> outcomes;
+  fmt::print("vsfc optimize: {}; {} law(s) x {} force period(s), {} evaluations each; {} threads\n",
+             name, laws.size(), multiples.size(), budget, jobs);
   fmt::print(
-      "  scenarios: {} (the nominal case, the {} corners of the [verify] box {}, {} Latin "
-      "hypercube points with seed {})\n",
-      problem.scenarios(), 1L << box.dims(), fmt::join(box.names, " x "),
-      c.optimize.interior_scenarios, c.optimize.seed);
+      "  objective: the worst over the scenarios of J = settling time (spec band, last exit, "
+      "interpolated) + {:g} x (integral of the error outside the band per unit step), s\n"
+      "  constraints per scenario: settles within spec.settling_deadline_s = {:g} s; the rest of "
+      "the spec{}{}\n",
+      oc.regularisation, c.spec.settling_deadline_s,
+      oc.require_verified ? " and condition 4 (Sarpturk) of vsfc verify" : "",
+      oc.require_verified ? "; the sampled-loop certificate where it applies" : "");
   fmt::print(
-      "  objective: the worst over the scenarios of J = settling time ({:g}% band, last exit, "
-      "interpolated) + {:g} x (integral of the error outside the band per unit step), s\n",
-      c.simulate.settle_band_pct, c.optimize.regularisation);
-  fmt::print("  constraints per scenario: overshoot <= {:g} %{}, settles{}\n",
-             c.optimize.overshoot_pct_max,
-             std::isfinite(c.optimize.chatter_pp_N_max)
-                 ? fmt::format(", chattering <= {:g} N", c.optimize.chatter_pp_N_max)
-                 : "",
-             c.optimize.require_verified
-                 ? "; conditions 2-4 of vsfc verify hold; (22') certified over the box"
-                 : "");
-  fmt::print(
-      "  algorithms: {} then {}; {} evaluations at most{}; {} threads\n", c.optimize.algorithm,
-      c.optimize.local, c.optimize.max_evals,
-      c.optimize.max_time_s > 0 ? fmt::format(", {:g} s at most", c.optimize.max_time_s) : "",
-      jobs);
-
-  const OptimizerResult r = run_optimizer(problem, problem.variables(), opt);
-  if (!o.quiet && tty) fmt::print(stderr, "\n");
-  if (!o.history.empty()) write_file_atomic(o.history, history_csv(c, problem, r, opt));
-
-  std::vector<std::string> stage_words;
-  for (const std::string* w : {&r.global_result, &r.local_result})
-    if (!w->empty()) stage_words.push_back(*w);
-  const std::string stages = fmt::format("{}", fmt::join(stage_words, "; "));
-  fmt::print("  NLopt: {}\n  evaluations: {} in {:.1f} s ({:.3f} s each, {} scenarios each)\n",
-             stages, r.history.size(), r.wall_s, r.wall_s / static_cast<double>(r.history.size()),
-             problem.scenarios());
-  const Evaluation& start = r.history.front();
-  if (!r.best) {
-    const Evaluation& bp = r.history[r.best_penalised];
-    std::string worst;
-    for (size_t i = 0; i < bp.g.size(); ++i)
-      if (bp.g[i] > 0) worst += fmt::format(" {} ({:.3g})", problem.constraint_names()[i], bp.g[i]);
+      "  adaptive: after each solve, a re-check on {} Sobol points (seed {} + round), the "
+      "corners and a {}-simulation worst-case search; up to {} violators become scenarios, up "
+      "to {} rounds; then a hold-out of {} Sobol points (seed {}) that no round used\n",
+      oc.recheck_samples, oc.recheck_seed, oc.search_evals, oc.added_per_round, oc.adaptive_rounds,
+      oc.holdout_samples, oc.holdout_seed);
+  const bool tty = ::isatty(2);
+  for (const std::string& law : laws)
+    for (double mult : multiples) {
+      Outcome out;
+      out.law = law, out.multiple = mult;
+      Case cc = c;
+      cc.controller.law = law;
+      cc.controller.force_period_s = mult * c.controller.position_period_s;
+      if (combos > 1)
+        fmt::print("== law {}, force period {} x T_P = {:.4g} ms\n", law, mult,
+                   1e3 * cc.controller.force_period_s);
+      out.problem = std::make_unique<CaseProblem>(cc, o.jobs);
+      CaseProblem& problem = *out.problem;
+      OptimizerOptions opt;
+      opt.global = oc.algorithm;
+      opt.local = oc.local;
+      opt.max_time_s = oc.max_time_s;
+      opt.local_share = oc.local_share;
+      opt.seed = static_cast<uint64_t>(oc.seed);
+      opt.penalty = oc.penalty_s;
+      opt.start = problem.start();
+      if (!o.quiet)
+        opt.progress = [tty](const Evaluation& e, const Evaluation* best, long b) {
+          const std::string bs = best ? fmt::format("best feasible {:.4f} s", best->objective)
+                                      : "no feasible point yet";
+          if (tty)
+            fmt::print(stderr, "\r  optimize: {:>4}/{} [{:<6}] this {:.4f} s{}; {}    ",
+                       e.index + 1, b, e.stage, e.objective, e.feasible ? "" : ", infeasible", bs);
+          else if ((e.index + 1) % std::max(1L, b / 10) == 0 || e.index + 1 == b)
+            fmt::print(stderr, "  optimize: {}/{} evaluations ({}); {}\n", e.index + 1, b, e.stage,
+                       bs);
+        };
+      // Round 0 gets two thirds of the budget, the later rounds share the rest: each polishes
+      // from the best point so far over the scenarios found so far. The result is the best point
+      // of the last round whose re-check passed.
+      const long rounds = oc.adaptive_rounds;
+      const long first = rounds > 0 ? std::max(1L, budget * 2 / 3) : budget;
+      const long later = rounds > 0 ? std::max(1L, (budget - first) / rounds) : 0;
+      std::vector<double> x = opt.start;
+      bool have = false;
+      for (long round = 0; round <= rounds; ++round) {
+        OptimizerOptions oo = opt;
+        oo.max_evals = round == 0 ? first : later;
+        oo.start = x;
+        if (round > 0) oo.global = "none", oo.local = oc.local == "none" ? "sbplx" : oc.local;
+        OptimizerResult r = run_optimizer(problem, problem.variables(), oo);
+        if (!o.quiet && tty) fmt::print(stderr, "\n");
+        const long offset = static_cast<long>(out.result.history.size());
+        for (auto& e : r.history) {
+          e.index += offset;
+          e.stage = fmt::format("r{}:{}", round, e.stage);
+          out.result.history.push_back(e);
+        }
+        out.result.wall_s += r.wall_s;
+        for (auto [all, one] : {std::pair{&out.result.global_result, &r.global_result},
+                                std::pair{&out.result.local_result, &r.local_result}})
+          if (!one->empty())
+            *all += fmt::format("{}round {} {}", all->empty() ? "" : "; ", round, *one);
+        if (!r.best) {
+          fmt::print("  round {}: NO FEASIBLE POINT over its {} scenarios ({} evaluations)\n",
+                     round, problem.scenarios(), r.history.size());
+          break;
+        }
+        const std::vector<double> xr = r.history[*r.best].x;
+        x = xr;
+        const double ts = r.history[*r.best].info[0];
+        // Re-check on points no scenario is: Sobol, the corners, and the worst-case search. A
+        // round that ends on the point the previous one checked (and passed) needs no new one.
+        if (have && xr == out.result.history[out.best].x) {
+          fmt::print(
+              "  round {}: {} scenarios, {} evaluations, no better point (worst settling {}); its "
+              "re-check stands\n",
+              round, problem.scenarios(), r.history.size(), settling_text(ts));
+          continue;
+        }
+        CaseProblem::Check chk = problem.check(xr, "sobol", oc.recheck_samples,
+                                               static_cast<uint64_t>(oc.recheck_seed + round));
+        const CaseProblem::Check cor = problem.check(xr, "corners", 0, 0);
+        chk.points += cor.points, chk.failed += cor.failed;
+        for (const auto& v : cor.violators) chk.violators.push_back(v);
+        if (chk.first_failure.empty()) chk.first_failure = cor.first_failure;
+        if (oc.search_evals > 0) {
+          SweepReport rep;
+          const Case t = problem.scenario_case(0, xr);
+          const std::vector<double> from =
+              chk.violators.empty() ? chk.worst_values : chk.violators.front().second;
+          if (!from.empty()) {
+            search_worst_case(t, from, static_cast<int>(oc.search_evals), rep);
+            ++chk.points;
+            if (rep.search_failed && rep.search_best) {
+              ++chk.failed;
+              chk.violators.push_back(
+                  {normalised_margin(*rep.search_best), rep.search_best->values});
+              if (chk.first_failure.empty())
+                chk.first_failure = fmt::format("the worst-case search at [{:.6g}]",
+                                                fmt::join(rep.search_best->values, ", "));
+            }
+          }
+        }
+        std::sort(chk.violators.begin(), chk.violators.end(),
+                  [](const auto& a, const auto& b) { return a.first < b.first; });
+        fmt::print(
+            "  round {}: {} scenarios, {} evaluations, worst settling over them {}; re-check on "
+            "{} unseen points: {} fail{}{}\n",
+            round, problem.scenarios(), r.history.size(), settling_text(ts), chk.points, chk.failed,
+            chk.failed ? ", e.g. " : "", chk.first_failure);
+        if (chk.failed == 0) {
+          have = true;
+          out.best = static_cast<size_t>(offset) + *r.best;
+          out.tuned = problem.tuned(xr);
+        }
+        for (long k = 0; k < oc.added_per_round && k < static_cast<long>(chk.violators.size()); ++k)
+          problem.add_scenario(chk.violators[static_cast<size_t>(k)].second,
+                               fmt::format("added r{}.{}", round + 1, k + 1));
+      }
+      if (!have) fmt::print("  no round's result passed its re-check: the budget ended first\n");
+      if (have) {
+        out.feasible = true;
+        out.holdout = problem.check(out.result.history[out.best].x, "sobol", oc.holdout_samples,
+                                    static_cast<uint64_t>(oc.holdout_seed));
+        out.holdout_ok = out.holdout.failed == 0 && out.holdout.points > 0;
+        out.claim_s = out.holdout.worst_settling_s;
+        out.ripple = out.holdout.worst_ripple_pp_N;
+        out.overshoot = out.holdout.worst_overshoot_pct;
+        fmt::print(
+            "  hold-out: {} Sobol points (seed {}), {} fail{}{}; worst settling {}, worst "
+            "overshoot {:.3g} %, worst steady ripple {:.4g} N\n",
+            out.holdout.points, oc.holdout_seed, out.holdout.failed,
+            out.holdout.failed ? ", e.g. " : "", out.holdout.first_failure,
+            out.claim_s ? settling_text(*out.claim_s) : "does not settle", out.overshoot,
+            out.ripple);
+      }
+      outcomes.push_back(std::move(out));
+    }
+  // The trade-off table, and the choice.
+  Outcome* pick = nullptr;
+  if (combos > 1) {
+    fmt::print("  {:<6} {:>10} {:>12} {:>22} {:>18}  {}\n", "law", "T_F (ms)", "feasible",
+               "hold-out worst settling", "worst ripple (N)", "hold-out");
+    for (auto& oc2 : outcomes)
+      fmt::print("  {:<6} {:>10.4g} {:>12} {:>22} {:>18.4g}  {}\n", oc2.law,
+                 1e3 * oc2.multiple * c.controller.position_period_s, oc2.feasible ? "yes" : "no",
+                 oc2.claim_s ? settling_text(*oc2.claim_s) : "-", oc2.ripple,
+                 oc2.holdout_ok ? "passes" : "FAILS");
+  }
+  for (auto& oc2 : outcomes)
+    if (oc2.holdout_ok && oc2.claim_s && (!pick || *oc2.claim_s < *pick->claim_s)) pick = &oc2;
+  if (combos > 1 && !o.plot.empty()) {
+    // The trade-off: hold-out worst settling against hold-out worst steady ripple, one marker per
+    // force period, one series per law.
+    svg::Chart ch;
+    ch.title = "Trade-off over the box (hold-out): worst settling against worst steady ripple";
+    ch.x_label = "worst steady ripple, peak to peak [N]";
+    ch.y_label = "worst settling time [s]";
+    const char* colors[2] = {"#1f77b4", "#d62728"};
+    for (size_t li = 0; li < laws.size(); ++li) {
+      svg::Series sr{laws[li] + " law", {}, {}, colors[li % 2], 1.4, false, true};
+      for (const auto& oc2 : outcomes)
+        if (oc2.law == laws[li] && oc2.claim_s) {
+          sr.x.push_back(oc2.ripple);
+          sr.y.push_back(*oc2.claim_s);
+          ch.markers.push_back(
+              {oc2.ripple,
+               fmt::format("{:.3g} ms", 1e3 * oc2.multiple * c.controller.position_period_s)});
+        }
+      ch.series.push_back(sr);
+    }
+    write_file_atomic(o.plot + "-tradeoff.svg", svg::render({ch}, 960, 420));
+    fmt::print("  wrote {}-tradeoff.svg\n", o.plot);
+  }
+  if (!pick) {
+    for (auto& oc2 : outcomes)
+      if (oc2.feasible && !o.history.empty() && &oc2 == &outcomes.front())
+        write_file_atomic(o.history, history_csv(c, *oc2.problem, oc2.result, OptimizerOptions{}));
     fmt::print(
-        "  NO FEASIBLE POINT: every evaluation violates a constraint; the least violating "
-        "(evaluation {}) breaks:{}\n  nothing written but the history; widen the bounds or "
-        "relax the limits\n",
-        bp.index, worst);
+        "  NO TUNED CASE: no combination is feasible with a passing hold-out; nothing written but "
+        "the history; widen the bounds, relax the spec or shrink the box\n");
     return kExitCheckFailed;
   }
-  const Evaluation& best = r.history[*r.best];
+  CaseProblem& problem = *pick->problem;
+  const OptimizerResult& r = pick->result;
+  const Evaluation& best = r.history[pick->best];
+  const Evaluation& start = r.history.front();
+  OptimizerOptions hopt;
+  hopt.global = oc.algorithm, hopt.local = oc.local, hopt.seed = static_cast<uint64_t>(oc.seed);
+  hopt.max_evals = budget;
+  if (!o.history.empty()) write_file_atomic(o.history, history_csv(c, problem, r, hopt));
+  fmt::print(
+      "  chosen: law {}, force period {:.4g} ms; NLopt: {}; {}; {} evaluations in {:.1f} s\n",
+      pick->law, 1e3 * pick->multiple * c.controller.position_period_s, r.global_result,
+      r.local_result, r.history.size(), r.wall_s);
   fmt::print("  {:<40} {:>12} {:>12}   {}\n", "variable", "start", "tuned", "bounds");
   const auto& vars = problem.variables();
   std::vector<std::string> at_bound;
@@ -264,78 +453,55 @@ int run_optimize(const OptimizeOptions& o) {
     fmt::print("  {:<40} {:>12.5g} {:>12.5g}   [{:g}, {:g}]{}\n", vars[i].name, start.x[i],
                best.x[i], vars[i].lo, vars[i].hi, vars[i].log ? " log" : "");
   }
-  const double ts_start = start.info[0], ts_best = best.info[0];
-  fmt::print("  worst settling time over the {} scenarios: start {}, tuned {} (evaluation {})\n",
-             problem.scenarios(), settling_text(ts_start), settling_text(ts_best), best.index);
-  fmt::print("  worst overshoot {:.3g} %, worst chattering {:.4g} N peak to peak\n", best.info[1],
-             best.info[2]);
-  if (c.controller.law == "sign" || c.controller.law == "cont")
-    fmt::print(
-        "  against the paper: its sign law (Fig. 4) settles in about 2.1 s, its continuous law "
-        "(Fig. 5) in about 1.4 s; tuned worst case {} = {:.1f}x and {:.1f}x faster\n",
-        settling_text(ts_best), 2.1 / ts_best, 1.4 / ts_best);
-  if (c.optimize.require_verified)
-    fmt::print("  certificate of (22') over the box: certified, smallest margin {:.4g} N/s\n",
-               best.info[4]);
-  // What limits the result: the constraints closest to active and the variables at a bound.
+  fmt::print("  worst settling over the {} scenarios: start {}, tuned {} (evaluation {})\n",
+             problem.scenarios(), settling_text(start.info[0]), settling_text(best.info[0]),
+             best.index);
+  // What limits it: the constraints closest to active.
   std::vector<std::pair<double, std::string>> close;
   const auto names = problem.constraint_names();
-  for (size_t i = 0; i < best.g.size(); ++i)
-    if (names[i].rfind("settles", 0) != 0) close.push_back({-best.g[i], names[i]});
+  for (size_t i = 0; i < best.g.size() && i < names.size(); ++i)
+    close.push_back({-best.g[i], names[i]});
   std::sort(close.begin(), close.end());
-  // The per-scenario detail of the best point names the verify condition behind "verified[...]".
   Evaluation again = best;
   problem.evaluate(best.x, again);
-  const char* cond_names[5] = {"", "", "condition 2 (22')", "condition 3 Filippov existence",
-                               "condition 4 Sarpturk"};
-  auto explain = [&](const std::string& cname) {
-    if (cname.rfind("verified[", 0) != 0) return std::string();
-    for (size_t j = 0; j < problem.scenarios(); ++j)
-      if (cname == "verified[" + problem.label(j) + "]")
-        return fmt::format("; {}", cond_names[problem.last_detail()[j].limiting]);
-    return std::string();
-  };
   std::string lim;
-  for (size_t i = 0; i < std::min<size_t>(3, close.size()); ++i)
-    lim += fmt::format("{}{} (slack {:.3g}{})", i ? ", " : "", close[i].second, close[i].first,
-                       explain(close[i].second));
-  fmt::print("  what limits it: closest constraints {} (normalised slack, 0 = active)\n", lim);
-  // The fastest candidate that was rejected, and why: what stands between the result and faster.
-  const Evaluation* faster = nullptr;
-  for (const auto& e : r.history)
-    if (!e.feasible && std::isfinite(e.info[0]) && e.info[0] < ts_best &&
-        (!faster || e.info[0] < faster->info[0]))
-      faster = &e;
-  if (faster) {
-    std::vector<std::pair<double, std::string>> v;
-    for (size_t i = 0; i < faster->g.size(); ++i)
-      if (faster->g[i] > 0) v.push_back({-faster->g[i], names[i]});
-    std::sort(v.begin(), v.end());
+  for (size_t i = 0; i < std::min<size_t>(3, close.size()); ++i) {
     std::string why;
-    for (size_t i = 0; i < std::min<size_t>(4, v.size()); ++i)
-      why += fmt::format("{}{} ({:.3g})", i ? ", " : "", v[i].second, -v[i].first);
-    fmt::print(
-        "  fastest rejected candidate: evaluation {}, worst settling {}, rejected for {} "
-        "(normalised violation; {} constraints violated)\n",
-        faster->index, settling_text(faster->info[0]), why, v.size());
+    for (size_t j = 0; j < problem.scenarios(); ++j)
+      if (close[i].second == "verified[" + problem.label(j) + "]" ||
+          close[i].second == "spec[" + problem.label(j) + "]")
+        why = "; " + problem.last_detail()[j].limiting;
+    lim +=
+        fmt::format("{}{} (slack {:.3g}{})", i ? ", " : "", close[i].second, close[i].first, why);
   }
+  fmt::print("  what limits it: closest constraints {} (normalised slack, 0 = active)\n", lim);
   if (!at_bound.empty()) fmt::print("  variables at a bound: {}\n", fmt::join(at_bound, "; "));
-
-  const CaseProblem::Check chk = problem.check_grid(best.x, c.optimize.check_samples);
-  if (chk.points > 0)
-    fmt::print(
-        "  re-check on a {}-point grid of the box (not used by the optimizer): worst settling {}, "
-        "worst overshoot {:.3g} %, {} of {} points fail{}{}\n",
-        chk.points, chk.worst_settling_s ? settling_text(*chk.worst_settling_s) : "does not settle",
-        chk.worst_overshoot_pct, chk.failed, chk.points, chk.failed ? ": " : "", chk.first_failure);
-
+  if (problem.certificate_applies()) {
+    const Certificate cert = certify(pick->tuned);
+    fmt::print("  sampled-loop certificate of the tuned case: {}\n", cert.summary());
+  }
   if (!o.out.empty()) {
-    const Case tuned = problem.tuned(best.x);
+    Case tuned = pick->tuned;
+    // The claim, measured on the hold-out, and what `vsfc check` re-checks: a hold-out sweep on a
+    // seed no round used, with a 5 % margin on the measured worst settling, and the certificate.
+    // The input's own expectations were about the input's gains: they go.
+    const double claim = *pick->claim_s;
+    tuned.expect = ExpectConfig{};
+    if (const Certificate cert = certify(tuned); cert.applies)
+      tuned.expect.certified = cert.certified;
+    tuned.expect.holdout_samples = 100;
+    tuned.expect.holdout_seed = oc.holdout_seed + 1000;
+    tuned.expect.sweep_settling_time_s_max = std::ceil(claim * 1.05 * 100) / 100;
     std::string head = fmt::format(
-        "# Tuned by vsfc optimize from {} (algorithm {} then {}, seed {}, {} evaluations).\n"
-        "# Worst settling time over its {} scenarios: {} (start: {}).\n",
-        name, c.optimize.algorithm, c.optimize.local, c.optimize.seed, r.history.size(),
-        problem.scenarios(), settling_text(ts_best), settling_text(ts_start));
+        "# Tuned by vsfc optimize from {} (algorithm {} then {}, seed {}, {} evaluations, {} "
+        "scenarios after the adaptive rounds).\n"
+        "# Hold-out of {} Sobol points (seed {}), none of them a scenario: every point passes; "
+        "worst settling {:.3f} s, worst overshoot {:.3g} %, worst steady ripple {:.4g} N.\n"
+        "# [expect] re-checks {} other points (seed {}) against {:.2f} s.\n",
+        name, oc.algorithm, oc.local, oc.seed, r.history.size(), problem.scenarios(),
+        pick->holdout.points, oc.holdout_seed, claim, pick->overshoot, pick->ripple,
+        tuned.expect.holdout_samples, tuned.expect.holdout_seed,
+        tuned.expect.sweep_settling_time_s_max);
     write_file_atomic(o.out, head + dump_case(tuned));
     fmt::print("  wrote {}\n", o.out);
   }

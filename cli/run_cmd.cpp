@@ -141,7 +141,9 @@ int run_analyze(const AnalyzeCli& a) {
              m.settling_time_s ? fmt::format("{:.3f} s", *m.settling_time_s) : "does not settle");
   fmt::print("  overshoot            {:.2f} %\n", m.overshoot_pct);
   fmt::print("  steady-state error   {:.4f} N\n", m.steady_state_error_N);
-  fmt::print("  chattering (p-p)     {:.4f} N\n", m.chatter_pp_N);
+  fmt::print("  steady ripple (p-p)  {:.4f} N (over the last {:g} s)\n", m.steady_ripple_pp_N,
+             c.spec.window_s);
+  fmt::print("  sliding band         {:.4f} N (max |h| after reaching)\n", m.sliding_band_N);
   fmt::print("  final force          {:.4f} N\n", m.final_force_N);
   const auto& c4 = r.conditions[3];
   fmt::print(

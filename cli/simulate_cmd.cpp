@@ -37,16 +37,18 @@ int run_simulate(const SimulateOptions& o) {
   if (!c.reference.segment.empty()) {
     const ReferenceSegment& g = c.reference.segment[0];
     fmt::print(
-        "  force step on task {}: {} N -> {} N at {} s (ramp {} s); band +-{:.4f} N ({}% of the "
-        "step); times below are after the step\n",
+        "  force step on task {}: {} N -> {} N at {} s (ramp {} s); spec band +-{:.4f} N; times "
+        "below are after the step\n",
         ax, c.reference.initial_N[static_cast<size_t>(s.step_axis)],
-        g.force_N[static_cast<size_t>(s.step_axis)], g.start_s, g.ramp_s, s.band_N,
-        c.simulate.settle_band_pct);
+        g.force_N[static_cast<size_t>(s.step_axis)], g.start_s, g.ramp_s, s.band_N);
   }
   fmt::print("  settling time        {}\n", opt_text(s.settling_time_s, "s"));
   fmt::print("  overshoot            {:.2f} %\n", s.overshoot_pct);
-  fmt::print("  steady-state error   {:.4f} N\n", s.steady_state_error_N);
-  fmt::print("  chattering (p-p)     {:.4f} N\n", s.chatter_pp_N);
+  fmt::print("  steady-state error   {:.4f} N (mean f_d - f over the last {:g} s)\n",
+             s.steady_state_error_N, c.spec.window_s);
+  fmt::print("  steady ripple (p-p)  {:.4f} N (over the last {:g} s)\n", s.steady_ripple_pp_N,
+             c.spec.window_s);
+  fmt::print("  sliding band         {:.4f} N (max |h| after reaching)\n", s.sliding_band_N);
   fmt::print("  reaching time        {}\n", opt_text(s.reaching_time_s, "s"));
   fmt::print("  final force          {:.4f} N (mean of the last 10%)\n", s.final_force_N);
   fmt::print(

@@ -13,6 +13,7 @@
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
+#include "vsfc/verify/certificate.hpp"
 #include "vsfc/verify/verify.hpp"
 
 namespace vsfc::cli {
@@ -51,24 +52,69 @@ std::string replay_prefix(const Case& c, const std::vector<std::string>& sets) {
   return cmd;
 }
 
+std::string value_text(double v, const char* unit) {
+  if (std::isinf(v)) return v > 0 ? "never" : "-inf";
+  if (std::isnan(v)) return "-";
+  return fmt::format("{:.4g} {}", v, unit);
+}
+
+void print_certificate(const Certificate& c) {
+  if (!c.applies) {
+    fmt::print(
+        "certificate: DOES NOT APPLY to this case (nothing is proven; the sweep is the "
+        "evidence):\n");
+    for (const auto& w : c.not_applicable) fmt::print("  - {}\n", w);
+    return;
+  }
+  fmt::print("certificate of the sampled loop: {}\n",
+             c.certified ? "CERTIFIED (every statement proven)" : "NOT CERTIFIED");
+  fmt::print("  {:<26} {:>16} {:>14}  {:<10} {}\n", "statement", "bound", "spec limit", "proven",
+             "worst at (K_e N/m, D_e N s/m)");
+  for (const auto& st : c.statements)
+    fmt::print("  {:<26} {:>16} {:>14}  {:<10} ({:.6g}, {:.6g})  {}\n", st.name,
+               value_text(st.bound, st.unit.c_str()), value_text(st.limit, st.unit.c_str()),
+               st.proven ? "yes" : "NO", st.at_Ke, st.at_De, st.text);
+  fmt::print("  task-space mass along the normal {:.4g} kg; |w| <= u0 = {:.4g} N\n", c.task_mass_kg,
+             c.w_bound_N);
+  fmt::print("  assumed:\n");
+  for (const auto& a : c.assumptions) fmt::print("  - {}\n", a);
+}
+
 void print_report(const SweepReport& r, const VerifyBox& box) {
-  const char* names[4] = {"(22) under (18)*", "generalised (22')", "Filippov existence",
+  const char* names[4] = {"(22) under (18)*", "generalised (22')**", "Filippov existence**",
                           "Sarpturk (sampled)"};
   const char* units[4] = {"N/s", "N/s", "N", "N"};
   fmt::print("sampled: {} samples ({} method, seed {}); {} passed, {} failed\n", r.samples,
              r.method, r.seed, r.passed, r.failed);
+  fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", "condition", "failed", "smallest margin",
+             "at sample", "replay of that sample");
   for (int i = 0; i < 4; ++i) {
-    const auto& k = r.conditions[static_cast<size_t>(i)];
-    fmt::print("  {:<22} {:<34} smallest margin {:.4g} {}\n", names[i],
-               k.holds ? "holds at every sample" : "FAILS at some sample", k.min_margin, units[i]);
+    const auto& st = r.condition_stats[static_cast<size_t>(i)];
+    fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", names[i], st.failed,
+               value_text(st.worst, units[i]), st.worst_index,
+               st.worst_index == -1 ? "" : r.replay(st.worst_values));
+  }
+  fmt::print("  {:<24} {:>8} {:>22} {:>10}\n", "spec item", "failed", "worst (limit)", "at sample");
+  for (int i = 0; i < kSpecItems; ++i) {
+    const auto& st = r.spec_stats[static_cast<size_t>(i)];
+    fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", kSpecNames[i], st.failed,
+               fmt::format("{} ({})", value_text(st.worst, kSpecUnits[i]),
+                           value_text(r.spec_limits[static_cast<size_t>(i)], kSpecUnits[i])),
+               st.worst_index, st.failed && st.worst_index != -1 ? r.replay(st.worst_values) : "");
   }
   fmt::print(
       "  * the paper's own design (K_s from (18) for the nominal environment): reported, it does "
-      "not decide pass or fail\n");
-  fmt::print(
-      "  (22) in the paper's convention (u0_paper = K_i K_v u0): smallest margin {:.4g} m/s^2; "
-      "the K_s that (18) implies for the nominal environment: {:.4g}\n",
+      "not decide pass or fail; (22) in the paper's convention (u0_paper = K_i K_v u0): smallest "
+      "margin {:.4g} m/s^2; the K_s that (18) implies: {:.4g}\n",
       r.paper_margin_paper_units, r.Ks18);
+  fmt::print(
+      "  ** (22), (22') and Filippov's existence test are continuous-time conditions (an ideal "
+      "sliding mode, which a sampled loop does not have), evaluated at the sampled trajectory's "
+      "states; reported, they do not decide; (18), (22) and (22') use {}\n",
+      r.stiffness_seen);
+  if (r.contradicted)
+    fmt::print("  CONTRADICTION: {} sample(s) violate a certified bound; first: {}\n",
+               r.contradicted, r.first_contradiction);
   if (r.worst) {
     std::string p;
     for (int j = 0; j < box.dims(); ++j)
@@ -78,31 +124,14 @@ void print_report(const SweepReport& r, const VerifyBox& box) {
                p, normalised_margin(*r.worst), r.worst_command);
   }
   if (r.search_best)
-    fmt::print("  worst-case search ({} simulations; {}): normalised margin {:.4g} at [{}]\n",
+    fmt::print("  worst-case search ({} simulations; {}): normalised margin {:.4g} at [{}]{}\n",
                r.search_evaluations, r.search_result, normalised_margin(*r.search_best),
-               fmt::join(r.search_best->values, ", "));
-  if (r.certificate) {
-    const Certificate& c = *r.certificate;
-    if (c.certified)
-      fmt::print(
-          "proven: condition (22') holds over the whole box (certified; smallest margin {:.4g} N/s "
-          "at D_e = {} N s/m, K_e = {} N/m)\n  {}\n",
-          c.min_margin, c.worst_De, c.worst_Ke, c.assumptions);
-    else {
-      fmt::print(
-          "NOT certified: condition (22') fails at D_e = {} N s/m, K_e = {} N/m (margin {:.4g} "
-          "N/s)\n",
-          c.worst_De, c.worst_Ke, c.min_margin);
-      if (c.counterexample)
-        fmt::print(
-            "  counterexample box: D_e in [{:.6g}, {:.6g}] N s/m, K_e in [{:.6g}, {:.6g}] N/m "
-            "fails "
-            "everywhere\n",
-            (*c.counterexample)[0], (*c.counterexample)[1], (*c.counterexample)[2],
-            (*c.counterexample)[3]);
-      fmt::print("  {}\n", c.assumptions);
-    }
-  }
+               fmt::join(r.search_best->values, ", "),
+               r.search_failed ? fmt::format(" -- FAILS (counted as a failure)\n  replay: {}",
+                                             r.replay(r.search_best->values))
+                               : "");
+  if (r.certificate) print_certificate(*r.certificate);
+  fmt::print("verdict: {}\n", r.ok() ? "PASS" : "FAIL");
 }
 
 void write_map(const std::string& prefix, const std::string& csv) {
@@ -123,9 +152,11 @@ void write_map(const std::string& prefix, const std::string& csv) {
   };
   const size_t iKe = col("environment.stiffness_N_per_m"),
                iDe = col("environment.damping_N_s_per_m"), iPass = col("pass"),
-               iSNs = col("scale_N_s"), iSN = col("scale_N"), iBand = col("band_predicted_N");
+               iSNs = col("scale_N_s"), iSN = col("scale_N"), iBand = col("band_predicted_N"),
+               iNorm = col("normalised_margin");
   const size_t iM[4] = {col("paper_22_under_18_min_margin"), col("generalised_22_min_margin"),
                         col("filippov_existence_min_margin"), col("sarpturk_sampled_min_margin")};
+  (void)iM;
   if (iKe >= cols.size() || iDe >= cols.size()) return;  // the box has no K_e x D_e plane
   svg::Series pass{"pass", {}, {}, "#2ca02c"}, fail{"fail", {}, {}, "#d62728"};
   svg::Series mpass{"pass", {}, {}, "#2ca02c"}, mfail{"fail", {}, {}, "#d62728"};
@@ -138,12 +169,8 @@ void write_map(const std::string& prefix, const std::string& csv) {
     if (f.size() < cols.size() - 1) continue;
     const double Ke = std::strtod(f[iKe].c_str(), nullptr),
                  De = std::strtod(f[iDe].c_str(), nullptr);
-    const double scale[4] = {std::strtod(f[iSNs].c_str(), nullptr),
-                             std::strtod(f[iSNs].c_str(), nullptr),
-                             std::strtod(f[iSN].c_str(), nullptr),
-                             std::max(1e-9, std::strtod(f[iBand].c_str(), nullptr))};
-    double m = 1e300;
-    for (int k = 0; k < 4; ++k) m = std::min(m, std::strtod(f[iM[k]].c_str(), nullptr) / scale[k]);
+    (void)iSNs, (void)iSN, (void)iBand;
+    const double m = std::strtod(f[iNorm].c_str(), nullptr);
     const bool ok = f[iPass] == "1";
     (ok ? pass : fail).x.push_back(Ke);
     (ok ? pass : fail).y.push_back(De);
@@ -156,7 +183,7 @@ void write_map(const std::string& prefix, const std::string& csv) {
   c.y_label = "normal damping D_e [N s/m]";
   c.series = {pass, fail};
   svg::Chart mc;
-  mc.title = "Smallest normalised margin of the four conditions (< 0: a condition fails)";
+  mc.title = "Smallest normalised margin of condition 4 and the spec (< 0: the sample fails)";
   mc.x_label = "normal stiffness K_e [N/m]";
   mc.y_label = "normalised margin [1]";
   mc.series = {mpass, mfail};
@@ -190,8 +217,11 @@ int run_verify(const VerifyOptions& o) {
   print_report(r, box);
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
   if (!o.plot.empty() && !o.csv.empty()) write_map(o.plot, o.csv);
-  const bool ok = r.failed == 0 && (!r.certificate || r.certificate->certified);
-  return ok ? 0 : 1;
+  // 4: the certificate was asked for and does not apply (the sweep itself passed).
+  if (r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
+      !r.certificate->applies)
+    return kExitNotApplicable;
+  return r.ok() ? 0 : 1;
 }
 
 struct MergeOptions {
@@ -212,18 +242,22 @@ int run_check(const CheckOptions& o) {
   for (const auto& file : o.files) {
     const Case c = load_case(file, o.sets);
     const ExpectConfig& e = c.expect;
-    auto row = [&](const char* what, const std::string& limit, const std::string& measured,
+    if (!std::filesystem::is_regular_file(file))
+      throw InputError(fmt::format("{}: not a regular file", file));
+    auto row = [&](const std::string& what, const std::string& limit, const std::string& measured,
                    bool pass) {
       fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n",
                  std::filesystem::path(file).filename().string(), what, limit, measured,
                  pass ? "pass" : "FAIL");
       all = all && pass;
     };
-    const bool needs_sim =
-        std::isfinite(e.settling_time_s_max) || std::isfinite(e.overshoot_pct_max) ||
-        std::isfinite(e.chatter_pp_N_max) || std::isfinite(e.steady_state_error_N_max);
+    const bool needs_sim = std::isfinite(e.settling_time_s_max) ||
+                           std::isfinite(e.overshoot_pct_max) || std::isfinite(e.ripple_pp_N_max) ||
+                           std::isfinite(e.steady_state_error_N_max);
     if (needs_sim) {
-      const Summary s = simulate(c).summary;
+      Case cs = c;
+      cs.simulate.duration_s = spec_duration_s(c);
+      const Summary s = simulate(cs).summary;
       if (std::isfinite(e.settling_time_s_max))
         row("settling_time_s <=", fmt::format("{} s", e.settling_time_s_max),
             s.settling_time_s ? fmt::format("{:.3f} s", *s.settling_time_s) : "never",
@@ -231,9 +265,10 @@ int run_check(const CheckOptions& o) {
       if (std::isfinite(e.overshoot_pct_max))
         row("overshoot_pct <=", fmt::format("{} %", e.overshoot_pct_max),
             fmt::format("{:.2f} %", s.overshoot_pct), s.overshoot_pct <= e.overshoot_pct_max);
-      if (std::isfinite(e.chatter_pp_N_max))
-        row("chatter_pp_N <=", fmt::format("{} N", e.chatter_pp_N_max),
-            fmt::format("{:.4f} N", s.chatter_pp_N), s.chatter_pp_N <= e.chatter_pp_N_max);
+      if (std::isfinite(e.ripple_pp_N_max))
+        row("steady_ripple_pp_N <=", fmt::format("{} N", e.ripple_pp_N_max),
+            fmt::format("{:.4f} N", s.steady_ripple_pp_N),
+            s.steady_ripple_pp_N <= e.ripple_pp_N_max);
       if (std::isfinite(e.steady_state_error_N_max))
         row("|steady_state_error_N| <=", fmt::format("{} N", e.steady_state_error_N_max),
             fmt::format("{:.4f} N", std::abs(s.steady_state_error_N)),
@@ -241,21 +276,17 @@ int run_check(const CheckOptions& o) {
     }
     if (e.certified) {
       const Certificate cert = certify(c);
-      row("certified ==", *e.certified ? "true" : "false", cert.certified ? "true" : "false",
+      row("certified ==", *e.certified ? "true" : "false",
+          cert.applies ? (cert.certified ? "true" : "false") : "not applicable",
           cert.certified == *e.certified);
     }
-    if (e.sweep_samples > 0) {
-      SweepOptions so;
-      so.samples = e.sweep_samples;
-      so.method = c.verify.method;
-      so.seed = static_cast<uint64_t>(c.verify.seed);
-      so.jobs = o.jobs;
-      so.progress = false;
-      const SweepReport r = run_sweep(c, so);
+    auto sweep_rows = [&](const char* what, const SweepReport& r) {
       const double frac =
           r.samples ? static_cast<double>(r.passed) / static_cast<double>(r.samples) : 0.0;
-      row("sweep pass fraction >=", fmt::format("{}", e.pass_fraction_min),
-          fmt::format("{}/{}", r.passed, r.samples), frac >= e.pass_fraction_min);
+      row(what, fmt::format("{}", e.pass_fraction_min), fmt::format("{}/{}", r.passed, r.samples),
+          frac >= e.pass_fraction_min && r.samples > 0);
+      if (r.contradicted)
+        row("no certified bound contradicted", "0", fmt::format("{}", r.contradicted), false);
       if (std::isfinite(e.sweep_settling_time_s_max))
         row("sweep worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
             r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
@@ -264,6 +295,39 @@ int run_check(const CheckOptions& o) {
         row("sweep worst overshoot <=", fmt::format("{} %", e.sweep_overshoot_pct_max),
             fmt::format("{:.2f} %", r.worst_overshoot_pct),
             r.worst_overshoot_pct <= e.sweep_overshoot_pct_max);
+      for (int i = 0; i < kSpecItems; ++i) {
+        const ItemStats& st = r.spec_stats[static_cast<size_t>(i)];
+        if (st.failed)
+          row(fmt::format("spec {} fails at", kSpecNames[i]).c_str(), "0 samples",
+              fmt::format("{} samples", st.failed), false);
+      }
+    };
+    if (e.sweep_samples > 0) {
+      SweepOptions so;
+      so.samples = e.sweep_samples;
+      so.method = c.verify.method;
+      so.seed = static_cast<uint64_t>(c.verify.seed);
+      so.jobs = o.jobs;
+      so.progress = false;
+      sweep_rows("sweep pass fraction >=", run_sweep(c, so));
+    }
+    if (e.holdout_samples > 0) {
+      // Points no optimizer round used: a scrambled Sobol set with the case's hold-out seed.
+      SweepOptions so;
+      so.samples = e.holdout_samples;
+      so.method = "sobol";
+      so.seed = static_cast<uint64_t>(e.holdout_seed);
+      so.jobs = o.jobs;
+      so.progress = false;
+      const SweepReport r = run_sweep(c, so);
+      const double frac =
+          r.samples ? static_cast<double>(r.passed) / static_cast<double>(r.samples) : 0.0;
+      row(fmt::format("hold-out (sobol seed {}) passes", e.holdout_seed).c_str(), "all",
+          fmt::format("{}/{}", r.passed, r.samples), frac >= 1.0 && r.contradicted == 0);
+      if (std::isfinite(e.sweep_settling_time_s_max))
+        row("hold-out worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
+            r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
+            r.worst_settling_s && *r.worst_settling_s <= e.sweep_settling_time_s_max);
     }
   }
   fmt::print("{}\n", all ? "all expectations hold" : "some expectations FAIL");
@@ -276,8 +340,8 @@ void setup_verify(CLI::App& app, Runner& run) {
   auto o = std::make_shared<VerifyOptions>();
   CLI::App* v = app.add_subcommand(
       "verify",
-      "Sweep the environment box: condition (22) under (18), (22'), Filippov existence, "
-      "Sarpturk; --certify proves (22') over the box");
+      "Sweep the environment box: the spec, condition (22) under (18), (22'), Filippov "
+      "existence, Sarpturk; --certify proves the sampled loop over the box");
   v->add_option("CASE", o->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
   v->add_option("--samples", o->samples, "Number of samples (default: verify.samples)");
   v->add_option("--method", o->method,
@@ -288,7 +352,8 @@ void setup_verify(CLI::App& app, Runner& run) {
   v->add_option("-o,--samples-csv", o->csv, "Per-sample CSV (streamed)");
   v->add_option("--report", o->report, "Report JSON");
   v->add_option("--plot", o->plot, "PREFIX-map.svg: pass/fail over K_e x D_e (needs -o)");
-  v->add_flag("--certify", o->certify, "Prove condition (22') over the whole box");
+  v->add_flag("--certify", o->certify,
+              "Certify the sampled loop over the box (exit 4 if the case breaks its assumptions)");
   v->add_option(
       "--search-evals", o->search_evals,
       "Simulations of the NLopt worst-case search after the sweep (default 30; 0 with --shard)");
@@ -308,7 +373,7 @@ void setup_verify(CLI::App& app, Runner& run) {
       if (!m->report.empty()) write_file_atomic(m->report, report_json(r));
       fmt::print("merged {} shard files: {} samples, {} passed, {} failed\n", m->shards.size(),
                  r.samples, r.passed, r.failed);
-      return r.failed == 0 ? 0 : 1;
+      return r.failed == 0 && r.contradicted == 0 ? 0 : 1;
     };
   });
 

@@ -41,16 +41,9 @@ void OptimizeConfig::visit(V& v) {
            Num{.unit = "s", .min = 0, .help = "wall-time limit, 0: none (--max-time)"});
   v.number("local_share", local_share,
            Num{.unit = "1", .min = 0, .max = 1, .help = "share of the evaluations for the polish"});
-  v.number("overshoot_pct_max", overshoot_pct_max,
-           Num{.unit = "%", .min = 0, .min_open = true, .help = "overshoot limit per scenario"});
-  v.number("chatter_pp_N_max", chatter_pp_N_max,
-           Num{.unit = "N",
-               .min = 0,
-               .min_open = true,
-               .allow_inf = true,
-               .help = "chattering (peak to peak) limit per scenario (inf: none)"});
   v.boolean("require_verified", require_verified,
-            "conditions 2-4 of vsfc verify hold in every scenario and (22') is certified");
+            "every scenario passes vsfc verify (condition 4 and the spec) and the "
+            "certificate, where it applies, is proven");
   v.number("regularisation", regularisation,
            Num{.unit = "1",
                .min = 0,
@@ -63,11 +56,31 @@ void OptimizeConfig::visit(V& v) {
   v.number(
       "duration_s", duration_s,
       Num{.unit = "s", .min = 0, .help = "simulated time per scenario, 0: simulate.duration_s"});
-  v.integer("check_samples", check_samples,
-            Num{.unit = "",
-                .min = 0,
-                .max = 100000,
-                .help = "grid points over the [verify] box that re-check the result"});
+  const Num cnt{.unit = "", .min = 0, .max = 100000, .help = ""};
+  Num r = cnt, a = cnt, rs = cnt, rd = cnt, se = cnt, hs = cnt, hd = cnt;
+  r.help = "re-solves after adding the re-check's worst violators as scenarios";
+  a.help = "scenarios added per round (the re-check's worst violators)";
+  rs.help = "Sobol points of the re-check after each solve (with the corners and a search)";
+  rd.help = "scramble seed of the re-check's Sobol points";
+  rd.max = kInf;
+  se.help = "simulations of the NLopt worst-case search in each re-check";
+  hs.help = "Sobol points of the final hold-out sweep (never a scenario)";
+  hd.help = "scramble seed of the hold-out (differs from the re-check's)";
+  hd.max = kInf;
+  v.integer("adaptive_rounds", adaptive_rounds, r);
+  v.integer("added_per_round", added_per_round, a);
+  v.integer("recheck_samples", recheck_samples, rs);
+  v.integer("recheck_seed", recheck_seed, rd);
+  v.integer("search_evals", search_evals, se);
+  v.integer("holdout_samples", holdout_samples, hs);
+  v.integer("holdout_seed", holdout_seed, hd);
+  v.text("laws", laws, "laws to tune, comma-separated (sign, sat); empty: controller.law");
+  v.list("force_period_multiples", force_period_multiples,
+         Num{.unit = "1",
+             .min = 1,
+             .max = 100,
+             .help = "force periods to try, as multiples of the position period; empty: the "
+                     "case's"});
 }
 
 VSFC_SCHEMA_INSTANTIATE(OptimizeVariable)

@@ -197,12 +197,6 @@ void SimulateConfig::visit(V& v) {
            Num{.unit = "N", .min = 0, .min_open = true, .help = "abs. tolerance of force states"});
   v.number("output_period_s", output_period_s,
            Num{.unit = "s", .min = 0, .help = "trajectory row period (0: every position tick)"});
-  v.number("settle_band_pct", settle_band_pct,
-           Num{.unit = "%",
-               .min = 0,
-               .max = 50,
-               .min_open = true,
-               .help = "settling band, % of the step"});
 }
 
 VSFC_SCHEMA_INSTANTIATE(EnvironmentConfig)

@@ -35,12 +35,46 @@ void VerifyConfig::visit(V& v) {
   v.choice("method", method, {"grid", "lhs", "sobol", "corners", "random"},
            "how the box is sampled");
   v.integer("seed", seed,
-            Num{.unit = "", .min = 0, .help = "seed of lhs and random (--seed overrides)"});
-  v.number("initial_error_m", initial_error_m,
-           Num{.unit = "m", .min = 0, .help = "certificate: bound on the position loop's |e(0)|"});
-  v.number(
-      "initial_error_rate_m_s", initial_error_rate_m_s,
-      Num{.unit = "m/s", .min = 0, .help = "certificate: bound on the position loop's |e'(0)|"});
+            Num{.unit = "", .min = 0, .help = "seed of lhs, random and sobol (--seed overrides)"});
+}
+
+template <class V>
+void SpecConfig::visit(V& v) {
+  v.number("settling_deadline_s", settling_deadline_s,
+           Num{.unit = "s",
+               .min = 0,
+               .min_open = true,
+               .help = "settled (inside the band for good) at most this long after each step"});
+  v.number("band_pct", band_pct,
+           Num{.unit = "%",
+               .min = 0,
+               .max = 50,
+               .min_open = true,
+               .help = "settling band, % of the step"});
+  v.number("band_N", band_N,
+           Num{.unit = "N", .min = 0, .help = "absolute settling band (> 0 replaces band_pct)"});
+  v.number("overshoot_pct_max", overshoot_pct_max,
+           Num{.unit = "%", .min = 0, .allow_inf = true, .help = "overshoot at most"});
+  v.number("steady_error_N_max", steady_error_N_max,
+           Num{.unit = "N",
+               .min = 0,
+               .allow_inf = true,
+               .help = "|mean force error| over the steady window at most (0: the band)"});
+  v.number("ripple_pp_N_max", ripple_pp_N_max,
+           Num{.unit = "N",
+               .min = 0,
+               .allow_inf = true,
+               .help = "peak-to-peak force error over the steady window at most (0: the band's "
+                       "full width, 2 x band)"});
+  v.number("window_s", window_s,
+           Num{.unit = "s",
+               .min = 0,
+               .min_open = true,
+               .help = "steady window: the last window_s of the run (after the deadline)"});
+  v.boolean("allow_contact_loss", allow_contact_loss,
+            "a row out of contact fails a sample unless true");
+  v.boolean("allow_torque_saturation", allow_torque_saturation,
+            "a clipped joint torque fails a sample unless true");
 }
 
 template <class V>
@@ -49,13 +83,14 @@ void ExpectConfig::visit(V& v) {
   Num st = lim, ov = lim, ch = lim, ss = lim;
   st.unit = "s", st.help = "settling time at most (inf: not checked)";
   ov.unit = "%", ov.help = "overshoot at most";
-  ch.unit = "N", ch.help = "chattering peak to peak at most";
+  ch.unit = "N", ch.help = "steady ripple (peak to peak over the spec window) at most";
   ss.unit = "N", ss.help = "|steady-state error| at most";
   v.number("settling_time_s_max", settling_time_s_max, st);
   v.number("overshoot_pct_max", overshoot_pct_max, ov);
-  v.number("chatter_pp_N_max", chatter_pp_N_max, ch);
+  v.number("ripple_pp_N_max", ripple_pp_N_max, ch);
   v.number("steady_state_error_N_max", steady_state_error_N_max, ss);
-  v.optional_boolean("certified", certified, "the certificate of condition (22') must be this");
+  v.optional_boolean("certified", certified,
+                     "the sampled-loop certificate over the box must be this");
   v.integer("sweep_samples", sweep_samples,
             Num{.unit = "", .min = 0, .max = 100000, .help = "> 0: run a sweep of this size"});
   v.number("pass_fraction_min", pass_fraction_min,
@@ -68,9 +103,18 @@ void ExpectConfig::visit(V& v) {
   sov.unit = "%", sov.help = "with sweep_samples: overshoot of every sample at most";
   v.number("sweep_settling_time_s_max", sweep_settling_time_s_max, sst);
   v.number("sweep_overshoot_pct_max", sweep_overshoot_pct_max, sov);
+  v.integer("holdout_samples", holdout_samples,
+            Num{.unit = "",
+                .min = 0,
+                .max = 100000,
+                .help = "> 0: a hold-out sweep of this many scrambled Sobol points; every one "
+                        "must pass"});
+  v.integer("holdout_seed", holdout_seed,
+            Num{.unit = "", .min = 0, .help = "scramble seed of the hold-out sweep"});
 }
 
 VSFC_SCHEMA_INSTANTIATE(VerifyConfig)
 VSFC_SCHEMA_INSTANTIATE(ExpectConfig)
+VSFC_SCHEMA_INSTANTIATE(SpecConfig)
 
 }  // namespace vsfc

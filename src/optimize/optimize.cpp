@@ -389,7 +389,9 @@ CaseProblem::CaseProblem(const Case& base, int jobs) : base_(base), cfg_(base.op
   Case nominal = base;
   if (cfg_.duration_s > 0) nominal.simulate.duration_s = cfg_.duration_s;
   const double t_step = step_start(nominal);
+  nominal.simulate.duration_s = spec_duration_s(nominal);
   horizon_s_ = nominal.simulate.duration_s - t_step;
+  cert_applies_ = certify(base).applies;
   if (!(horizon_s_ > 0))
     throw InputError(fmt::format("{}: optimize.duration_s = {} s ends before the step at {} s",
                                  file, nominal.simulate.duration_s, t_step));
@@ -429,18 +431,28 @@ CaseProblem::CaseProblem(const Case& base, int jobs) : base_(base), cfg_(base.op
 std::vector<std::string> CaseProblem::constraint_names() const {
   std::vector<std::string> n;
   for (const auto& l : labels_) {
-    n.push_back("overshoot[" + l + "]");
-    if (std::isfinite(cfg_.chatter_pp_N_max)) n.push_back("chatter[" + l + "]");
     n.push_back("settles[" + l + "]");
-    if (cfg_.require_verified) n.push_back("verified[" + l + "]");
+    n.push_back((cfg_.require_verified ? "verified[" : "spec[") + l + "]");
   }
-  if (cfg_.require_verified) n.push_back("certificate");
+  if (cfg_.require_verified && cert_applies_) n.push_back("certificate");
   return n;
 }
 
 std::vector<std::string> CaseProblem::info_names() const {
-  return {"worst_settling_s", "worst_overshoot_pct", "worst_chatter_pp_N", "min_margin_1",
-          "certificate_margin_N_s"};
+  return {"worst_settling_s", "worst_overshoot_pct", "worst_ripple_pp_N", "min_margin_1",
+          "certificate_violation_1"};
+}
+
+void CaseProblem::add_scenario(const std::vector<double>& values, const std::string& label) {
+  std::vector<double> u(values.size()), v;
+  for (size_t j = 0; j < values.size(); ++j) {
+    const double w = box_.hi[j] - box_.lo[j];
+    u[j] = w > 0 ? (values[j] - box_.lo[j]) / w : 0.5;
+  }
+  scenarios_.push_back(
+      sample_case(scenarios_.front(), box_, u, static_cast<long>(scenarios_.size()), v));
+  labels_.push_back(label);
+  values_.push_back(v);
 }
 
 double CaseProblem::objective_cap() const {
@@ -484,16 +496,21 @@ void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
         const SampleResult r = evaluate_sample(s, static_cast<long>(k), {}, Ks18);
         d.error = r.error;
         d.settling_s = r.metrics.settling_time_s;
+        d.deadline_s = s.spec.settling_deadline_s;
         d.overshoot_pct = r.metrics.overshoot_pct;
-        d.chatter_pp_N = r.metrics.chatter_pp_N;
+        d.ripple_pp_N = r.metrics.steady_ripple_pp_N;
         d.band_excess_s = r.metrics.band_excess_s;
-        d.margin = normalised_margin(r);
+        // Settling is its own (continuous) constraint; the rest of the spec and, if required,
+        // condition 4 (Sarpturk, the one that decides in verify) make the other.
+        const double sm = spec_margin(r, false);
+        d.margin = cfg_.require_verified ? std::min(conditions_margin(r), sm) : sm;
         const double scale[4] = {r.scale_N_s, r.scale_N_s, r.scale_N,
                                  std::max(1e-9, r.band_predicted_N)};
         double lowest = kInf;
-        for (int i = 1; i < 4; ++i) {
-          const double m = r.conditions[static_cast<size_t>(i)].min_margin / scale[i];
-          if (m < lowest) lowest = m, d.limiting = i + 1;
+        if (r.conditions[3].min_margin / scale[3] < lowest) d.limiting = "condition 4 Sarpturk";
+        for (int i = 1; i < kSpecItems; ++i) {
+          const SpecItem& it = r.spec[static_cast<size_t>(i)];
+          if (!it.pass) d.limiting = std::string("spec ") + kSpecNames[i];
         }
         d.pass = r.pass;
         if (!d.error.empty()) continue;
@@ -515,62 +532,63 @@ void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
 void CaseProblem::evaluate(const std::vector<double>& x, Evaluation& e) {
   evaluate_scenarios(scenarios_, x, detail_, &e.J);
   e.g.clear();
-  double worst_ts = 0, worst_ov = 0, worst_ch = 0, min_margin = kInf;
+  double worst_ts = 0, worst_ov = 0, worst_rp = 0, min_margin = kInf;
   for (const auto& d : detail_) {
     const bool ok = d.error.empty();
-    e.g.push_back(
-        ok ? std::clamp((d.overshoot_pct - cfg_.overshoot_pct_max) / cfg_.overshoot_pct_max, -1.0,
-                        10.0)
-           : 1.0);
-    // Chattering is measured after settling; before, the tail still holds the transient.
-    if (std::isfinite(cfg_.chatter_pp_N_max))
-      e.g.push_back(!ok            ? 1.0
-                    : d.settling_s ? std::clamp((d.chatter_pp_N - cfg_.chatter_pp_N_max) /
-                                                    cfg_.chatter_pp_N_max,
-                                                -1.0, 10.0)
-                                   : 0.0);
     // Not settled: the mean normalised error outside the band, so the violation shrinks as the
-    // response approaches settling (a bare 1 would be a plateau for the local methods).
-    e.g.push_back(!ok            ? 1.0
-                  : d.settling_s ? -1.0
-                                 : std::clamp(d.band_excess_s / horizon_s_, 1e-3, 10.0));
-    if (cfg_.require_verified) e.g.push_back(ok ? std::clamp(-d.margin, -1.0, 10.0) : 1.0);
+    // response approaches settling (a bare 1 would be a plateau for the local methods); settled:
+    // by how much it beats the deadline.
+    e.g.push_back(!ok ? 1.0
+                  : d.settling_s
+                      ? std::clamp((*d.settling_s - d.deadline_s) / d.deadline_s, -1.0, 10.0)
+                      : std::clamp(d.band_excess_s / horizon_s_, 1e-3, 10.0));
+    e.g.push_back(ok ? std::clamp(-d.margin, -1.0, 10.0) : 1.0);
     worst_ts = std::max(worst_ts, ok && d.settling_s ? *d.settling_s : kInf);
     worst_ov = std::max(worst_ov, d.overshoot_pct);
-    worst_ch = std::max(worst_ch, d.chatter_pp_N);
+    worst_rp = std::max(worst_rp, d.ripple_pp_N);
     min_margin = std::min(min_margin, ok ? d.margin : -kInf);
   }
-  double cert_margin = std::nan("");
-  if (cfg_.require_verified) {
+  double cert_violation = std::nan("");
+  if (cfg_.require_verified && cert_applies_) {
     try {
-      const Case t = tuned(x);
-      const Certificate cert = certify(t);
-      const ControllerParams p = controller_params(t);
-      const double b = (p.K_i[2] * t.environment.damping_N_s_per_m + p.K_s[2]) / p.T[2];
-      cert_margin = cert.min_margin;
-      e.g.push_back(std::clamp(-cert.min_margin / (p.u0[2] * b), -1.0, 10.0));
+      cert_violation = certificate_violation(certify(tuned(x)));
+      e.g.push_back(std::isnan(cert_violation) ? 1.0 : cert_violation);
     } catch (const std::exception&) {
       e.g.push_back(1.0);
     }
   }
-  e.info = {worst_ts, worst_ov, worst_ch, min_margin, cert_margin};
+  e.info = {worst_ts, worst_ov, worst_rp, min_margin, cert_violation};
 }
 
-CaseProblem::Check CaseProblem::check_grid(const std::vector<double>& x, long n) const {
-  Check out;
-  if (n <= 0) return out;
+CaseProblem::Check CaseProblem::check(const std::vector<double>& x, const std::string& method,
+                                      long n, uint64_t seed) const {
   const int d = box_.dims();
-  const long N = method_size("grid", n, d);
-  std::vector<Case> cases;
+  const long N = method_size(method, n, d);
   std::vector<std::vector<double>> values;
   for (long i = 0; i < N; ++i) {
     std::vector<double> v;
-    cases.push_back(sample_case(scenarios_.front(), box_, unit_point("grid", 0, N, i, d), i, v));
+    (void)sample_case(scenarios_.front(), box_, unit_point(method, seed, N, i, d), i, v);
     values.push_back(v);
+  }
+  return check_points(x, values);
+}
+
+CaseProblem::Check CaseProblem::check_points(const std::vector<double>& x,
+                                             const std::vector<std::vector<double>>& values) const {
+  Check out;
+  if (values.empty()) return out;
+  std::vector<Case> cases;
+  for (size_t i = 0; i < values.size(); ++i) {
+    std::vector<double> u(values[i].size()), v;
+    for (size_t j = 0; j < u.size(); ++j) {
+      const double w = box_.hi[j] - box_.lo[j];
+      u[j] = w > 0 ? (values[i][j] - box_.lo[j]) / w : 0.5;
+    }
+    cases.push_back(sample_case(scenarios_.front(), box_, u, static_cast<long>(i), v));
   }
   std::vector<Detail> detail;
   evaluate_scenarios(cases, x, detail, nullptr);
-  out.points = N;
+  out.points = static_cast<long>(values.size());
   double worst = 0;
   bool all_settle = true;
   for (size_t k = 0; k < detail.size(); ++k) {
@@ -580,17 +598,21 @@ CaseProblem::Check CaseProblem::check_grid(const std::vector<double>& x, long n)
       why = dd.error;
     else if (!dd.settling_s)
       why = "does not settle";
-    else if (dd.overshoot_pct > cfg_.overshoot_pct_max)
-      why = fmt::format("overshoot {:.3g} % > {:.3g} %", dd.overshoot_pct, cfg_.overshoot_pct_max);
-    else if (dd.chatter_pp_N > cfg_.chatter_pp_N_max)
-      why = fmt::format("chattering {:.3g} N > {:.3g} N", dd.chatter_pp_N, cfg_.chatter_pp_N_max);
-    else if (cfg_.require_verified && !dd.pass)
-      why = fmt::format("a verification condition fails (normalised margin {:.3g})", dd.margin);
+    else if (*dd.settling_s > dd.deadline_s)
+      why =
+          fmt::format("settles in {:.4g} s > the deadline {:.4g} s", *dd.settling_s, dd.deadline_s);
+    else if (!dd.pass)
+      why = fmt::format("{} fails (normalised margin {:.3g})", dd.limiting, dd.margin);
     if (!why.empty()) {
       ++out.failed;
+      const double m = !dd.error.empty() ? -10.0
+                       : dd.settling_s
+                           ? std::min(dd.margin, (dd.deadline_s - *dd.settling_s) / dd.deadline_s)
+                           : -1.0 - dd.band_excess_s;
+      out.violators.push_back({m, values[k]});
       if (out.first_failure.empty())
         out.first_failure =
-            fmt::format("grid point {} [{:.6g}]: {}", k + 1, fmt::join(values[k], ", "), why);
+            fmt::format("point {} [{:.6g}]: {}", k + 1, fmt::join(values[k], ", "), why);
     }
     if (!dd.settling_s || !dd.error.empty()) {
       all_settle = false;
@@ -600,8 +622,10 @@ CaseProblem::Check CaseProblem::check_grid(const std::vector<double>& x, long n)
       out.worst_values = values[k];
     }
     out.worst_overshoot_pct = std::max(out.worst_overshoot_pct, dd.overshoot_pct);
-    out.worst_chatter_pp_N = std::max(out.worst_chatter_pp_N, dd.chatter_pp_N);
+    out.worst_ripple_pp_N = std::max(out.worst_ripple_pp_N, dd.ripple_pp_N);
   }
+  std::sort(out.violators.begin(), out.violators.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
   if (all_settle) out.worst_settling_s = worst;
   return out;
 }

@@ -55,7 +55,7 @@ std::vector<std::string> write_plots(const std::string& prefix, const Case& c,
   const double yf = has_step ? c.reference.segment[0].force_N[static_cast<size_t>(ax)] : y0;
   const double t_step = has_step ? c.reference.segment[0].start_s : 0.0;
   f.band = std::make_pair(yf - s.band_N, yf + s.band_N);
-  f.band_label = fmt::format("+-{}% band", c.simulate.settle_band_pct);
+  f.band_label = fmt::format("spec band +-{:.3g} N", s.band_N);
   f.legend_bottom = yf >= y0;
   if (has_step) f.markers.push_back({t_step, "step"});
   if (s.settling_time_s && has_step)

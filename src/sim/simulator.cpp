@@ -419,22 +419,24 @@ SimulationResult simulate(const Case& c) {
   return result;
 }
 
+double spec_band_N(const Case& c, double step_N) {
+  return c.spec.band_N > 0 ? c.spec.band_N : c.spec.band_pct / 100.0 * std::abs(step_N);
+}
+
 Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   Summary s;
   if (rows.size() < 2) return s;
-  // The first segment of the reference is the step analysed.
+  // The step axis: the axis of the largest change of the desired force over the segments.
   const Vec3 f0 = Vec3(c.reference.initial_N.data());
-  const bool has_step = !c.reference.segment.empty();
-  const ReferenceSegment seg = has_step ? c.reference.segment[0] : ReferenceSegment{};
-  const Vec3 f1 = has_step ? Vec3(seg.force_N.data()) : f0;
-  const double step_start = has_step ? seg.start_s : 0.0;
+  Vec3 change = Vec3::Zero(), prev = f0;
+  for (const auto& g : c.reference.segment) {
+    const Vec3 f1(g.force_N.data());
+    change += (f1 - prev).cwiseAbs();
+    prev = f1;
+  }
   int ax = 2;
-  (f1 - f0).cwiseAbs().maxCoeff(&ax);
+  change.maxCoeff(&ax);
   s.step_axis = ax;
-  const double delta = f1[ax] - f0[ax], yf = f1[ax];
-  const double t_step = step_start + seg.ramp_s;
-  const double eps = c.simulate.settle_band_pct / 100.0;
-  s.band_N = eps * std::abs(delta);
   // The noise-free contact force through the case's W_f, sampled at the row period. A robot's
   // log has no true force (NaN): its measured force stands in.
   const bool truth = std::isfinite(rows[0].f_true[ax]);
@@ -445,63 +447,99 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   y[0] = force(0);
   for (size_t i = 1; i < rows.size(); ++i) y[i] = b * y[i - 1] + (1 - b) * force(i);
   const double t_end = rows.back().t;
-  const size_t tail = static_cast<size_t>(0.9 * static_cast<double>(rows.size()));
-  double mean_tail = 0;
-  for (size_t i = tail; i < rows.size(); ++i) mean_tail += force(i);
-  mean_tail /= static_cast<double>(rows.size() - tail);
-  s.final_force_N = mean_tail;
-  s.steady_state_error_N = yf - mean_tail;
-  size_t chatter_from = tail;
-  if (delta != 0) {
+  // Steady window: the last spec.window_s of the run (at least two rows).
+  size_t tail = rows.size() - 2;
+  while (tail > 0 && rows[tail - 1].t >= t_end - c.spec.window_s) --tail;
+  double mean_err = 0, lo = kInf, hi = -kInf, mean_f = 0;
+  for (size_t i = tail; i < rows.size(); ++i) {
+    const double e = force(i) - rows[i].f_d[ax];
+    mean_err += e, mean_f += force(i);
+    lo = std::min(lo, e), hi = std::max(hi, e);
+  }
+  const double nt = static_cast<double>(rows.size() - tail);
+  s.final_force_N = mean_f / nt;
+  s.steady_state_error_N = -mean_err / nt;
+  s.steady_ripple_pp_N = hi - lo;
+  s.final_error_N = std::abs(rows.back().f_d[ax] - y.back());
+  for (const auto& r : rows) {
+    if (r.tau_saturated) ++s.torque_saturated_ticks;
+  }
+  bool touched = false;
+  for (const auto& r : rows) {
+    touched = touched || r.contact;
+    if (touched && !r.contact) ++s.contact_lost_rows;
+  }
+  // Each segment is a step analysed from the end of its ramp to the next segment's start (the
+  // last one to the end of the run); a last exit within the final 10% of that window is not
+  // evidence of settling.
+  Vec3 from = f0;
+  bool all_settled = !c.reference.segment.empty();
+  double worst_ts = 0;
+  for (size_t g = 0; g < c.reference.segment.size(); ++g) {
+    const ReferenceSegment& seg = c.reference.segment[g];
+    const Vec3 to(seg.force_N.data());
+    const double delta = to[ax] - from[ax], yf = to[ax];
+    from = to;
+    const double t_step = seg.start_s + seg.ramp_s;
+    const double t_win =
+        g + 1 < c.reference.segment.size() ? c.reference.segment[g + 1].start_s : t_end + dt;
+    const double band = spec_band_N(c, delta);
+    if (g == 0) s.band_N = band;
+    if (delta == 0) {
+      s.step_settling_s.push_back(0.0);
+      continue;
+    }
     double peak = 0;
     long last_out = -1;
-    size_t first = rows.size();
+    size_t first = rows.size(), last = 0;
     for (size_t i = 0; i < rows.size(); ++i) {
-      if (rows[i].t < t_step) continue;
+      if (rows[i].t < t_step || rows[i].t >= t_win) continue;
       first = std::min(first, i);
+      last = i;
+      const double err = std::abs(y[i] - yf);
       peak = std::max(peak, std::copysign(1.0, delta) * (y[i] - yf));
-      if (std::abs(y[i] - yf) / std::abs(delta) > eps) last_out = static_cast<long>(i);
-      if (i > first)  // trapezoidal rule
-        s.band_excess_s += 0.5 * (rows[i].t - rows[i - 1].t) *
-                           (std::max(0.0, std::abs(y[i] - yf) / std::abs(delta) - eps) +
-                            std::max(0.0, std::abs(y[i - 1] - yf) / std::abs(delta) - eps));
+      if (err > band) last_out = static_cast<long>(i);
+      if (i > first && g == 0)  // trapezoidal rule
+        s.band_excess_s +=
+            0.5 * (rows[i].t - rows[i - 1].t) *
+            (std::max(0.0, err / std::abs(delta) - band / std::abs(delta)) +
+             std::max(0.0, std::abs(y[i - 1] - yf) / std::abs(delta) - band / std::abs(delta)));
     }
-    s.overshoot_pct = 100.0 * std::max(0.0, peak) / std::abs(delta);
-    if (last_out < 0) {
-      s.settling_time_s = 0.0;
-      chatter_from = first;
-    } else if (static_cast<size_t>(last_out) + 1 < rows.size()) {
+    s.overshoot_pct = std::max(s.overshoot_pct, 100.0 * std::max(0.0, peak) / std::abs(delta));
+    std::optional<double> settled;
+    if (first >= rows.size()) {
+      settled.reset();  // the run ends before this step
+    } else if (last_out < 0) {
+      settled = 0.0;
+    } else if (static_cast<size_t>(last_out) < last) {
       const size_t i = static_cast<size_t>(last_out);
-      const double e0 = std::abs(y[i] - yf) / std::abs(delta),
-                   e1 = std::abs(y[i + 1] - yf) / std::abs(delta);
-      const double ts = rows[i].t + (e0 - eps) / (e0 - e1) * (rows[i + 1].t - rows[i].t);
-      // A last exit within the final 10% of the run is not evidence of settling.
-      if (ts < t_end - 0.1 * (t_end - t_step)) {
-        s.settling_time_s = ts - t_step;
-        chatter_from = i + 1;
-      }
+      const double e0 = std::abs(y[i] - yf), e1 = std::abs(y[i + 1] - yf);
+      const double ts = rows[i].t + (e0 - band) / (e0 - e1) * (rows[i + 1].t - rows[i].t);
+      const double t_last = rows[last].t;
+      if (ts < t_last - 0.1 * (t_last - t_step)) settled = ts - t_step;
     }
-    // Reaching: h leaves its band when the step reaches the force loop; the reaching time is
-    // when it first comes back (0 if it never leaves).
-    bool left = false;
-    for (size_t i = 0; i < rows.size(); ++i) {
-      if (rows[i].t < step_start) continue;
-      const bool inside = std::abs(rows[i].h[ax]) <= s.band_N;
-      if (!inside) left = true;
-      if (left && inside) {
-        s.reaching_time_s = rows[i].t - step_start;
-        break;
+    s.step_settling_s.push_back(settled);
+    if (settled)
+      worst_ts = std::max(worst_ts, *settled);
+    else
+      all_settled = false;
+    if (g == 0) {
+      // Reaching: h leaves the band when the step reaches the force loop; the reaching time is
+      // when it first comes back (0 if it never leaves). Then the quasi-sliding band: the
+      // largest |h| at force ticks after reaching, within this step's window.
+      bool left = false;
+      for (size_t i = 0; i < rows.size(); ++i) {
+        if (rows[i].t < seg.start_s || rows[i].t >= t_win) continue;
+        const bool inside = std::abs(rows[i].h[ax]) <= band;
+        if (!inside) left = true;
+        if (left && inside && !s.reaching_time_s) s.reaching_time_s = rows[i].t - seg.start_s;
+        if (s.reaching_time_s && rows[i].force_tick)
+          s.sliding_band_N = std::max(s.sliding_band_N, std::abs(rows[i].h[ax]));
       }
+      if (!left) s.reaching_time_s = 0.0;
     }
-    if (!left) s.reaching_time_s = 0.0;
   }
-  double lo = 1e300, hi = -1e300;
-  for (size_t i = chatter_from; i < rows.size(); ++i) {
-    const double e = force(i) - rows[i].f_d[ax];
-    lo = std::min(lo, e);
-    hi = std::max(hi, e);
-  }
-  s.chatter_pp_N = hi >= lo ? hi - lo : 0.0;
+  if (all_settled) s.settling_time_s = worst_ts;
   return s;
 }
 
@@ -544,7 +582,11 @@ std::string summary_json(const Summary& s) {
   j["settling_time_s"] = s.settling_time_s ? nlohmann::json(*s.settling_time_s) : nlohmann::json();
   j["overshoot_pct"] = s.overshoot_pct;
   j["steady_state_error_N"] = s.steady_state_error_N;
-  j["chatter_pp_N"] = s.chatter_pp_N;
+  j["steady_ripple_pp_N"] = s.steady_ripple_pp_N;
+  j["sliding_band_N"] = s.sliding_band_N;
+  j["final_error_N"] = s.final_error_N;
+  j["contact_lost_rows"] = s.contact_lost_rows;
+  j["torque_saturated_ticks"] = s.torque_saturated_ticks;
   j["reaching_time_s"] = s.reaching_time_s ? nlohmann::json(*s.reaching_time_s) : nlohmann::json();
   j["final_force_N"] = s.final_force_N;
   j["rtf"] = s.rtf;

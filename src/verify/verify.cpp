@@ -42,7 +42,7 @@ double uniform01(uint64_t seed, uint64_t a, uint64_t b) {
 }
 
 /// Sobol points with the Joe-Kuo direction numbers of the first dimensions.
-double sobol(long i, int d) {
+double sobol(long i, int d, uint64_t seed) {
   // (degree s, coefficients a, initial m_1..m_s) for dimensions 2.. (dimension 1 is van der Corput)
   struct Dim {
     int s, a;
@@ -68,6 +68,9 @@ double sobol(long i, int d) {
       static_cast<unsigned long>(i) ^ (static_cast<unsigned long>(i) >> 1);  // Gray code
   for (int k = 1; g; ++k, g >>= 1)
     if (g & 1) x ^= v[k];
+  // Seed 0: the plain sequence; otherwise a seeded digital shift (it keeps the net property).
+  if (seed)
+    x ^= static_cast<unsigned>(mix(seed * 0x9e3779b97f4a7c15ULL + static_cast<uint64_t>(d)) >> 32);
   return static_cast<double>(x) / 4294967296.0;
 }
 
@@ -119,7 +122,8 @@ std::vector<double> unit_point(const std::string& method, uint64_t seed, long N,
       r /= k;
     }
   } else if (method == "sobol") {
-    for (int j = 0; j < d; ++j) u[static_cast<size_t>(j)] = sobol(i + 1, j);  // skip the origin
+    for (int j = 0; j < d; ++j)
+      u[static_cast<size_t>(j)] = sobol(i + 1, j, seed);  // skip the origin
   } else if (method == "lhs") {
     // Stratum of point i in dimension j: a seeded permutation of 0..N-1 (Fisher-Yates driven by
     // the counter-based generator, so it is the same for every i and every shard).
@@ -171,9 +175,16 @@ Case sample_case(const Case& base, const VerifyBox& box, const std::vector<doubl
   return c;
 }
 
+double loop_stiffness(const Case& c) {
+  const double Ke = c.environment.stiffness_N_per_m;
+  if (c.tool.sensor != "compliant") return Ke;
+  const double ks = c.tool.sensor_stiffness_N_per_m;
+  return ks * Ke / (ks + Ke);
+}
+
 double matched_surface_gain(const Case& c) {
   const ControllerParams p = controller_params(c);
-  return p.K_i[2] * (c.environment.stiffness_N_per_m * p.T[2] - c.environment.damping_N_s_per_m);
+  return p.K_i[2] * (loop_stiffness(c) * p.T[2] - c.environment.damping_N_s_per_m);
 }
 
 namespace {
@@ -193,6 +204,19 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
   const double t_step = c.reference.segment.empty() ? 0.0 : c.reference.segment[0].start_s;
   const double t_reach = t_step + out.metrics.reaching_time_s.value_or(kInf);
   long ticks_after_step = 0, vdot_nonpos = 0;
+  // The band outside which |h| must fall: the largest one-step change of h under the sign law,
+  // from the reduced loop (the certificate's, with the inner loop, when it applies to the case;
+  // else its perfect-tracking form (mu + |nu|) u0, mu = K_i K T_F + c T (1 - a), nu = c T (1 - a),
+  // c = (K_i D_e + K_s) / T - K_i K with K the stiffness the loop sees; about b u0 T_F).
+  Vec3 bands = Vec3::Zero();
+  for (int j = 0; j < 3; ++j) {
+    const double K = j == z ? loop_stiffness(c) : 0.0, D = j == z ? De : 0.0;
+    const double a = std::exp(-p.T_F / p.T[j]);
+    const double cc = (p.K_i[j] * D + p.K_s[j]) / p.T[j] - p.K_i[j] * K;
+    const double nu = cc * p.T[j] * (1 - a), mu = p.K_i[j] * K * p.T_F + nu;
+    bands[j] = (mu + std::abs(nu)) * p.u0[j];
+  }
+  if (const double J = reduced_band_N(c); std::isfinite(J)) bands[z] = J;
   for (const auto& row : rows) {
     if (!row.force_tick) continue;
     if (row.t > t_step) {
@@ -202,8 +226,7 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
     if (prev)
       for (int j = 0; j < 3; ++j) {
         if (!p.force_axis[static_cast<size_t>(j)]) continue;
-        const double bj = (p.K_i[j] * (j == z ? De : 0.0) + p.K_s[j]) / p.T[j];
-        const double band = bj * p.u0[j] * p.T_F;
+        const double band = bands[j];
         if (j == z) out.band_predicted_N = band;
         if (std::abs(prev->h[j]) > band)
           update(out.conditions[3], std::abs(prev->h[j]) - std::abs(row.h[j]), row.t);
@@ -218,12 +241,32 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
 
 }  // namespace
 
-SampleResult evaluate_sample(const Case& c, long index, const std::vector<double>& values,
-                             double Ks18) {
+std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s) {
+  std::array<SpecItem, kSpecItems> out;
+  const SpecConfig& sp = c.spec;
+  auto set = [&](int i, double value, double limit) {
+    out[static_cast<size_t>(i)] = SpecItem{value <= limit, value, limit};
+  };
+  set(0, s.settling_time_s ? *s.settling_time_s : kInf, sp.settling_deadline_s);
+  set(1, s.overshoot_pct, sp.overshoot_pct_max);
+  const double band = s.band_N;
+  set(2, std::abs(s.steady_state_error_N),
+      sp.steady_error_N_max > 0 ? sp.steady_error_N_max : band);
+  set(3, s.steady_ripple_pp_N, sp.ripple_pp_N_max > 0 ? sp.ripple_pp_N_max : 2 * band);
+  set(4, static_cast<double>(s.contact_lost_rows), sp.allow_contact_loss ? kInf : 0.0);
+  set(5, static_cast<double>(s.torque_saturated_ticks), sp.allow_torque_saturation ? kInf : 0.0);
+  return out;
+}
+
+SampleResult evaluate_sample(const Case& c0, long index, const std::vector<double>& values,
+                             double Ks18, const Certificate* cert) {
   SampleResult out;
   out.index = index;
   out.values = values;
-  out.noise_seed = c.measurement.noise_seed;
+  out.noise_seed = c0.measurement.noise_seed;
+  // Long enough to decide the spec (the last step's deadline and the steady window after it).
+  Case c = c0;
+  c.simulate.duration_s = spec_duration_s(c0);
   const ControllerParams p = controller_params(c);
   SimulationResult sim;
   try {
@@ -237,7 +280,9 @@ SampleResult evaluate_sample(const Case& c, long index, const std::vector<double
   out.metrics = sim.summary;
   const int z = 2;  // the contact axis
   const double Ki = p.K_i[z], Ks = p.K_s[z], T = p.T[z], u0 = p.u0[z];
-  const double De = c.environment.damping_N_s_per_m, Ke = c.environment.stiffness_N_per_m;
+  // The stiffness the loop sees: K_e with a rigid sensor, the series stiffness of sensor and
+  // environment with a compliant one.
+  const double De = c.environment.damping_N_s_per_m, Ke = loop_stiffness(c);
   out.Ks18 = Ks18;
   const double b = (Ki * De + Ks) / T, b18 = (Ki * De + out.Ks18) / T;
   out.scale_N_s = u0 * b;
@@ -295,104 +340,19 @@ SampleResult evaluate_sample(const Case& c, long index, const std::vector<double
   }
   out.share_existence = post ? static_cast<double>(inside) / post : 0.0;
   if (!post) out.conditions[2].holds = false;  // it never reached the surface
-  // Pass: the conditions about the controller that runs (2, 3, 4). Condition 1 is the paper's
-  // own check for the surface gain its matching condition implies; reported, not decisive.
-  for (size_t k = 1; k < out.conditions.size(); ++k) out.pass = out.pass && out.conditions[k].holds;
-  return out;
-}
-
-Certificate certify(const Case& c) {
-  Certificate cert;
-  const ControllerParams p = controller_params(c);
-  const int z = 2;
-  const double Ki = p.K_i[z], Ks = p.K_s[z], T = p.T[z], u0 = p.u0[z];
-  const double Kp = p.Kp[z], Kv = p.Kv[z];
-  // Bounds on e' and e'' from e'' + K_v e' + K_p e = 0 (computed torque with an exact model): the
-  // Lyapunov function x^T P x, A^T P + P A = -I, does not grow, so |c^T x| <= sqrt(c^T P^-1 c
-  // max_vertex x0^T P x0) for every t >= 0 (x0 in the box of initial errors; the maximum of a
-  // convex quadratic over a box is at a vertex).
-  Eigen::Matrix2d A;
-  A << 0, 1, -Kp, -Kv;
-  // Solve A^T P + P A = -I for symmetric P (3 unknowns).
-  Eigen::Matrix3d M;
-  Eigen::Vector3d r(-1, 0, -1);
-  // Unknowns p11, p12, p22: equations (1,1), (1,2), (2,2).
-  M << 0, -2 * Kp, 0,  //
-      1, -Kv, -Kp,     //
-      0, 2, -2 * Kv;
-  const Eigen::Vector3d sol = M.fullPivLu().solve(r);
-  Eigen::Matrix2d P;
-  P << sol[0], sol[1], sol[1], sol[2];
-  const double E0 = c.verify.initial_error_m, V0 = c.verify.initial_error_rate_m_s;
-  double vmax = 0;
-  for (double a : {-E0, E0})
-    for (double bb : {-V0, V0}) {
-      const Eigen::Vector2d x0(a, bb);
-      vmax = std::max(vmax, x0.dot(P * x0));
-    }
-  const Eigen::Matrix2d Pi = P.inverse();
-  const Eigen::Vector2d c1(0, 1), c2(-Kp, -Kv);
-  cert.e_dot_bound = std::sqrt(c1.dot(Pi * c1) * vmax);
-  cert.e_ddot_bound = std::sqrt(c2.dot(Pi * c2) * vmax);
-  const VerifyConfig& v = c.verify;
-  const double De0 = v.damping_N_s_per_m[0], De1 = v.damping_N_s_per_m[1];
-  const double Ke0 = v.stiffness_N_per_m[0], Ke1 = v.stiffness_N_per_m[1];
-  // Margin m(D_e, K_e) = u0 min(K_i K_e, 2b - K_i K_e) - (D_e E2 + K_e E1): the minimum of two
-  // affine functions, so concave; its minimum over a box is at a vertex.
-  auto branch = [&](int which, double De, double Ke) {
-    const double b = (Ki * De + Ks) / T;
-    const double dist = De * cert.e_ddot_bound + Ke * cert.e_dot_bound;
-    return which == 0 ? u0 * Ki * Ke - dist : u0 * (2 * b - Ki * Ke) - dist;
-  };
-  auto margin = [&](double De, double Ke) {
-    return std::min(branch(0, De, Ke), branch(1, De, Ke));
-  };
-  cert.min_margin = kInf;
-  for (double De : {De0, De1})
-    for (double Ke : {Ke0, Ke1}) {
-      const double m = margin(De, Ke);
-      if (m < cert.min_margin) cert.min_margin = m, cert.worst_De = De, cert.worst_Ke = Ke;
-    }
-  cert.certified = cert.min_margin > 0;
-  if (!cert.certified) {
-    // Counterexample: the largest sub-box of a quadtree on which the condition fails everywhere.
-    // On a sub-box the margin is at most min over branches of each branch's largest vertex value.
-    std::function<bool(double, double, double, double, int)> search =
-        [&](double a0, double a1, double k0, double k1, int depth) {
-          double ub = kInf;
-          for (int w = 0; w < 2; ++w) {
-            double bmax = -kInf;
-            for (double De : {a0, a1})
-              for (double Ke : {k0, k1}) bmax = std::max(bmax, branch(w, De, Ke));
-            ub = std::min(ub, bmax);
-          }
-          if (ub < 0) {
-            cert.counterexample = std::array<double, 4>{a0, a1, k0, k1};
-            return true;
-          }
-          if (depth == 0) return false;
-          const double am = 0.5 * (a0 + a1), km = 0.5 * (k0 + k1);
-          // Descend towards the worst vertex first.
-          const bool lowA = cert.worst_De <= am, lowK = cert.worst_Ke <= km;
-          const double A0[2] = {lowA ? a0 : am, lowA ? am : a0},
-                       A1[2] = {lowA ? am : a1, lowA ? a1 : am};
-          const double K0[2] = {lowK ? k0 : km, lowK ? km : k0},
-                       K1[2] = {lowK ? km : k1, lowK ? k1 : km};
-          for (int i = 0; i < 2; ++i)
-            for (int k = 0; k < 2; ++k)
-              if (search(A0[i], A1[i], K0[k], K1[k], depth - 1)) return true;
-          return false;
-        };
-    search(De0, De1, Ke0, Ke1, 12);
+  // Pass: the sampled sliding condition of the controller that runs (4: Sarpturk), the spec, and
+  // no contradiction of a certified bound. Conditions 1-3 ((22) under (18), (22') and Filippov's
+  // existence test) are continuous-time conditions of an ideal sliding mode, which a sampled loop
+  // does not have (docs/verification.md): reported, not decisive.
+  out.pass = out.conditions[3].holds;
+  out.spec = evaluate_spec(c, out.metrics);
+  for (const auto& it : out.spec) out.pass = out.pass && it.pass;
+  if (cert && cert->applies) {
+    const std::vector<std::string> bad = certificate_contradictions(*cert, c, sim.rows);
+    for (const auto& b : bad) out.contradictions += (out.contradictions.empty() ? "" : "; ") + b;
+    if (!bad.empty()) out.pass = false;
   }
-  cert.assumptions = fmt::format(
-      "proven over D_e in [{}, {}] N s/m x K_e in [{}, {}] N/m for the contact axis: "
-      "u0 min(K_i K_e, 2b - K_i K_e) > |D_e e'' + K_e e'| with |e'| <= {:.4g} m/s, "
-      "|e''| <= {:.4g} m/s^2; assumed: rigid-sensor contact model f = K_e X + D_e X', computed "
-      "torque with an exact model (e'' + K_v e' + K_p e = 0, K_p = {} 1/s^2, K_v = {} 1/s) in "
-      "continuous time, |e(0)| <= {} m, |e'(0)| <= {} m/s, |w| <= u0 (sign or saturation law)",
-      De0, De1, Ke0, Ke1, cert.e_dot_bound, cert.e_ddot_bound, Kp, Kv, E0, V0);
-  return cert;
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -409,9 +369,12 @@ std::string csv_header(const VerifyBox& box) {
   for (const auto& n : box.names) h += fmt::format(",{}", n);
   h += ",noise_seed,pass";
   for (const char* n : kConditionNames) h += fmt::format(",{0}_holds,{0}_min_margin,{0}_at_s", n);
-  h += ",paper_22_margin_paper_units_m_s2,Ks18,settling_time_s,overshoot_pct,chatter_pp_N,"
+  h += ",paper_22_margin_paper_units_m_s2,Ks18,settling_time_s,overshoot_pct,steady_ripple_pp_N,"
        "steady_state_error_N,reaching_time_s,share_existence,share_Vdot_nonpos,band_measured_N,"
-       "band_predicted_N,scale_N_s,scale_N,error\n";
+       "band_predicted_N,scale_N_s,scale_N";
+  for (int i = 0; i < kSpecItems; ++i)
+    h += fmt::format(",spec_{0}_pass,spec_{0}_{1},spec_{0}_limit", kSpecNames[i], kSpecUnits[i]);
+  h += ",normalised_margin,contradictions,error\n";
   return h;
 }
 
@@ -422,13 +385,15 @@ std::string csv_row(const SampleResult& r) {
   for (const auto& k : r.conditions)
     s += fmt::format(",{},{},{}", k.holds ? 1 : 0, num(k.min_margin), num(k.at_s));
   const auto& m = r.metrics;
-  s += fmt::format(",{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
-                   num(r.paper_margin_paper_units), num(r.Ks18),
-                   m.settling_time_s ? num(*m.settling_time_s) : "", num(m.overshoot_pct),
-                   num(m.chatter_pp_N), num(m.steady_state_error_N),
+  s += fmt::format(",{},{},{},{},{},{},{},{},{},{},{},{},{}", num(r.paper_margin_paper_units),
+                   num(r.Ks18), m.settling_time_s ? num(*m.settling_time_s) : "",
+                   num(m.overshoot_pct), num(m.steady_ripple_pp_N), num(m.steady_state_error_N),
                    m.reaching_time_s ? num(*m.reaching_time_s) : "", num(r.share_existence),
                    num(r.share_Vdot_nonpos), num(r.band_measured_N), num(r.band_predicted_N),
-                   num(r.scale_N_s), num(r.scale_N), r.error);
+                   num(r.scale_N_s), num(r.scale_N));
+  for (const auto& it : r.spec)
+    s += fmt::format(",{},{},{}", it.pass ? 1 : 0, num(it.value), num(it.limit));
+  s += fmt::format(",{},\"{}\",\"{}\"\n", num(normalised_margin(r)), r.contradictions, r.error);
   return s;
 }
 
@@ -468,7 +433,7 @@ SampleResult parse_row(const std::vector<std::string>& f, int dims) {
   const std::string st = f[k++];
   if (!st.empty()) r.metrics.settling_time_s = d(st);
   r.metrics.overshoot_pct = d(f[k++]);
-  r.metrics.chatter_pp_N = d(f[k++]);
+  r.metrics.steady_ripple_pp_N = d(f[k++]);
   r.metrics.steady_state_error_N = d(f[k++]);
   const std::string rt = f[k++];
   if (!rt.empty()) r.metrics.reaching_time_s = d(rt);
@@ -478,15 +443,20 @@ SampleResult parse_row(const std::vector<std::string>& f, int dims) {
   r.band_predicted_N = d(f[k++]);
   r.scale_N_s = d(f[k++]);
   r.scale_N = d(f[k++]);
-  r.error = k < f.size() ? f[k] : "";
+  for (auto& it : r.spec) {
+    it.pass = f[k++] == "1";
+    it.value = d(f[k++]);
+    it.limit = d(f[k++]);
+  }
+  ++k;  // normalised_margin: recomputed from the fields above
+  r.contradictions = f[k++];
+  r.error = f[k++];
+  if (k != f.size()) throw std::invalid_argument("extra fields");
   return r;
 }
 
 /// Folds one sample into the report (the same function for a run and for a merge).
-double normalised(const SampleResult& r);
-
 void accumulate(SweepReport& rep, const SampleResult& r) {
-  const auto norm = [](const SampleResult& x) { return normalised(x); };
   ++rep.samples;
   rep.paper_margin_paper_units = std::min(rep.paper_margin_paper_units, r.paper_margin_paper_units);
   rep.Ks18 = r.Ks18;
@@ -498,57 +468,138 @@ void accumulate(SweepReport& rep, const SampleResult& r) {
       rep.worst_settling_s = std::max(*rep.worst_settling_s, *r.metrics.settling_time_s);
   }
   rep.worst_overshoot_pct = std::max(rep.worst_overshoot_pct, r.metrics.overshoot_pct);
+  auto note = [&](ItemStats& st, bool failed, double v, bool larger_is_worse) {
+    if (failed) ++st.failed;
+    const bool worse = std::isnan(st.worst) || (larger_is_worse ? v > st.worst : v < st.worst) ||
+                       (v == st.worst && r.index < st.worst_index);
+    if (!std::isnan(v) && worse) st.worst = v, st.worst_index = r.index, st.worst_values = r.values;
+  };
   for (int i = 0; i < 4; ++i) {
     auto& agg = rep.conditions[static_cast<size_t>(i)];
     const auto& k = r.conditions[static_cast<size_t>(i)];
     agg.holds = agg.holds && k.holds;
     agg.evaluated += k.evaluated;
     if (k.min_margin < agg.min_margin) agg.min_margin = k.min_margin, agg.at_s = k.at_s;
+    note(rep.condition_stats[static_cast<size_t>(i)], !k.holds, k.min_margin, false);
   }
-  if (!rep.worst || norm(r) < norm(*rep.worst) ||
-      (norm(r) == norm(*rep.worst) && r.index < rep.worst->index))
+  for (int i = 0; i < kSpecItems; ++i) {
+    const SpecItem& it = r.spec[static_cast<size_t>(i)];
+    if (!r.error.empty()) {
+      ++rep.spec_stats[static_cast<size_t>(i)].failed;
+      continue;
+    }
+    note(rep.spec_stats[static_cast<size_t>(i)], !it.pass, it.value, true);
+    rep.spec_limits[static_cast<size_t>(i)] = it.limit;
+  }
+  if (!r.contradictions.empty()) {
+    ++rep.contradicted;
+    if (rep.first_contradiction.empty())
+      rep.first_contradiction = fmt::format("sample #{}: {}", r.index, r.contradictions);
+  }
+  const double m = normalised_margin(r);
+  if (!rep.worst || m < normalised_margin(*rep.worst) ||
+      (m == normalised_margin(*rep.worst) && r.index < rep.worst->index))
     rep.worst = r;
 }
 
-double normalised(const SampleResult& r) {
-  return normalised_margin(r);
-}
-
-std::string replay_for(const std::string& prefix, const std::vector<std::string>& names,
-                       const std::optional<SampleResult>& w) {
-  if (!w || prefix.empty()) return "";
-  std::string cmd = prefix;
-  for (size_t j = 0; j < names.size() && j < w->values.size(); ++j)
-    cmd += fmt::format(" --set {}={}", names[j], w->values[j]);
-  return cmd;
+nlohmann::json finite_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
 }
 
 nlohmann::json certificate_json(const std::optional<Certificate>& c) {
   if (!c) return nullptr;
-  nlohmann::json j = {{"certified", c->certified},     {"min_margin", c->min_margin},
-                      {"worst_De", c->worst_De},       {"worst_Ke", c->worst_Ke},
-                      {"e_dot_bound", c->e_dot_bound}, {"e_ddot_bound", c->e_ddot_bound},
-                      {"assumptions", c->assumptions}};
-  if (c->counterexample) j["counterexample"] = *c->counterexample;
-  return j;
+  nlohmann::json st = nlohmann::json::array(), steps = nlohmann::json::array();
+  for (const auto& s : c->statements)
+    st.push_back({{"name", s.name},
+                  {"unit", s.unit},
+                  {"bound", finite_or_null(s.bound)},
+                  {"limit", finite_or_null(s.limit)},
+                  {"proven", s.proven},
+                  {"worst_at", {{"K_e_N_per_m", s.at_Ke}, {"D_e_N_s_per_m", s.at_De}}},
+                  {"text", s.text}});
+  for (const auto& b : c->steps)
+    steps.push_back({{"t_step_s", b.t_step_s},
+                     {"t_next_s", finite_or_null(b.t_next_s)},
+                     {"size_N", b.size_N},
+                     {"target_N", b.target_N},
+                     {"band_N", b.band_N},
+                     {"reaching_s", finite_or_null(b.reaching_s)},
+                     {"steady_from_s", finite_or_null(b.steady_from_s)},
+                     {"steady_bound_N", finite_or_null(b.steady_bound_N)},
+                     {"settling_s", finite_or_null(b.settling_s)},
+                     {"overshoot_pct", finite_or_null(b.overshoot_pct)},
+                     {"min_force_N", finite_or_null(b.min_force_N)}});
+  return {{"applies", c->applies},
+          {"not_applicable", c->not_applicable},
+          {"certified", c->certified},
+          {"kind", "proven at every point of a grid over the K_e x D_e box"},
+          {"grid", c->grid},
+          {"refinement_change", c->refinement_change},
+          {"band_h_N", c->band_h_N},
+          {"force_error_N", finite_or_null(c->force_error_N)},
+          {"w_bound_N", c->w_bound_N},
+          {"task_mass_kg", c->task_mass_kg},
+          {"assumptions", c->assumptions},
+          {"statements", st},
+          {"steps", steps}};
+}
+
+double json_num(const nlohmann::json& j, double if_null) {
+  return j.is_null() ? if_null : j.get<double>();
 }
 
 std::optional<Certificate> certificate_from(const nlohmann::json& j) {
   if (j.is_null()) return std::nullopt;
   Certificate c;
-  c.certified = j["certified"];
-  c.min_margin = j["min_margin"];
-  c.worst_De = j["worst_De"];
-  c.worst_Ke = j["worst_Ke"];
-  c.e_dot_bound = j["e_dot_bound"];
-  c.e_ddot_bound = j["e_ddot_bound"];
-  c.assumptions = j["assumptions"];
-  if (j.contains("counterexample"))
-    c.counterexample = j["counterexample"].get<std::array<double, 4>>();
+  c.applies = j.at("applies");
+  c.not_applicable = j.at("not_applicable").get<std::vector<std::string>>();
+  c.certified = j.at("certified");
+  c.grid = j.at("grid");
+  c.refinement_change = j.at("refinement_change");
+  c.band_h_N = j.at("band_h_N");
+  c.force_error_N = json_num(j.at("force_error_N"), kInf);
+  c.w_bound_N = j.at("w_bound_N");
+  c.task_mass_kg = j.at("task_mass_kg");
+  c.assumptions = j.at("assumptions").get<std::vector<std::string>>();
+  for (const auto& s : j.at("statements")) {
+    CertStatement st;
+    st.name = s.at("name"), st.unit = s.at("unit"), st.text = s.at("text");
+    st.bound = json_num(s.at("bound"), kInf);
+    st.limit = json_num(s.at("limit"), kNaN);
+    st.proven = s.at("proven");
+    st.at_Ke = s.at("worst_at").at("K_e_N_per_m"), st.at_De = s.at("worst_at").at("D_e_N_s_per_m");
+    c.statements.push_back(st);
+  }
+  for (const auto& s : j.at("steps")) {
+    CertStepBounds b;
+    b.t_step_s = s.at("t_step_s"), b.size_N = s.at("size_N"), b.target_N = s.at("target_N");
+    b.band_N = s.at("band_N");
+    b.t_next_s = json_num(s.at("t_next_s"), kInf);
+    b.reaching_s = json_num(s.at("reaching_s"), kInf);
+    b.steady_from_s = json_num(s.at("steady_from_s"), kInf);
+    b.steady_bound_N = json_num(s.at("steady_bound_N"), kInf);
+    b.settling_s = json_num(s.at("settling_s"), kInf);
+    b.overshoot_pct = json_num(s.at("overshoot_pct"), kInf);
+    b.min_force_N = json_num(s.at("min_force_N"), -kInf);
+    c.steps.push_back(b);
+  }
   return c;
 }
 
 }  // namespace
+
+bool SweepReport::ok() const {
+  return failed == 0 && samples > 0 && !search_failed && contradicted == 0 &&
+         (!certificate || certificate->certified);
+}
+
+std::string SweepReport::replay(const std::vector<double>& values) const {
+  if (replay_prefix.empty()) return "";
+  std::string cmd = replay_prefix;
+  for (size_t j = 0; j < box_names.size() && j < values.size(); ++j)
+    cmd += fmt::format(" --set {}={}", box_names[j], values[j]);
+  return cmd;
+}
 
 SampleResult analyze_trajectory(const Case& c, std::vector<TrajectoryRow> rows) {
   SampleResult out;
@@ -561,17 +612,58 @@ SampleResult analyze_trajectory(const Case& c, std::vector<TrajectoryRow> rows) 
   out.scale_N = p.u0[2];
   for (int i : {0, 1, 2}) out.conditions[static_cast<size_t>(i)].holds = false;
   sampled_conditions(c, p, rows, out);
+  out.spec = evaluate_spec(c, out.metrics);
   out.pass = out.conditions[3].holds;
+  for (const auto& it : out.spec) out.pass = out.pass && it.pass;
   return out;
 }
 
-double normalised_margin(const SampleResult& r) {
+double conditions_margin(const SampleResult& r) {
   const double scale[4] = {r.scale_N_s, r.scale_N_s, r.scale_N, std::max(1e-9, r.band_predicted_N)};
   double m = kInf;
-  for (int i = 1; i < 4; ++i)  // conditions 2-4: the controller that runs
-    m = std::min(m, r.conditions[static_cast<size_t>(i)].min_margin / scale[i]);
+  m = std::min(m, r.conditions[3].min_margin / scale[3]);  // condition 4 decides
+  if (!r.contradictions.empty()) m = std::min(m, -1.0);
+  return r.error.empty() ? m : std::min(m, -1.0);
+}
+
+double spec_margin(const SampleResult& r, bool settling) {
+  double m = kInf;
+  if (!r.error.empty()) return -1.0;
+  for (int i = settling ? 0 : 1; i < kSpecItems; ++i) {
+    const SpecItem& it = r.spec[static_cast<size_t>(i)];
+    if (!std::isfinite(it.limit)) continue;
+    if (i == 0 && !std::isfinite(it.value)) {  // never settles: by how far it misses the band
+      m = std::min(m, -1.0 - r.metrics.final_error_N / std::max(1e-12, r.metrics.band_N));
+      continue;
+    }
+    const double lim = std::max(it.limit, 1e-12);
+    m = std::min(m, i >= 4 ? (it.value > 0 ? -it.value : 1.0) : (it.limit - it.value) / lim);
+  }
   return m;
 }
+
+double normalised_margin(const SampleResult& r) {
+  return std::min(conditions_margin(r), spec_margin(r, true));
+}
+
+namespace {
+
+std::FILE* open_csv(const std::string& tmp, const std::string& path) {
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw RuntimeFailure(fmt::format("{}: cannot write", path));
+  return f;
+}
+
+std::string csv_preamble(const SweepReport& rep, long N, const VerifyBox& box) {
+  const std::string cert =
+      rep.certificate ? (rep.certificate->certified ? "true" : "false") : "null";
+  return fmt::format("# vsfc verify: method={} seed={} samples={} certified={}\n", rep.method,
+                     rep.seed, N, cert) +
+         fmt::format("# certificate: {}\n", certificate_json(rep.certificate).dump()) +
+         fmt::format("# replay: {}\n", nlohmann::json(rep.replay_prefix).dump()) + csv_header(box);
+}
+
+}  // namespace
 
 SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   const VerifyBox box = verify_box(c);
@@ -582,6 +674,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
     throw InputError(fmt::format(
         "{}: vsfc verify checks the sign and saturation laws (|w| <= u0); controller.law = \"{}\"",
         c.where("controller.law"), c.controller.law));
+  (void)spec_duration_s(c);  // a spec that cannot be decided is bad input, before any sample
   const long N = method_size(o.method, o.samples, box.dims());
   std::vector<long> mine;
   for (long i = 0; i < N; ++i)
@@ -589,7 +682,18 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   SweepReport rep;
   rep.method = o.method;
   rep.seed = o.seed;
-  if (o.certify) rep.certificate = certify(c);
+  rep.box_names = box.names;
+  rep.replay_prefix = o.replay_prefix;
+  rep.stiffness_seen =
+      c.tool.sensor == "compliant"
+          ? fmt::format(
+                "the series stiffness of sensor and environment, k_s K_e / (k_s + K_e) "
+                "({:.6g} N/m at nominal)",
+                loop_stiffness(c))
+          : "the environment's K_e (rigid sensor)";
+  // The certificate is computed once; every sample is checked against it when it applies.
+  const Certificate cert = certify(c);
+  if (o.certify) rep.certificate = cert;
   const double Ks18 = matched_surface_gain(c);
   const int jobs = o.jobs > 0 ? o.jobs : std::max(1u, std::thread::hardware_concurrency());
   // Stream rows in index order to a temporary file; memory holds only completed, unwritten rows.
@@ -597,15 +701,8 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   const std::string tmp =
       o.csv_path.empty() ? "" : fmt::format("{}.tmp.{}", o.csv_path, ::getpid());
   if (!tmp.empty()) {
-    f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw RuntimeFailure(fmt::format("{}: cannot write", o.csv_path));
-    const std::string cert =
-        rep.certificate ? (rep.certificate->certified ? "true" : "false") : "null";
-    fmt::print(f, "# vsfc verify: method={} seed={} samples={} certified={}\n", o.method, o.seed, N,
-               cert);
-    fmt::print(f, "# certificate: {}\n", certificate_json(rep.certificate).dump());
-    fmt::print(f, "# replay: {}\n", nlohmann::json(o.replay_prefix).dump());
-    fmt::print(f, "{}", csv_header(box));
+    f = open_csv(tmp, o.csv_path);
+    fmt::print(f, "{}", csv_preamble(rep, N, box));
   }
   std::mutex mu;
   std::map<size_t, SampleResult> pending;
@@ -623,7 +720,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
       try {
         const Case ci =
             sample_case(c, box, unit_point(o.method, o.seed, N, i, box.dims()), i, values);
-        r = evaluate_sample(ci, i, values, Ks18);
+        r = evaluate_sample(ci, i, values, Ks18, &cert);
       } catch (const std::exception& e) {
         // A sample that cannot even start (an unreachable pose, say) is a failed sample with its
         // reason; no exception may escape a worker thread.
@@ -633,6 +730,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
         r.error = e.what();
         r.pass = false;
         for (auto& cond : r.conditions) cond.holds = false, cond.min_margin = -kInf;
+        for (auto& it : r.spec) it.pass = false;
       }
       std::lock_guard<std::mutex> lock(mu);
       pending.emplace(k, std::move(r));
@@ -657,7 +755,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   std::vector<std::thread> pool;
   for (int j = 0; j < jobs; ++j) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
-  rep.worst_command = replay_for(o.replay_prefix, box.names, rep.worst);
+  if (rep.worst) rep.worst_command = rep.replay(rep.worst->values);
   if (o.progress && tty) fmt::print(stderr, "\n");
   if (f) {
     const bool ok = std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
@@ -675,7 +773,6 @@ SweepReport merge_shards(const std::vector<std::string>& csvs, const std::string
   std::string header, meta_method, cert = "null", cert_line, replay_line;
   long total = -1;
   uint64_t seed = 0;
-  int dims = 0;
   for (const auto& path : csvs) {
     std::ifstream in(path);
     if (!in) throw InputError(fmt::format("{}: cannot open shard CSV", path));
@@ -706,28 +803,44 @@ SweepReport merge_shards(const std::vector<std::string>& csvs, const std::string
     while (std::getline(in, line))
       if (!line.empty()) rows[std::stol(line.substr(0, line.find(',')))] = line;
   }
-  // index | box | noise_seed, pass | 4 x 3 condition fields | 14 further fields (csv_header).
-  dims = static_cast<int>(split_csv(header).size()) - 1 - 2 - 12 - 14;
+  const std::vector<std::string> cols = split_csv(header);
+  const auto ns = std::find(cols.begin(), cols.end(), "noise_seed");
+  if (ns == cols.end()) throw InputError(fmt::format("{}:4: no noise_seed column", csvs.front()));
+  const int dims = static_cast<int>(ns - cols.begin()) - 1;
   SweepReport rep;
   rep.method = meta_method;
   rep.seed = seed;
   rep.certificate = certificate_from(nlohmann::json::parse(cert_line.substr(15)));
+  rep.box_names.assign(cols.begin() + 1, cols.begin() + 1 + dims);
+  rep.replay_prefix = nlohmann::json::parse(replay_line.substr(10)).get<std::string>();
   std::string out =
       fmt::format("# vsfc verify: method={} seed={} samples={} certified={}\n{}\n{}\n{}\n",
                   meta_method, seed, total, cert, cert_line, replay_line, header);
-  std::vector<SampleResult> parsed;
   for (const auto& [i, line] : rows) {
     out += line + "\n";
-    parsed.push_back(parse_row(split_csv(line), dims));
+    try {
+      accumulate(rep, parse_row(split_csv(line), dims));
+    } catch (const std::exception&) {
+      throw InputError(
+          fmt::format("shard row of sample {} is malformed: {}", i, line.substr(0, 80)));
+    }
   }
-  for (const auto& r : parsed) accumulate(rep, r);
-  const std::vector<std::string> cols = split_csv(header);
-  const std::vector<std::string> names(cols.begin() + 1, cols.begin() + 1 + dims);
-  rep.worst_command = replay_for(nlohmann::json::parse(replay_line.substr(10)).get<std::string>(),
-                                 names, rep.worst);
+  if (rep.worst) rep.worst_command = rep.replay(rep.worst->values);
   if (!out_csv.empty()) write_file_atomic(out_csv, out);
   return rep;
 }
+
+namespace {
+
+nlohmann::json stats_json(const SweepReport& r, const ItemStats& s) {
+  return {{"failed", s.failed},
+          {"worst", finite_or_null(s.worst)},
+          {"worst_index", s.worst_index},
+          {"worst_parameters", s.worst_values},
+          {"replay", s.worst_index == -1 ? "" : r.replay(s.worst_values)}};
+}
+
+}  // namespace
 
 std::string report_json(const SweepReport& r) {
   nlohmann::json j;
@@ -744,17 +857,20 @@ std::string report_json(const SweepReport& r) {
     for (int i = 0; i < 4; ++i)
       m[kConditionNames[i]] = r.worst->conditions[static_cast<size_t>(i)].min_margin;
     w["margins"] = m;
+    w["normalised_margin"] = normalised_margin(*r.worst);
     w["replay"] = r.worst_command;
     if (r.search_best) {
       nlohmann::json sb;
       sb["parameters"] = r.search_best->values;
       sb["normalised_margin"] = normalised_margin(*r.search_best);
+      sb["fails"] = r.search_failed;
       nlohmann::json sm;
       for (int i = 0; i < 4; ++i)
         sm[kConditionNames[i]] = r.search_best->conditions[static_cast<size_t>(i)].min_margin;
       sb["margins"] = sm;
       sb["evaluations"] = r.search_evaluations;
       sb["nlopt"] = r.search_result;
+      sb["replay"] = r.replay(r.search_best->values);
       w["search"] = sb;
     }
     j["worst"] = w;
@@ -767,21 +883,27 @@ std::string report_json(const SweepReport& r) {
     const auto& k = r.conditions[static_cast<size_t>(i)];
     cond[kConditionNames[i]] = {
         {"holds_everywhere_sampled", k.holds},
-        {"min_margin",
-         std::isfinite(k.min_margin) ? nlohmann::json(k.min_margin) : nlohmann::json()},
+        {"min_margin", finite_or_null(k.min_margin)},
         {"unit", kConditionUnits[i]},
-        {"kind", "sampled"}};
+        {"kind", "sampled"},
+        {"decides", i == 3},
+        {"stats", stats_json(r, r.condition_stats[static_cast<size_t>(i)])}};
   }
   cond["paper_22_under_18"]["min_margin_paper_convention_m_s2"] =
-      std::isfinite(r.paper_margin_paper_units) ? nlohmann::json(r.paper_margin_paper_units)
-                                                : nlohmann::json();
+      finite_or_null(r.paper_margin_paper_units);
   cond["paper_22_under_18"]["Ks_implied_by_18"] = r.Ks18;
-  if (r.certificate)
-    cond["generalised_22"]["certificate"] = {{"certified", r.certificate->certified},
-                                             {"min_margin_N_s", r.certificate->min_margin},
-                                             {"kind", "proven over the box"},
-                                             {"statement", r.certificate->assumptions}};
+
   j["conditions"] = cond;
+  nlohmann::json spec;
+  for (int i = 0; i < kSpecItems; ++i) {
+    nlohmann::json e = stats_json(r, r.spec_stats[static_cast<size_t>(i)]);
+    e["unit"] = kSpecUnits[i];
+    e["limit"] = finite_or_null(r.spec_limits[static_cast<size_t>(i)]);
+    spec[kSpecNames[i]] = e;
+  }
+  j["spec"] = spec;
+  j["certificate"] = certificate_json(r.certificate);
+  j["contradictions"] = {{"samples", r.contradicted}, {"first", r.first_contradiction}};
   return j.dump(2) + "\n";
 }
 
@@ -796,6 +918,7 @@ namespace {
 
 struct SearchState {
   const Case* base = nullptr;
+  const Certificate* cert = nullptr;
   const VerifyBox* box = nullptr;
   long evals = 0;
   std::optional<SampleResult> best;
@@ -808,7 +931,7 @@ double search_objective(unsigned n, const double* u, double* grad, void* data) {
   std::vector<double> uu(u, u + n), values;
   const long index = -1 - s.evals;  // search points are numbered -1, -2, ...
   const Case ci = sample_case(*s.base, *s.box, uu, 0, values);
-  SampleResult r = evaluate_sample(ci, index, values, matched_surface_gain(*s.base));
+  SampleResult r = evaluate_sample(ci, index, values, matched_surface_gain(*s.base), s.cert);
   ++s.evals;
   double m = normalised_margin(r);
   if (!std::isfinite(m)) m = m > 0 ? 1e6 : -1e6;  // NLopt never sees NaN or infinity
@@ -852,6 +975,8 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
   SearchState s;
   s.base = &c;
   s.box = &box;
+  const Certificate cert = certify(c);
+  s.cert = &cert;
   std::vector<double> lo(d, 0.0), hi(d, 1.0), u(d);
   for (unsigned j = 0; j < d; ++j) {
     const double w = box.hi[j] - box.lo[j];
@@ -885,6 +1010,8 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
   rep.search_best = s.best;
   rep.search_result = words;
   rep.search_evaluations = s.evals;
+  // A failing point found by the search fails the sweep like a failing sample.
+  rep.search_failed = s.best && (!s.best->pass || normalised_margin(*s.best) < 0);
 }
 
 }  // namespace vsfc

@@ -163,24 +163,27 @@ TEST(Cli, VerifyAcceptanceCommandWritesTheReport) {
   ASSERT_EQ(r.status, 0) << r.out;
   std::ifstream in(dir + "/r.json");
   const auto j = nlohmann::json::parse(in);
-  for (const char* k :
-       {"samples", "passed", "failed", "method", "seed", "worst", "certified", "conditions"})
+  for (const char* k : {"samples", "passed", "failed", "method", "seed", "worst", "certified",
+                        "conditions", "spec", "certificate", "contradictions"})
     EXPECT_TRUE(j.contains(k)) << k;
-  EXPECT_EQ(j.size(), 8u);
+  EXPECT_EQ(j.size(), 11u);
   EXPECT_EQ(j["samples"], 64);
   EXPECT_TRUE(j["certified"].is_null()) << "no certificate was asked for";
   EXPECT_NE(j["worst"]["replay"].get<std::string>().find("vsfc simulate"), std::string::npos);
   EXPECT_TRUE(std::filesystem::exists(dir + "/v-map.svg"));
-  // --certify: a certificate here; with a loose initial-error bound, a counterexample box.
+  // --certify: certified here; a deadline the certificate cannot prove: exit 1, naming it; a
+  // compliant sensor: the certificate does not apply, exit 4.
   const Result c = run("verify " + fig4 + " --samples 2 --search-evals 0 --certify");
   EXPECT_EQ(c.status, 0) << c.out;
-  EXPECT_NE(c.out.find("proven: condition (22') holds over the whole box"), std::string::npos)
-      << c.out;
-  const Result x =
-      run("verify " + fig4 +
-          " --samples 2 --search-evals 0 --certify --set verify.initial_error_rate_m_s=1e-3");
+  EXPECT_NE(c.out.find("CERTIFIED (every statement proven)"), std::string::npos) << c.out;
+  const Result x = run("verify " + fig4 +
+                       " --samples 2 --search-evals 0 --certify --set spec.settling_deadline_s=4");
   EXPECT_EQ(x.status, 1) << x.out;
-  EXPECT_NE(x.out.find("counterexample box"), std::string::npos) << x.out;
+  EXPECT_NE(x.out.find("NOT CERTIFIED"), std::string::npos) << x.out;
+  const Result na = run("verify " + fig4 +
+                        " --samples 2 --search-evals 0 --certify --set tool.sensor=\"compliant\"");
+  EXPECT_EQ(na.status, 4) << na.out;
+  EXPECT_NE(na.out.find("DOES NOT APPLY"), std::string::npos) << na.out;
   std::filesystem::remove_all(dir);
 }
 
@@ -253,7 +256,8 @@ TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
   const std::string args = std::string("optimize ") + VSFC_SOURCE_DIR +
                            "/cases/paper-fig4-sign.toml -q --algorithm crs2 --local none "
                            "--max-evals 6 --seed 3 --set optimize.interior_scenarios=0 "
-                           "--set optimize.check_samples=0 "
+                           "--set optimize.adaptive_rounds=1 --set optimize.recheck_samples=4 "
+                           "--set optimize.search_evals=0 --set optimize.holdout_samples=4 "
                            "--set verify.stiffness_N_per_m=[4.5e4,5.5e4] "
                            "--set verify.damping_N_s_per_m=[45,55] --set optimize.duration_s=2.5";
   const std::string base = "/tmp/vsfc_opt_" + std::to_string(::getpid());
@@ -264,7 +268,7 @@ TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
   const std::string ha = slurp(base + "-a.csv"), hb = slurp(base + "-b.csv");
   EXPECT_FALSE(ha.empty());
   EXPECT_EQ(ha, hb);  // threads change nothing; the same seed gives the same history
-  EXPECT_NE(a.out.find("NLopt: CRS2-LM"), std::string::npos) << a.out;
+  EXPECT_NE(a.out.find("NLopt: round 0 CRS2-LM"), std::string::npos) << a.out;
   if (a.status == 0) {
     // The tuned case runs as is.
     const Result s =

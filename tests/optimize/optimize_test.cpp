@@ -145,7 +145,7 @@ TEST(Tunable, ResolvesListsEntriesAndScalarsAndRejectsTheRest) {
   Case c = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml");
   tunable_value(c, "controller.Kp_1_per_s2[3]", 2500.0);
   EXPECT_EQ(c.controller.Kp_1_per_s2[2], 2500.0);
-  EXPECT_EQ(c.controller.Kp_1_per_s2[0], 1600.0);
+  EXPECT_EQ(c.controller.Kp_1_per_s2[0], 400.0);
   tunable_value(c, "controller.surface_gain", 0.7);
   for (double k : c.controller.surface_gain) EXPECT_EQ(k, 0.7);
   tunable_value(c, "measurement.filter_time_constant_s", 0.01);
@@ -202,6 +202,71 @@ TEST(CaseProblem, ImprovesOnADeliberatelyBadStart) {
   Case back = tuned;
   back.controller.integrator_gain_m_per_N_s = c.controller.integrator_gain_m_per_N_s;
   EXPECT_EQ(dump_case(back), dump_case(c));
+}
+
+// The constraints of the case problem, one at a time, on both sides of their limits.
+TEST(CaseProblem, EachConstraintIsViolatedExactlyWhenItsLimitIs) {
+  Case c = small_paper_case();
+  c.optimize.variable.resize(1);  // K_i only; evaluate the start point
+  auto g_of = [&](const std::vector<std::string>& sets) {
+    Case k = c;
+    for (const auto& s : sets) {
+      const auto eq = s.find('=');
+      if (s.rfind("spec.settling_deadline_s", 0) == 0)
+        k.spec.settling_deadline_s = std::stod(s.substr(eq + 1));
+      if (s.rfind("spec.overshoot_pct_max", 0) == 0)
+        k.spec.overshoot_pct_max = std::stod(s.substr(eq + 1));
+    }
+    CaseProblem p(k, 2);
+    Evaluation e;
+    p.evaluate(p.start(), e);
+    return std::make_pair(e, p.constraint_names());
+  };
+  // Every scenario of the narrow box settles in about 2.06 s +- 0.4 s.
+  const auto [loose, names] = g_of({"spec.settling_deadline_s=5"});
+  const auto [tight, names2] = g_of({"spec.settling_deadline_s=1.0"});
+  ASSERT_EQ(names, names2);
+  ASSERT_EQ(names[0], "settles[nominal]");
+  EXPECT_LT(loose.g[0], 0) << "2.06 s beats a 5 s deadline";
+  EXPECT_GT(tight.g[0], 0) << "2.06 s misses a 1 s deadline";
+  const auto gmax = [](const Evaluation& e) { return *std::max_element(e.g.begin(), e.g.end()); };
+  EXPECT_LE(gmax(loose), 0) << "every constraint holds with a 5 s deadline";
+  EXPECT_GT(gmax(tight), 0);
+  // The spec's overshoot limit: the nominal overshoot is 0.31 %.
+  const auto [ov, names3] = g_of({"spec.overshoot_pct_max=0.01"});
+  ASSERT_EQ(names3[1], "verified[nominal]");
+  EXPECT_GT(ov.g[1], 0);
+  EXPECT_LT(loose.g[1], 0);
+  // The certificate is a constraint here (the case is certifiable): with a deadline between the
+  // sampled settling and the certified bound, the scenarios pass but the certificate does not.
+  EXPECT_EQ(names.back(), "certificate");
+  const auto [mid, names4] = g_of({"spec.settling_deadline_s=2.5"});
+  EXPECT_LT(mid.g[0], 0);
+  EXPECT_GT(mid.g.back(), 0) << "the certified settling bound exceeds 2.5 s";
+}
+
+TEST(CaseProblem, TheReCheckReportsViolatorsWorstFirstAndTheyBecomeScenarios) {
+  Case c = small_paper_case();
+  c.optimize.variable.resize(1);
+  c.spec.settling_deadline_s = 2.0;  // the soft part of the box misses it
+  CaseProblem p(c, 2);
+  const auto chk = p.check(p.start(), "sobol", 8, 5);
+  ASSERT_GT(chk.failed, 0);
+  EXPECT_LT(chk.failed, chk.points);
+  EXPECT_NE(chk.first_failure.find("deadline"), std::string::npos) << chk.first_failure;
+  ASSERT_EQ(static_cast<long>(chk.violators.size()), chk.failed);
+  for (size_t i = 1; i < chk.violators.size(); ++i)
+    EXPECT_LE(chk.violators[i - 1].first, chk.violators[i].first);
+  // The worst violator is the softest environment: settling is slowest where K_e is least.
+  for (const auto& v : chk.violators)
+    EXPECT_GE(v.second[0], chk.violators.front().second[0] - 1e-9);
+  const size_t before = p.scenarios();
+  p.add_scenario(chk.violators.front().second, "added");
+  ASSERT_EQ(p.scenarios(), before + 1);
+  EXPECT_EQ(p.label(before), "added");
+  for (size_t j = 0; j < chk.violators.front().second.size(); ++j)
+    EXPECT_NEAR(p.box_values(before)[j], chk.violators.front().second[j],
+                1e-9 * std::abs(chk.violators.front().second[j]));
 }
 
 TEST(CaseProblem, BadSectionsAreInputErrorsNamingTheKey) {

@@ -31,12 +31,12 @@ Case short_case(double duration = 1.2) {
       {"simulate.duration_s=" + std::to_string(duration), "reference.segment[1].start_s=0.3"});
 }
 
-// For the real-time runs that must complete: a state timeout of 10 ticks (17.7 ms), so that a
+// For the real-time runs that must complete: a state timeout of 30 ticks (53 ms), so that a
 // scheduler stall of a loaded CI machine is not taken for a lost link (the 3-tick default is
 // what the link-loss tests check).
 Case tolerant_case() {
   Case c = short_case();
-  c.run.state_timeout_ticks = 10;
+  c.run.state_timeout_ticks = 30;
   return c;
 }
 

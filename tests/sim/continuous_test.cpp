@@ -88,7 +88,9 @@ TEST(Continuous, LyapunovDerivativeIsEquation23UnderTheMatchingCondition) {
 TEST(Continuous, SignLawNeedsOneEventPerSlidingEpisode) {
   // Reaching after the step, then sliding on h = 0 with the equivalent control until the end:
   // one event, where a time-stepping simulation of sign(h) would switch thousands of times.
-  const SimulationResult r = simulate(load_case(kFig4, {"simulate.mode=continuous"}));
+  // The rigid-sensor case needs a tight velocity tolerance (docs/theory.md, tolerances).
+  const SimulationResult r =
+      simulate(load_case(kFig4, {"simulate.mode=continuous", "simulate.atol_qd_rad_s=1e-9"}));
   EXPECT_GE(r.summary.switching_events, 1);
   EXPECT_LE(r.summary.switching_events, 3);
   ASSERT_TRUE(r.summary.settling_time_s.has_value());
@@ -104,7 +106,8 @@ TEST(Continuous, SampledLoopConvergesToIt) {
   // Sampled runs with shrinking periods (divider 6, digital W_f, sensor read every position tick)
   // approach the continuous model; the step sits on every tick grid.
   const std::vector<std::string> common = {"simulate.duration_s=2.5",
-                                           "reference.segment[1].start_s=1.0176"};
+                                           "reference.segment[1].start_s=1.0176",
+                                           "measurement.rate=\"position\""};
   auto sets = common;
   sets.push_back("simulate.mode=continuous");
   sets.push_back("simulate.output_period_s=0.0106");

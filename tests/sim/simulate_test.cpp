@@ -20,6 +20,7 @@ namespace {
 
 const std::string kFig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
 const std::string kFig5 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig5-cont.toml";
+const std::string kFig4c = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-compliant.toml";
 
 /// The Fig. 4 case text without its reference segments (so a test can add its own).
 std::string fig4_without_segments() {
@@ -57,7 +58,9 @@ TEST(Simulate, SignLawReachingRampsAtTheTheoreticalRate) {
   const Case c = load_case(kFig4);
   const SimulationResult r = simulate(c);
   const double K_eff =
-      1.0 / (1.0 / c.tool.sensor_stiffness_N_per_m + 1.0 / c.environment.stiffness_N_per_m);
+      c.tool.sensor == "rigid"
+          ? c.environment.stiffness_N_per_m
+          : 1.0 / (1.0 / c.tool.sensor_stiffness_N_per_m + 1.0 / c.environment.stiffness_N_per_m);
   const double want =
       K_eff * c.controller.integrator_gain_m_per_N_s[2] * c.controller.switching_gain_N[2];
   double t4 = 0, t5 = 0;
@@ -165,8 +168,9 @@ TEST(Simulate, LyapunovDecreasesAfterEveryUpdateWhileReaching) {
 
 TEST(Simulate, PayloadInertiaReachesThePlantOnly) {
   const Case c = load_case(
-      kFig4, {"plant.payload_mass_kg=0.5", "plant.payload_inertia_kg_m2=[0.01,0.02,0.03,0,0,0]"});
-  const RobotDescription with = plant_description(c), without = plant_description(load_case(kFig4)),
+      kFig4c, {"plant.payload_mass_kg=0.5", "plant.payload_inertia_kg_m2=[0.01,0.02,0.03,0,0,0]"});
+  const RobotDescription with = plant_description(c),
+                         without = plant_description(load_case(kFig4c)),
                          nominal = nominal_description(c);
   EXPECT_NEAR(with.joints.back().link.mass_kg - without.joints.back().link.mass_kg, 0.5, 1e-12);
   // Tool axes equal the last link axes for the bare PUMA, so the trace grows by at least 0.06.
@@ -223,15 +227,29 @@ TEST(Simulate, PaperCasesSettleToSixNewtonsWithTheDocumentedSummary) {
     const auto j = nlohmann::json::parse(summary_json(s));
     std::vector<std::string> keys;
     for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
-    EXPECT_EQ(keys, (std::vector<std::string>{"chatter_pp_N", "cvode", "final_force_N",
-                                              "overshoot_pct", "reaching_time_s", "rtf",
-                                              "settling_time_s", "steady_state_error_N"}));
+    EXPECT_EQ(keys,
+              (std::vector<std::string>{"contact_lost_rows", "cvode", "final_error_N",
+                                        "final_force_N", "overshoot_pct", "reaching_time_s", "rtf",
+                                        "settling_time_s", "sliding_band_N", "steady_ripple_pp_N",
+                                        "steady_state_error_N", "torque_saturated_ticks"}));
     for (const char* k : {"steps", "rhs_evals", "jac_evals", "reinits", "events"})
       EXPECT_TRUE(j["cvode"].contains(k)) << k;
   }
-  // The continuous law chatters less than the sign law (the paper's Fig. 5 against Fig. 4).
-  EXPECT_LT(simulate(load_case(kFig5)).summary.chatter_pp_N,
-            0.5 * simulate(load_case(kFig4)).summary.chatter_pp_N);
+  // The continuous law's z has no jumps of 2 u0 between force ticks after reaching; the sign
+  // law's does (the paper's Fig. 5 against Fig. 4).
+  auto largest_jump = [](const SimulationResult& r) {
+    double prev = 0, jump = 0;
+    bool first = true;
+    for (const auto& row : r.rows) {
+      if (!row.force_tick || row.t < 1.5) continue;
+      if (!first) jump = std::max(jump, std::abs(row.z[2] - prev));
+      prev = row.z[2], first = false;
+    }
+    return jump;
+  };
+  const Case f4 = load_case(kFig4);
+  EXPECT_NEAR(largest_jump(simulate(f4)), 2 * f4.controller.switching_gain_N[2], 1e-12);
+  EXPECT_LT(largest_jump(simulate(load_case(kFig5))), 0.1 * f4.controller.switching_gain_N[2]);
 }
 
 TEST(Simulate, BadInputNamesTheKey) {

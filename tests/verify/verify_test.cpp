@@ -59,61 +59,140 @@ double boundary_Ke(const Case& c, double De) {
   return 2 * (Ki * De + Ks) / (T * Ki);
 }
 
-TEST(Certificate, KnownAnswersOnBothSidesOfTheBoundary) {
-  const Case base = load_case(kFig4, {"verify.initial_error_m=0", "verify.initial_error_rate_m_s=0",
-                                      "verify.damping_N_s_per_m=[50,50]"});
-  const double Kb = boundary_Ke(base, 50);
-  Case below = base, above = base;
-  below.verify.stiffness_N_per_m = {0.5 * Kb, 0.99 * Kb};
-  above.verify.stiffness_N_per_m = {1.01 * Kb, 1.5 * Kb};
-  const Certificate cb = certify(below), ca = certify(above);
-  EXPECT_TRUE(cb.certified);
-  EXPECT_FALSE(ca.certified);
-  ASSERT_TRUE(ca.counterexample.has_value());
-  // The counterexample box lies beyond the boundary.
-  EXPECT_GE((*ca.counterexample)[2], Kb);
+TEST(Samplers, SeededSobolIsADigitalShift) {
+  // Seed 0 is the plain sequence; another seed shifts every point's digits, so each of the 2^k
+  // dyadic intervals of a 2^k-point set still holds exactly one point.
+  EXPECT_NE(unit_point("sobol", 5, 64, 3, 2), unit_point("sobol", 0, 64, 3, 2));
+  for (int j = 0; j < 2; ++j) {
+    std::set<long> cells;
+    for (long i = 0; i < 64; ++i) {
+      const double u = unit_point("sobol", 5, 64, i, 2)[static_cast<size_t>(j)];
+      ASSERT_TRUE(u >= 0 && u < 1);
+      cells.insert(static_cast<long>(u * 64));
+    }
+    // Index 0 (the origin) is skipped, so 64 points starting at 1 fill 63 or 64 cells.
+    EXPECT_GE(cells.size(), 63u) << j;
+  }
 }
 
-TEST(Certificate, AgreesWithDenseSampling) {
-  for (double rate : {1e-5, 1e-4}) {
-    const Case c = load_case(kFig4, {fmt::format("verify.initial_error_rate_m_s={}", rate)});
-    const Certificate cert = certify(c);
-    // Evaluate the same margin on a dense grid of the box.
-    const auto& k = c.controller;
-    const double Ki = k.integrator_gain_m_per_N_s[2], Ks = k.surface_gain[2],
-                 T = k.filter2_time_constant_s[2], u0 = k.switching_gain_N[2];
-    double grid_min = kInf;
-    bool any_fail = false;
-    const int n = 200;
-    for (int a = 0; a <= n; ++a)
-      for (int b = 0; b <= n; ++b) {
-        const double De = c.verify.damping_N_s_per_m[0] +
-                          (c.verify.damping_N_s_per_m[1] - c.verify.damping_N_s_per_m[0]) * a / n;
-        const double Ke = c.verify.stiffness_N_per_m[0] +
-                          (c.verify.stiffness_N_per_m[1] - c.verify.stiffness_N_per_m[0]) * b / n;
-        const double bb = (Ki * De + Ks) / T;
-        const double m = u0 * std::min(Ki * Ke, 2 * bb - Ki * Ke) -
-                         (De * cert.e_ddot_bound + Ke * cert.e_dot_bound);
-        grid_min = std::min(grid_min, m);
-        any_fail = any_fail || m <= 0;
-        if (cert.counterexample) {
-          const auto& cx = *cert.counterexample;
-          if (De >= cx[0] && De <= cx[1] && Ke >= cx[2] && Ke <= cx[3]) {
-            EXPECT_LT(m, 0) << De << ", " << Ke;
-          }
-        }
-      }
-    EXPECT_EQ(cert.certified, !any_fail) << "rate " << rate;
-    EXPECT_NEAR(grid_min, cert.min_margin, 1e-9 * std::max(1.0, std::abs(grid_min)));
+// An independent reading of the spec from a trajectory: the true force through W_f at the row
+// period, the last exit from the band after the step, the overshoot, and the steady window.
+struct Measured {
+  double settling_s = kInf, overshoot_pct = 0, steady_error_N = 0, ripple_N = 0;
+};
+Measured measure(const Case& c, const std::vector<TrajectoryRow>& rows) {
+  Measured m;
+  const double t_step = c.reference.segment[0].start_s, f0 = c.reference.initial_N[2],
+               f1 = c.reference.segment[0].force_N[2];
+  const double band = c.spec.band_pct / 100 * std::abs(f1 - f0);
+  const double b = std::exp(-(rows[1].t - rows[0].t) / c.measurement.filter_time_constant_s);
+  double y = rows[0].f_true[2], last_out = -1, prev_y = y, prev_t = rows[0].t;
+  for (const auto& r : rows) {
+    y = b * y + (1 - b) * r.f_true[2];
+    if (r.t >= t_step) {
+      m.overshoot_pct = std::max(m.overshoot_pct, 100 * (y - f1) / (f1 - f0));
+      if (std::abs(y - f1) > band) last_out = r.t;
+    }
+    (void)prev_y, (void)prev_t;
+    prev_y = y, prev_t = r.t;
   }
+  const double t_end = rows.back().t;
+  if (last_out < t_end - 0.1 * (t_end - t_step)) m.settling_s = std::max(0.0, last_out - t_step);
+  double lo = kInf, hi = -kInf, sum = 0;
+  long n = 0;
+  for (const auto& r : rows)
+    if (r.t >= t_end - c.spec.window_s - 1e-12) {
+      const double e = r.f_true[2] - r.f_d[2];
+      lo = std::min(lo, e), hi = std::max(hi, e), sum += e, ++n;
+    }
+  m.steady_error_N = std::abs(sum / static_cast<double>(n));
+  m.ripple_N = hi - lo;
+  return m;
+}
+
+TEST(Spec, KnownAnswersOnBothSidesOfEachLimit) {
+  Case c = load_case(kFig4, {"environment.stiffness_N_per_m=3e4"});
+  c.simulate.duration_s = spec_duration_s(c);
+  const SimulationResult sim = simulate(c);
+  const Measured m = measure(c, sim.rows);
+  ASSERT_TRUE(std::isfinite(m.settling_s));
+  // The metrics agree with the independent reading (the settling time to one row period, the
+  // interpolation of the last exit being the difference).
+  EXPECT_NEAR(*sim.summary.settling_time_s, m.settling_s, 2e-3);
+  EXPECT_NEAR(sim.summary.overshoot_pct, m.overshoot_pct, 1e-9);
+  EXPECT_NEAR(std::abs(sim.summary.steady_state_error_N), m.steady_error_N, 1e-12);
+  EXPECT_NEAR(sim.summary.steady_ripple_pp_N, m.ripple_N, 1e-12);
+  // Each limit 3 % on either side of the measured value decides the item.
+  for (double f : {0.97, 1.03}) {
+    Case k = c;
+    k.spec.settling_deadline_s = f * m.settling_s;
+    k.spec.overshoot_pct_max = f * m.overshoot_pct;
+    k.spec.steady_error_N_max = f * m.steady_error_N;
+    k.spec.ripple_pp_N_max = f * m.ripple_N;
+    const auto items = evaluate_spec(k, sim.summary);
+    for (int i = 0; i < 4; ++i)
+      EXPECT_EQ(items[static_cast<size_t>(i)].pass, f > 1) << kSpecNames[i] << " at " << f;
+  }
+}
+
+TEST(Spec, ASampleThatNeverArrivesFailsNamingTheItem) {
+  // The repros: a surface gain that keeps the force from arriving (every sample), and a
+  // force period ten times the paper's (the stiff samples overshoot and never settle). The spec
+  // item says why; the certificate does not certify either.
+  const std::vector<std::pair<const char*, long>> repros = {
+      {"controller.surface_gain=[10.0,10.0,10.0]", 4}, {"controller.force_period_s=0.106", 2}};
+  for (const auto& [set, failing] : repros) {
+    const Case c = load_case(kFig4, {set});
+    SweepOptions o;
+    o.samples = 4;
+    o.method = "grid";
+    o.progress = false;
+    o.certify = true;
+    const SweepReport r = run_sweep(c, o);
+    EXPECT_EQ(r.failed, failing) << set;
+    EXPECT_FALSE(r.ok()) << set;
+    EXPECT_EQ(r.spec_stats[0].failed, failing) << set;
+    EXPECT_EQ(r.spec_stats[0].worst, kInf) << set << ": it never settles";
+    ASSERT_TRUE(r.certificate.has_value());
+    EXPECT_FALSE(r.certificate->certified) << set;
+  }
+}
+
+TEST(Spec, TheRunIsLongEnoughToDecideAndBadSpecsAreRefused) {
+  const Case c = load_case(kFig4);
+  // The last step at 1 s, deadline 5 s: max(5 / 0.9, 5 + 1) after the step.
+  EXPECT_NEAR(spec_duration_s(c), 7.0, 1e-12);
+  EXPECT_THROW(spec_duration_s(load_case(kFig4, {"spec.settling_deadline_s=inf"})), InputError);
+  const Case two = load_case_text(test::read_file(kFig4) +
+                                      "\n[[reference.segment]]\nstart_s = 3.0\nforce_N = [0.0, "
+                                      "0.0, 4.0]\n",
+                                  "two.toml");
+  EXPECT_THROW(spec_duration_s(two), InputError);  // 3 s < 1 s + 5 s / 0.9
+}
+
+TEST(Search, AFailingPointFoundByTheSearchFailsTheSweep) {
+  // One grid sample at the centre passes a 3.2 s deadline; the soft corner does not (3.7 s). The
+  // search must find it and the verdict must count it.
+  const Case c = load_case(kFig4, {"spec.settling_deadline_s=3.2"});
+  SweepOptions o;
+  o.samples = 1;
+  o.method = "grid";
+  o.progress = false;
+  SweepReport r = run_sweep(c, o);
+  ASSERT_EQ(r.failed, 0);
+  ASSERT_TRUE(r.ok());
+  search_worst_case(c, r.worst->values, 12, r);
+  ASSERT_TRUE(r.search_best.has_value());
+  EXPECT_TRUE(r.search_failed);
+  EXPECT_FALSE(r.ok());
+  EXPECT_LT(normalised_margin(*r.search_best), 0);
 }
 
 TEST(Sweep, ConditionTwoHoldsBelowTheBoundaryAndFailsAbove) {
   // Sampled: trajectories with K_e well on either side of K_e* (D_e fixed). Close to K_e* the
   // margin u0 (2b - K_i K_e) vanishes and the sampled loop's own K_e e' decides, so the boxes keep
   // their distance from the boundary.
-  const Case base =
-      load_case(kFig4, {"verify.damping_N_s_per_m=[50,50]", "simulate.duration_s=2.0"});
+  const Case base = load_case(kFig4, {"verify.damping_N_s_per_m=[50,50]"});
   const double Kb = boundary_Ke(base, 50);
   SweepOptions o;
   o.samples = 2;
@@ -130,7 +209,7 @@ TEST(Sweep, ConditionTwoHoldsBelowTheBoundaryAndFailsAbove) {
 TEST(Sweep, ShardsMergeToTheWholeRunAndRerunsAreIdentical) {
   const auto dir = std::filesystem::temp_directory_path() / "vsfc_verify_shards";
   std::filesystem::create_directories(dir);
-  const Case c = load_case(kFig4, {"simulate.duration_s=4.0"});
+  const Case c = load_case(kFig4);
   SweepOptions o;
   o.samples = 6;
   o.method = "lhs";
@@ -164,8 +243,9 @@ TEST(Sweep, ShardsMergeToTheWholeRunAndRerunsAreIdentical) {
   const auto j = nlohmann::json::parse(report_json(whole));
   std::vector<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
-  EXPECT_EQ(keys, (std::vector<std::string>{"certified", "conditions", "failed", "method", "passed",
-                                            "samples", "seed", "worst"}));
+  EXPECT_EQ(keys, (std::vector<std::string>{"certificate", "certified", "conditions",
+                                            "contradictions", "failed", "method", "passed",
+                                            "samples", "seed", "spec", "worst"}));
   std::filesystem::remove_all(dir);
 }
 

@@ -55,6 +55,7 @@ struct Case {
   ControllerConfig controller;
   ReferenceConfig reference;
   SimulateConfig simulate;
+  SpecConfig spec;
   VerifyConfig verify;
   ExpectConfig expect;
   OptimizeConfig optimize;
@@ -71,6 +72,9 @@ struct Case {
     v.table("controller", controller, "The hybrid position/force controller");
     v.table("reference", reference, "The desired force profile, task frame");
     v.table("simulate", simulate, "Integration and output");
+    v.table("spec", spec,
+            "What settled and passing mean: deadline, band, overshoot, steady error "
+            "and ripple, contact, torque saturation");
     v.table("verify", verify, "The box of environments and uncertainties that vsfc verify sweeps");
     v.table("expect", expect, "What vsfc check asserts about this case");
     v.table("optimize", optimize,

@@ -7,10 +7,11 @@ namespace vsfc {
 
 /// Exit statuses of every vsfc subcommand (documented in the README and --help).
 enum ExitCode : int {
-  kExitOk = 0,           ///< success
-  kExitCheckFailed = 1,  ///< a check or a verification failed
-  kExitBadInput = 2,     ///< bad usage or bad input (case file, URDF, command line)
-  kExitRuntime = 3,      ///< runtime failure (integrator, robot fault)
+  kExitOk = 0,             ///< success
+  kExitCheckFailed = 1,    ///< a check or a verification failed
+  kExitBadInput = 2,       ///< bad usage or bad input (case file, URDF, command line)
+  kExitRuntime = 3,        ///< runtime failure (integrator, robot fault)
+  kExitNotApplicable = 4,  ///< verify --certify: the case breaks an assumption of the certificate
 };
 
 /// Bad input: a message that names where (file, line, key), what (value) and what is allowed.

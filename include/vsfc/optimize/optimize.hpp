@@ -128,22 +128,33 @@ class CaseProblem : public RobustProblem {
   /// Per-scenario detail of the last evaluate() call.
   struct Detail {
     std::optional<double> settling_s;
-    double overshoot_pct = 0, chatter_pp_N = 0, margin = 0, band_excess_s = 0;
+    double overshoot_pct = 0, ripple_pp_N = 0, margin = 0, band_excess_s = 0;
+    double deadline_s = 0;  ///< the spec's settling deadline
     bool pass = false;
-    int limiting = 0;  ///< the verify condition (2, 3 or 4) with the smallest normalised margin
+    /// What limits it: "condition 2", "condition 3", "condition 4" or a spec item's name.
+    std::string limiting;
     std::string error;
   };
   const std::vector<Detail>& last_detail() const { return detail_; }
-  /// Re-checks x on a grid of n points over the box (conditions, settling, overshoot): worst
-  /// settling time (nullopt: some point does not settle), and how many points fail a limit.
+  /// Adds a scenario (box coordinates values) to every later evaluation.
+  void add_scenario(const std::vector<double>& values, const std::string& label);
+  /// Re-checks x on points of the box the optimizer does not use: worst settling time (nullopt:
+  /// some point does not settle), how many points fail, and the failing points, worst first.
   struct Check {
     long points = 0, failed = 0;
     std::optional<double> worst_settling_s;
-    double worst_overshoot_pct = 0, worst_chatter_pp_N = 0;
+    double worst_overshoot_pct = 0, worst_ripple_pp_N = 0;
     std::vector<double> worst_values;  ///< box coordinates of the slowest point
     std::string first_failure;
+    std::vector<std::pair<double, std::vector<double>>> violators;  ///< (margin, values)
   };
-  Check check_grid(const std::vector<double>& x, long n) const;
+  /// The points: `method` (sobol, corners, grid) with N points and the seed.
+  Check check(const std::vector<double>& x, const std::string& method, long N, uint64_t seed) const;
+  /// The same over explicit box coordinates.
+  Check check_points(const std::vector<double>& x,
+                     const std::vector<std::vector<double>>& values) const;
+  /// Whether the certificate applies to the base case (then it is a constraint).
+  bool certificate_applies() const { return cert_applies_; }
 
  private:
   void evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
@@ -158,6 +169,7 @@ class CaseProblem : public RobustProblem {
   std::vector<std::vector<double>> values_;
   std::vector<Detail> detail_;
   double horizon_s_ = 1;  ///< simulated time after the step
+  bool cert_applies_ = false;
 };
 
 }  // namespace vsfc

@@ -127,7 +127,6 @@ struct SimulateConfig {
   double atol_deflection_m = 1e-9;
   double atol_force_N = 1e-6;
   double output_period_s = 0.0;  ///< 0: every position tick
-  double settle_band_pct = 2.0;  ///< settling band, % of the step size
   template <class V>
   void visit(V& v);
 };

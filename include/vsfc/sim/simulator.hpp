@@ -41,23 +41,32 @@ struct CvodeCounters {
 };
 
 struct Summary {
-  std::optional<double> settling_time_s;  ///< after the step; nullopt if it never settles
-  double overshoot_pct = 0;
+  /// The slowest settling over the reference steps (end of each ramp to the last exit from the
+  /// spec band of the filtered true force); nullopt if some step never settles.
+  std::optional<double> settling_time_s;
+  std::vector<std::optional<double>> step_settling_s;  ///< per reference step, s
+  double overshoot_pct = 0;                            ///< largest over the steps, % of each step
+  /// Mean offset f_d - f over the steady window (the last spec.window_s of the run), N.
   double steady_state_error_N = 0;
-  double chatter_pp_N = 0;
+  /// Peak-to-peak of f - f_d over the steady window (the steady ripple), N.
+  double steady_ripple_pp_N = 0;
+  /// Quasi-sliding band measured: max |h| on the step axis at force ticks after reaching, N.
+  double sliding_band_N = 0;
+  double final_error_N = 0;  ///< |f_d - filtered force| at the last row, N
   std::optional<double> reaching_time_s;
   double final_force_N = 0;
   double rtf = 0;
   CvodeCounters cvode;
   // Also reported in text, not in the JSON keys:
   int step_axis = 2;
-  double band_N = 0;
+  double band_N = 0;  ///< the spec's settling band of the first step, N
   /// Integral after the step of the filtered true force's error outside the settling band, per
   /// unit step: int max(0, |y - f_d| / |step| - band) dt, s. Continuous in the gains where the
   /// settling time jumps; `vsfc optimize` uses it as a tie-breaker.
   double band_excess_s = 0;
   long torque_saturated_ticks = 0, dls_ticks = 0, sensor_saturated_samples = 0;
-  long switching_events = 0;  ///< continuous mode: events of the sign law (h = 0, sliding exit)
+  long contact_lost_rows = 0;  ///< rows out of contact after the first contact
+  long switching_events = 0;   ///< continuous mode: events of the sign law (h = 0, sliding exit)
   double wall_s = 0;
 };
 
@@ -121,6 +130,8 @@ class SampledPlant {
 /// time, CVODE's flag name and the state for an integrator failure (exit 3).
 SimulationResult simulate(const Case& c);
 
+/// The spec's settling band (N) for a step of step_N (N): spec.band_N, or band_pct of the step.
+double spec_band_N(const Case& c, double step_N);
 /// Computes the summary metrics of a trajectory (settling on the true force through W_f).
 Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows);
 

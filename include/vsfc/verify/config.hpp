@@ -20,8 +20,22 @@ struct VerifyConfig {
   long samples = 64;
   std::string method = "lhs";  ///< grid | lhs | sobol | corners | random
   long seed = 1;
-  double initial_error_m = 0.0;          ///< certificate: bound on |e(0)| per task axis
-  double initial_error_rate_m_s = 1e-4;  ///< certificate: bound on |e'(0)| per task axis
+  template <class V>
+  void visit(V& v);
+};
+
+/// [spec]: what "settled" and "passes" mean. Every verdict of verify, optimize and check uses it;
+/// simulate and analyze report the same metrics.
+struct SpecConfig {
+  double settling_deadline_s = 3.0;      ///< after each reference step (end of its ramp), s
+  double band_pct = 2.0;                 ///< settling band, % of the step
+  double band_N = 0.0;                   ///< absolute settling band, N (> 0: replaces band_pct)
+  double overshoot_pct_max = 10.0;       ///< % of the step
+  double steady_error_N_max = 0.0;       ///< |mean offset| over the window, N (0: the band)
+  double ripple_pp_N_max = 0.0;          ///< peak-to-peak over the window, N (0: 2 x the band)
+  double window_s = 1.0;                 ///< the steady window: the last window_s of the run, s
+  bool allow_contact_loss = false;       ///< a row out of contact fails the sample unless true
+  bool allow_torque_saturation = false;  ///< a clipped torque fails the sample unless true
   template <class V>
   void visit(V& v);
 };
@@ -30,11 +44,13 @@ struct VerifyConfig {
 struct ExpectConfig {
   double settling_time_s_max = kInf;
   double overshoot_pct_max = kInf;
-  double chatter_pp_N_max = kInf;
+  double ripple_pp_N_max = kInf;           ///< steady ripple (peak to peak over the spec window)
   double steady_state_error_N_max = kInf;  ///< on |steady_state_error_N|
-  std::optional<bool> certified;           ///< the certificate of condition (22') over the box
-  long sweep_samples = 0;                  ///< > 0: run a sweep of this size ([verify] method/seed)
-  double pass_fraction_min = 1.0;          ///< with sweep_samples: share of samples that pass
+  std::optional<bool> certified;           ///< the sampled-loop certificate over the box
+  long holdout_samples = 0;  ///< > 0: a hold-out sweep (sobol, holdout_seed) of this size
+  long holdout_seed = 0;     ///< Sobol scramble seed of the hold-out (one the optimizer never used)
+  long sweep_samples = 0;    ///< > 0: run a sweep of this size ([verify] method/seed)
+  double pass_fraction_min = 1.0;           ///< with sweep_samples: share of samples that pass
   double sweep_settling_time_s_max = kInf;  ///< with sweep_samples: slowest sample settles by
   double sweep_overshoot_pct_max = kInf;    ///< with sweep_samples: largest overshoot
   template <class V>

@@ -9,10 +9,13 @@
 //     b = (K_i D_e + K_s) / T (N/s);
 //  3. Filippov existence along the trajectory of the full plant, all force axes at once: the
 //     equivalent control within +-u0 and h'(+u0) < 0 < h'(-u0), after reaching (N);
-//  4. sampled data: Sarpturk's |h_(k+1)| < |h_k| while |h_k| is outside the predicted band
-//     b u0 T_F, all force axes (N).
+//  4. sampled data: Sarpturk's |h_(k+1)| < |h_k| while |h_k| is outside the predicted band (the
+//     largest one-step change of h of the reduced loop, about b u0 T_F), all force axes (N).
 // e' and e'' are the position loop's tracking error rates from the plant's right-hand side just
-// after each force-loop update. Samples are sampled-mode simulations of the case.
+// after each force-loop update. Samples are sampled-mode simulations of the case, long enough to
+// decide the spec ([spec]): a sample passes only if condition 4 and every spec item hold and
+// its trajectory contradicts no certified bound. Conditions 1-3 are continuous-time conditions
+// of an ideal sliding mode: reported with that meaning, not decisive.
 #include <array>
 #include <functional>
 #include <optional>
@@ -20,6 +23,7 @@
 #include <vector>
 
 #include "vsfc/sim/simulator.hpp"
+#include "vsfc/verify/certificate.hpp"
 
 namespace vsfc {
 
@@ -47,6 +51,23 @@ struct ConditionResult {
   long evaluated = 0;        ///< points where it was evaluated
 };
 
+/// The spec items, in report order.
+inline constexpr int kSpecItems = 6;
+inline constexpr const char* kSpecNames[kSpecItems] = {
+    "settling", "overshoot", "steady_error", "steady_ripple", "contact", "torque_saturation"};
+inline constexpr const char* kSpecUnits[kSpecItems] = {"s", "%", "N", "N", "rows", "ticks"};
+
+struct SpecItem {
+  bool pass = true;
+  double value = 0;     ///< measured (settling: inf when it never settles), unit of the item
+  double limit = kInf;  ///< the spec's limit
+};
+
+/// The spec items of a trajectory (metrics of simulate): settling after every step within the
+/// deadline, overshoot, |steady error| and steady ripple over the window, rows out of contact,
+/// torque-saturated ticks.
+std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s);
+
 struct SampleResult {
   long index = 0;
   std::vector<double> values;  ///< box coordinates
@@ -59,35 +80,34 @@ struct SampleResult {
   double share_Vdot_nonpos = 0;  ///< of force ticks after the step, V' <= 0
   double band_measured_N = 0, band_predicted_N = 0;
   double scale_N_s = 1, scale_N = 1;  ///< u0 b and u0 of this sample, to normalise the margins
-  bool pass = true;   ///< conditions 2, 3 and 4 hold (condition 1 is reported, not decisive)
+  std::array<SpecItem, kSpecItems> spec;
+  std::string contradictions;  ///< certified bounds this trajectory violates ("": none)
+  /// Condition 4, every spec item, and no contradiction (conditions 1-3 are reported, not
+  /// decisive).
+  bool pass = true;
   std::string error;  ///< a failed simulation (counted as a failed sample)
 };
 
+/// The normal stiffness the force loop sees (N/m): K_e with a rigid sensor, the series stiffness
+/// k_s K_e / (k_s + K_e) of sensor and environment with a compliant one.
+double loop_stiffness(const Case& c);
+
 /// The surface gain that the matching condition (18) implies for a case's own (nominal)
-/// environment: K_s18 = K_i (K_e T - D_e), contact axis.
+/// environment: K_s18 = K_i (K T - D_e) with K = loop_stiffness(c), contact axis.
 double matched_surface_gain(const Case& nominal);
 
-/// Simulates one sample and evaluates the four conditions on its trajectory; Ks18 is the
-/// surface gain (18) implies for the nominal environment (condition 1).
+/// Simulates one sample (for spec_duration_s at least) and evaluates the four conditions and the
+/// spec on its trajectory; Ks18 is the surface gain (18) implies for the nominal environment
+/// (condition 1). With a certificate that applies, the trajectory is checked against every
+/// certified bound.
 SampleResult evaluate_sample(const Case& sample, long index, const std::vector<double>& values,
-                             double Ks18);
+                             double Ks18, const Certificate* cert = nullptr);
 
 /// What a recorded trajectory alone shows (a robot's log or a simulate CSV): the metrics,
 /// condition 4 (Sarpturk, needs h only) and the bands. Conditions 1-3 need the plant's state and
 /// the position loop's error rates, which a log does not have: they are marked not evaluated
 /// (evaluated = 0, holds = false).
 SampleResult analyze_trajectory(const Case& c, std::vector<TrajectoryRow> rows);
-
-/// The certificate of condition 2 over the D_e x K_e box (docs/verification.md).
-struct Certificate {
-  bool certified = false;
-  double min_margin = 0;  ///< N/s, the smallest margin over the box (at a vertex)
-  double worst_De = 0, worst_Ke = 0;
-  double e_dot_bound = 0, e_ddot_bound = 0;             ///< m/s, m/s^2
-  std::optional<std::array<double, 4>> counterexample;  ///< [De_lo, De_hi, Ke_lo, Ke_hi]
-  std::string assumptions;
-};
-Certificate certify(const Case& c);
 
 struct SweepOptions {
   long samples = 64;
@@ -102,8 +122,24 @@ struct SweepOptions {
   std::string replay_prefix;  ///< e.g. "vsfc simulate CASE --set ..."; box values are appended
 };
 
+/// Per condition or spec item over a sweep: how many samples fail it, the worst value and where.
+struct ItemStats {
+  long failed = 0;
+  double worst = kNaN;  ///< conditions: the smallest margin; spec items: the largest value
+  long worst_index = -1;
+  std::vector<double> worst_values;  ///< box coordinates of that sample
+};
+
 struct SweepReport {
   long samples = 0, passed = 0, failed = 0;
+  std::vector<std::string> box_names;
+  std::string replay_prefix;
+  std::array<ItemStats, 4> condition_stats;
+  std::array<ItemStats, kSpecItems> spec_stats;
+  std::array<double, kSpecItems> spec_limits{};
+  std::string stiffness_seen;  ///< which stiffness (18), (22) and (22') use
+  long contradicted = 0;       ///< samples whose trajectory contradicts the certificate
+  std::string first_contradiction;
   std::string method;
   uint64_t seed = 0;
   std::optional<SampleResult> worst;
@@ -119,6 +155,12 @@ struct SweepReport {
   std::optional<SampleResult> search_best;  ///< worst found by the NLopt search
   std::string search_result;                ///< NLopt's result code in words
   long search_evaluations = 0;
+  bool search_failed = false;  ///< the search found a point that fails (a failure of the sweep)
+  /// The verdict: every sample and the search's point pass, and a requested certificate is
+  /// certified. Exit status 0, else 1 (4: a requested certificate does not apply).
+  bool ok() const;
+  /// The replay command of a point (box coordinates).
+  std::string replay(const std::vector<double>& values) const;
 };
 
 /// Runs a sweep (its shard); rows go to the CSV in index order as they complete.
@@ -132,13 +174,18 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
 std::string nlopt_result_words(int code);
 
 /// The report JSON with exactly the keys: samples, passed, failed, method, seed, worst,
-/// certified, conditions.
+/// certified, conditions, spec, certificate, contradictions.
 std::string report_json(const SweepReport& r);
 /// Merges shard CSVs (written by run_sweep) into one CSV and report, as the unsharded run.
 SweepReport merge_shards(const std::vector<std::string>& csvs, const std::string& out_csv);
 
-/// The smallest margin over conditions 2, 3 and 4 (those about the controller that runs), each
-/// divided by its scale (u0 b, u0 and the predicted band); < 0 when one of them fails.
+/// The smallest margin over condition 4 (divided by the predicted band) and the spec items
+/// ((limit - value) / limit; a sample that never settles: -1 - final error / band); < 0 when
+/// one fails (or the trajectory contradicts the certificate, or the simulation failed).
 double normalised_margin(const SampleResult& r);
+/// Its two parts: condition 4 (and -1 for a contradiction or a failed simulation), and the
+/// spec items (without the settling deadline if settling is false).
+double conditions_margin(const SampleResult& r);
+double spec_margin(const SampleResult& r, bool settling);
 
 }  // namespace vsfc

@@ -1,0 +1,123 @@
+// The sampled-loop certificate: where it applies, what it refuses, and that no trajectory of a
+// dense sweep of the simulated arm exceeds a bound it certified (the self-consistency check of
+// every sweep, here on points, seeds and cases the certificate was not designed on).
+#include "vsfc/verify/certificate.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "vsfc/io/case.hpp"
+#include "vsfc/sim/simulator.hpp"
+#include "vsfc/verify/verify.hpp"
+
+namespace vsfc {
+namespace {
+
+std::string path(const char* name) {
+  return std::string(VSFC_SOURCE_DIR) + "/cases/" + name;
+}
+
+bool mentions(const Certificate& c, const std::string& needle) {
+  for (const auto& w : c.not_applicable)
+    if (w.find(needle) != std::string::npos) return true;
+  return false;
+}
+
+TEST(Certificate, SaysWhichAssumptionACaseBreaks) {
+  const std::string fig4 = path("paper-fig4-sign.toml");
+  ASSERT_TRUE(certify(load_case(fig4)).applies);
+  const std::vector<std::pair<std::string, std::string>> broken = {
+      {"tool.sensor=\"compliant\"", "rigid sensor"},
+      {"plant.friction=true", "joint friction"},
+      {"controller.surface_time_constant_s=[0.03,0.03,0.03]", "T_s != T_f"},
+      {"measurement.noise_std_N=0.01", "noise"},
+      {"verify.payload_mass_kg=[0,0.5]", "payload"},
+      {"controller.law=\"sat\"", "sign law"},
+      {"environment.tangential=\"spring_damper\"", "frictionless"},
+      {"reference.segment[1].ramp_s=0.2", "ramp"},
+  };
+  for (const auto& [set, why] : broken) {
+    const Certificate c = certify(load_case(fig4, {set}));
+    EXPECT_FALSE(c.applies) << set;
+    EXPECT_FALSE(c.certified) << set;
+    EXPECT_TRUE(mentions(c, why)) << set << ": expected a reason naming " << why;
+  }
+  // The compliant paper case names both of its departures.
+  const Certificate cc = certify(load_case(path("paper-fig4-compliant.toml")));
+  EXPECT_TRUE(mentions(cc, "rigid sensor"));
+  EXPECT_TRUE(mentions(cc, "joint friction"));
+}
+
+TEST(Certificate, StatementsCoverTheSpecAndItsLimits) {
+  const Case c = load_case(path("paper-fig4-sign.toml"));
+  const Certificate cert = certify(c);
+  ASSERT_TRUE(cert.certified) << cert.summary();
+  std::vector<std::string> names;
+  for (const auto& st : cert.statements) names.push_back(st.name);
+  for (const char* n : {"stable", "reaching", "band", "force_error", "reaching_time", "settling",
+                        "overshoot", "contact", "steady_error", "steady_ripple"})
+    EXPECT_NE(std::find(names.begin(), names.end(), n), names.end()) << n;
+  for (const auto& st : cert.statements)
+    if (st.name == "settling") {
+      EXPECT_EQ(st.limit, c.spec.settling_deadline_s);
+      // Just below the certified bound the settling statement fails; just above it holds.
+      for (double f : {0.98, 1.02}) {
+        const Certificate k =
+            certify(load_case(path("paper-fig4-sign.toml"),
+                              {"spec.settling_deadline_s=" + std::to_string(f * st.bound)}));
+        EXPECT_EQ(k.certified, f > 1) << f;
+      }
+    }
+  EXPECT_LT(cert.refinement_change, 0.05) << "the grid resolves the box";
+  EXPECT_NEAR(cert.w_bound_N, c.controller.switching_gain_N[2], 0);
+}
+
+TEST(Certificate, ATrajectoryBeyondABoundIsAContradiction) {
+  // The check of every sweep: a trajectory is compared with each certified bound. Tighten one
+  // bound at a time below what the nominal trajectory does and the check must say so.
+  const Case c = load_case(path("paper-fig4-sign.toml"));
+  Case run = c;
+  run.simulate.duration_s = spec_duration_s(c);
+  const SimulationResult sim = simulate(run);
+  const Certificate cert = certify(c);
+  ASSERT_TRUE(cert.certified);
+  EXPECT_TRUE(certificate_contradictions(cert, run, sim.rows).empty());
+  auto broken = [&](auto edit, const char* needle) {
+    Certificate k = cert;
+    edit(k);
+    const auto v = certificate_contradictions(k, run, sim.rows);
+    ASSERT_FALSE(v.empty()) << needle;
+    EXPECT_NE(v.front().find(needle), std::string::npos) << v.front();
+  };
+  broken([](Certificate& k) { k.band_h_N *= 0.1; }, "certified band");
+  broken([](Certificate& k) { k.w_bound_N *= 0.5; }, "u0");
+  broken([](Certificate& k) { k.steps[0].steady_bound_N = 1e-6; }, "|f - f_d|");
+  broken([](Certificate& k) { k.steps[0].min_force_N = 5.0; }, "contact force");
+  broken([](Certificate& k) { k.steps[0].settling_s = 1.0; }, "settling");
+  broken([](Certificate& k) { k.steps[0].overshoot_pct = 0.01; }, "overshoot");
+}
+
+// Acceptance: for the Fig. 4 case, the tuned case and a deliberately marginal one, a 300-point
+// sweep (a seed none of them was designed or tuned on) finds no trajectory that exceeds a
+// certified bound, and every sample passes.
+TEST(Certificate, NoTrajectoryOfA300PointSweepExceedsACertifiedBound) {
+  for (const char* name : {"paper-fig4-sign.toml", "tuned-sign.toml", "marginal-sign.toml"}) {
+    const Case c = load_case(path(name));
+    SweepOptions o;
+    o.samples = 300;
+    o.method = "lhs";
+    o.seed = 424242;
+    o.progress = false;
+    o.certify = true;
+    const SweepReport r = run_sweep(c, o);
+    ASSERT_TRUE(r.certificate.has_value());
+    EXPECT_TRUE(r.certificate->certified) << name << ": " << r.certificate->summary();
+    EXPECT_EQ(r.samples, 300) << name;
+    EXPECT_EQ(r.contradicted, 0) << name << ": " << r.first_contradiction;
+    EXPECT_EQ(r.failed, 0) << name;
+  }
+}
+
+}  // namespace
+}  // namespace vsfc
