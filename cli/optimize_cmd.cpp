@@ -213,10 +213,14 @@ int run_optimize(const OptimizeOptions& o) {
           fmt::format("{}: optimize.force_period_multiples: {} is not a whole "
                       "number in 1..100",
                       c.where("optimize.force_period_multiples"), m));
-  if (oc.holdout_seed >= oc.recheck_seed && oc.holdout_seed <= oc.recheck_seed + oc.adaptive_rounds)
+  auto is_recheck_seed = [&](long s) {
+    return s >= oc.recheck_seed && s <= oc.recheck_seed + oc.adaptive_rounds;
+  };
+  if (is_recheck_seed(oc.holdout_seed) || is_recheck_seed(oc.holdout_seed + 1000))
     throw InputError(
-        fmt::format("{}: optimize.holdout_seed = {} is one of the re-check seeds "
-                    "{}..{}: the hold-out must be points the optimizer never saw",
+        fmt::format("{}: optimize.holdout_seed = {} (or the tuned case's check seed, +1000) is "
+                    "one of the re-check seeds {}..{}: the hold-out must be points the "
+                    "optimizer never saw",
                     c.where("optimize.holdout_seed"), oc.holdout_seed, oc.recheck_seed,
                     oc.recheck_seed + oc.adaptive_rounds));
   const std::string name = c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file;

@@ -218,7 +218,7 @@ int run_verify(const VerifyOptions& o) {
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
   if (!o.plot.empty() && !o.csv.empty()) write_map(o.plot, o.csv);
   // 4: the certificate was asked for and does not apply (the sweep itself passed).
-  if (r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
+  if (r.samples > 0 && r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
       !r.certificate->applies)
     return kExitNotApplicable;
   return r.ok() ? 0 : 1;
@@ -302,28 +302,23 @@ int run_check(const CheckOptions& o) {
               fmt::format("{} samples", st.failed), false);
       }
     };
-    if (e.sweep_samples > 0) {
+    auto sweep = [&](const std::string& method, long samples, long seed) {
       SweepOptions so;
-      so.samples = e.sweep_samples;
-      so.method = c.verify.method;
-      so.seed = static_cast<uint64_t>(c.verify.seed);
+      so.samples = samples;
+      so.method = method;
+      so.seed = static_cast<uint64_t>(seed);
       so.jobs = o.jobs;
       so.progress = false;
-      sweep_rows("sweep pass fraction >=", run_sweep(c, so));
-    }
+      return run_sweep(c, so);
+    };
+    if (e.sweep_samples > 0)
+      sweep_rows("sweep pass fraction >=", sweep(c.verify.method, e.sweep_samples, c.verify.seed));
     if (e.holdout_samples > 0) {
       // Points no optimizer round used: a scrambled Sobol set with the case's hold-out seed.
-      SweepOptions so;
-      so.samples = e.holdout_samples;
-      so.method = "sobol";
-      so.seed = static_cast<uint64_t>(e.holdout_seed);
-      so.jobs = o.jobs;
-      so.progress = false;
-      const SweepReport r = run_sweep(c, so);
-      const double frac =
-          r.samples ? static_cast<double>(r.passed) / static_cast<double>(r.samples) : 0.0;
-      row(fmt::format("hold-out (sobol seed {}) passes", e.holdout_seed).c_str(), "all",
-          fmt::format("{}/{}", r.passed, r.samples), frac >= 1.0 && r.contradicted == 0);
+      const SweepReport r = sweep("sobol", e.holdout_samples, e.holdout_seed);
+      row(fmt::format("hold-out (sobol seed {}) passes", e.holdout_seed), "all",
+          fmt::format("{}/{}", r.passed, r.samples),
+          r.samples > 0 && r.passed == r.samples && r.contradicted == 0);
       if (std::isfinite(e.sweep_settling_time_s_max))
         row("hold-out worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
             r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
@@ -373,7 +368,7 @@ void setup_verify(CLI::App& app, Runner& run) {
       if (!m->report.empty()) write_file_atomic(m->report, report_json(r));
       fmt::print("merged {} shard files: {} samples, {} passed, {} failed\n", m->shards.size(),
                  r.samples, r.passed, r.failed);
-      return r.failed == 0 && r.contradicted == 0 ? 0 : 1;
+      return r.ok() ? 0 : 1;
     };
   });
 

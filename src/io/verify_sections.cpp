@@ -90,7 +90,7 @@ void ExpectConfig::visit(V& v) {
   v.number("ripple_pp_N_max", ripple_pp_N_max, ch);
   v.number("steady_state_error_N_max", steady_state_error_N_max, ss);
   v.optional_boolean("certified", certified,
-                     "the sampled-loop certificate over the box must be this");
+                     "the sampled-loop certificate (on its grid over the box) must be this");
   v.integer("sweep_samples", sweep_samples,
             Num{.unit = "", .min = 0, .max = 100000, .help = "> 0: run a sweep of this size"});
   v.number("pass_fraction_min", pass_fraction_min,

@@ -480,7 +480,8 @@ Case CaseProblem::scenario_case(size_t j, const std::vector<double>& x) const {
 }
 
 void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
-                                     std::vector<Detail>& out, std::vector<double>* J) const {
+                                     std::vector<Detail>& out, std::vector<double>* J,
+                                     const Certificate* cert) const {
   out.assign(cases.size(), Detail{});
   if (J) J->assign(cases.size(), objective_cap());
   const double Ks18 = matched_surface_gain(tuned(x));
@@ -493,7 +494,7 @@ void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
       try {
         Case s = cases[k];
         apply(s, vars_, x);
-        const SampleResult r = evaluate_sample(s, static_cast<long>(k), {}, Ks18);
+        const SampleResult r = evaluate_sample(s, static_cast<long>(k), {}, Ks18, cert);
         d.error = r.error;
         d.settling_s = r.metrics.settling_time_s;
         d.deadline_s = s.spec.settling_deadline_s;
@@ -507,12 +508,19 @@ void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
         const double scale[4] = {r.scale_N_s, r.scale_N_s, r.scale_N,
                                  std::max(1e-9, r.band_predicted_N)};
         double lowest = kInf;
-        if (r.conditions[3].min_margin / scale[3] < lowest) d.limiting = "condition 4 Sarpturk";
+        // What limits this scenario: the smallest normalised margin of condition 4 and the spec
+        // items after settling.
+        lowest = r.conditions[3].min_margin / scale[3];
+        d.limiting = "condition 4 Sarpturk";
         for (int i = 1; i < kSpecItems; ++i) {
           const SpecItem& it = r.spec[static_cast<size_t>(i)];
-          if (!it.pass) d.limiting = std::string("spec ") + kSpecNames[i];
+          if (!std::isfinite(it.limit)) continue;
+          const double m = i >= 4 ? (it.value > 0 ? -it.value : 1.0)
+                                  : (it.limit - it.value) / std::max(it.limit, 1e-12);
+          if (m < lowest) lowest = m, d.limiting = std::string("spec ") + kSpecNames[i];
         }
         d.pass = r.pass;
+        d.contradictions = r.contradictions;
         if (!d.error.empty()) continue;
         const double excess = std::min(r.metrics.band_excess_s, 10.0 * horizon_s_);
         if (J)
@@ -586,8 +594,11 @@ CaseProblem::Check CaseProblem::check_points(const std::vector<double>& x,
     }
     cases.push_back(sample_case(scenarios_.front(), box_, u, static_cast<long>(i), v));
   }
+  // A re-check point is judged as a verify sample: the spec, condition 4, and no contradiction of
+  // the certificate (where it applies).
   std::vector<Detail> detail;
-  evaluate_scenarios(cases, x, detail, nullptr);
+  const Certificate cert = certify(tuned(x));
+  evaluate_scenarios(cases, x, detail, nullptr, &cert);
   out.points = static_cast<long>(values.size());
   double worst = 0;
   bool all_settle = true;
@@ -602,7 +613,9 @@ CaseProblem::Check CaseProblem::check_points(const std::vector<double>& x,
       why =
           fmt::format("settles in {:.4g} s > the deadline {:.4g} s", *dd.settling_s, dd.deadline_s);
     else if (!dd.pass)
-      why = fmt::format("{} fails (normalised margin {:.3g})", dd.limiting, dd.margin);
+      why = dd.contradictions.empty()
+                ? fmt::format("{} fails (normalised margin {:.3g})", dd.limiting, dd.margin)
+                : "contradicts the certificate: " + dd.contradictions;
     if (!why.empty()) {
       ++out.failed;
       const double m = !dd.error.empty() ? -10.0

@@ -485,8 +485,10 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
         g + 1 < c.reference.segment.size() ? c.reference.segment[g + 1].start_s : t_end + dt;
     const double band = spec_band_N(c, delta);
     if (g == 0) s.band_N = band;
+    if (delta != 0) s.steady_band_N = band;
     if (delta == 0) {
       s.step_settling_s.push_back(0.0);
+      s.step_overshoot_pct.push_back(0.0);
       continue;
     }
     double peak = 0;
@@ -505,7 +507,8 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
             (std::max(0.0, err / std::abs(delta) - band / std::abs(delta)) +
              std::max(0.0, std::abs(y[i - 1] - yf) / std::abs(delta) - band / std::abs(delta)));
     }
-    s.overshoot_pct = std::max(s.overshoot_pct, 100.0 * std::max(0.0, peak) / std::abs(delta));
+    s.step_overshoot_pct.push_back(100.0 * std::max(0.0, peak) / std::abs(delta));
+    s.overshoot_pct = std::max(s.overshoot_pct, s.step_overshoot_pct.back());
     std::optional<double> settled;
     if (first >= rows.size()) {
       settled.reset();  // the run ends before this step

@@ -156,7 +156,7 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   R.steps.resize(steps.size());
   const PointModel m = build(L, Ke, De);
   const Matrix3d Ft = m.F + m.q * m.alpha / m.beta;
-  if (!(m.beta > 0) || spectral_radius(m.F) >= 1 || spectral_radius(Ft) >= 1) return R;
+  if (!(m.beta > 0) || !(spectral_radius(m.F) < 1) || !(spectral_radius(Ft) < 1)) return R;
   R.stable = true;
   const double A1 = l1(m.alpha, m.F, m.q);
   R.r = L.u0 * (m.beta - A1);
@@ -200,7 +200,9 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
     }
   }
   tr.resize(static_cast<size_t>(Mused) + 1);
-  const double tail = (R.J / m.beta * cmax * m.q.norm() + cmax * eta.norm()) * pM1 * K0;
+  // sup_n ||Ft^n|| <= K0 needs ||Ft^M|| < 1 at the stop; otherwise the tail is not bounded.
+  const double tail =
+      Pm.norm() < 1 ? (R.J / m.beta * cmax * m.q.norm() + cmax * eta.norm()) * pM1 * K0 : kInf;
   std::vector<double> suffix(tr.size() + 1, tail);
   for (long k = Mused; k >= 1; --k)
     suffix[static_cast<size_t>(k)] =
@@ -226,11 +228,16 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
     // keeps the step's sign, so from any eta_(k0) (|eta_i| <= eta_bar_i) the fall over n periods
     // is at least n beta u0 - u0 alpha sum_(m<n) s_m - |alpha sum_(m<n) F^m| eta_bar, with
     // s_m = sum_(i<m) F^i q; the worst-case rate r gives another bound. The smaller one counts.
+    // Periods the step's window holds (the next step, or a long horizon): reaching later than
+    // that is not proven, and no loop runs longer.
+    const double window_periods =
+        std::min(1e6, std::isfinite(s.t_next) ? (s.t_next - s.t_step) / L.T_F : 1e6);
     double nr = std::ceil(s.S / R.r);
     {
       Vector3d sm = Vector3d::Zero(), ssum = Vector3d::Zero();
       Matrix3d Fm = Matrix3d::Identity(), Fsum = Matrix3d::Zero();
-      for (long n = 1; n < static_cast<long>(nr); ++n) {
+      const long n_max = static_cast<long>(std::min(nr, window_periods));
+      for (long n = 1; n < n_max; ++n) {
         Fsum += Fm;           // sum_(m<n) F^m
         ssum += sm;           // sum_(m<n) s_m
         sm = m.F * sm + m.q;  // s_n
@@ -243,6 +250,7 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
         }
       }
     }
+    if (!(nr + 1 <= window_periods)) continue;  // not within the step's window: not proven
     b.reaching_s = L.T_F * (1 + nr);
     // Overshoot and the smallest contact force: while reaching, h keeps the sign of the step and
     // |h| <= S + J; after reaching |h| < J.
@@ -426,9 +434,15 @@ Certificate certify(const Case& c0) {
   const auto& seg = c.reference.segment;
   for (size_t i = 0; i < seg.size(); ++i) {
     const double to = seg[i].force_N[2];
+    if (to == from) continue;  // a segment that does not change the force is no step
     StepInput s;
     s.t_step = seg[i].start_s;
-    s.t_next = i + 1 < seg.size() ? seg[i + 1].start_s : kInf;
+    s.t_next = kInf;
+    for (size_t k = i + 1; k < seg.size(); ++k)
+      if (seg[k].force_N[2] != to) {
+        s.t_next = seg[k].start_s;
+        break;
+      }
     s.S = std::abs(to - from);
     s.target = to;
     s.from = from;
@@ -436,7 +450,9 @@ Certificate certify(const Case& c0) {
     steps.push_back(s);
     from = to;
   }
-  const double t_window = c.simulate.duration_s - c.spec.window_s;
+  // The run ends on the position-tick grid, up to T_P/2 before duration_s: start the window one
+  // position period early, which only lengthens the transient counted against it.
+  const double t_window = c.simulate.duration_s - c.spec.window_s - p.T_P();
   const VerifyConfig& v = c.verify;
   // The grid points are independent: split them over the cores (the result does not depend on
   // how many).
@@ -625,19 +641,30 @@ std::vector<std::string> certificate_contradictions(const Certificate& cert, con
     const double t_last = i + 1 < cert.steps.size() ? b.t_next_s : rows.back().t;
     // A settling bound is checkable when the run (or the step's window) outlasts it by the 10 %
     // the metrics need to call a response settled.
-    if (i < s.step_settling_s.size() && std::isfinite(b.settling_s) &&
+    size_t g = 0;  // the metrics' segment of this step
+    while (g < c.reference.segment.size() &&
+           std::abs(c.reference.segment[g].start_s - b.t_step_s) > 1e-12)
+      ++g;
+    if (g < s.step_settling_s.size() && std::isfinite(b.settling_s) &&
         b.t_step_s + b.settling_s < t_last - 0.1 * (t_last - b.t_step_s)) {
-      const auto& ts = s.step_settling_s[i];
+      const auto& ts = s.step_settling_s[g];
       if (!ts || *ts > b.settling_s + tol)
         say(fmt::format("settling {} > the certified {:.4f} s (step {})",
                         ts ? fmt::format("{:.4f} s", *ts) : std::string("never"), b.settling_s,
                         i + 1));
     }
   }
-  if (!cert.steps.empty() && std::isfinite(cert.steps[0].overshoot_pct) &&
-      s.overshoot_pct > cert.steps[0].overshoot_pct + 1e-7)
-    say(fmt::format("overshoot {:.4f} % > the certified {:.4f} %", s.overshoot_pct,
-                    cert.steps[0].overshoot_pct));
+  // Each step's overshoot against its own bound (the metrics' steps are the case's segments;
+  // the certificate's skip those that do not change the force).
+  size_t k = 0;
+  for (size_t g = 0; g < s.step_overshoot_pct.size() && k < cert.steps.size(); ++g) {
+    if (std::abs(c.reference.segment[g].start_s - cert.steps[k].t_step_s) > 1e-12) continue;
+    if (std::isfinite(cert.steps[k].overshoot_pct) &&
+        s.step_overshoot_pct[g] > cert.steps[k].overshoot_pct + 1e-7)
+      say(fmt::format("overshoot {:.4f} % > the certified {:.4f} % (step {})",
+                      s.step_overshoot_pct[g], cert.steps[k].overshoot_pct, k + 1));
+    ++k;
+  }
   return out;
 }
 

@@ -249,7 +249,7 @@ std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s) 
   };
   set(0, s.settling_time_s ? *s.settling_time_s : kInf, sp.settling_deadline_s);
   set(1, s.overshoot_pct, sp.overshoot_pct_max);
-  const double band = s.band_N;
+  const double band = s.steady_band_N;  // the steady window belongs to the last step
   set(2, std::abs(s.steady_state_error_N),
       sp.steady_error_N_max > 0 ? sp.steady_error_N_max : band);
   set(3, s.steady_ripple_pp_N, sp.ripple_pp_N_max > 0 ? sp.ripple_pp_N_max : 2 * band);
@@ -267,6 +267,7 @@ SampleResult evaluate_sample(const Case& c0, long index, const std::vector<doubl
   // Long enough to decide the spec (the last step's deadline and the steady window after it).
   Case c = c0;
   c.simulate.duration_s = spec_duration_s(c0);
+  c.simulate.output_period_s = 0;  // every position tick: the conditions need every force tick
   const ControllerParams p = controller_params(c);
   SimulationResult sim;
   try {
@@ -930,8 +931,21 @@ double search_objective(unsigned n, const double* u, double* grad, void* data) {
   auto& s = *static_cast<SearchState*>(data);
   std::vector<double> uu(u, u + n), values;
   const long index = -1 - s.evals;  // search points are numbered -1, -2, ...
-  const Case ci = sample_case(*s.base, *s.box, uu, 0, values);
-  SampleResult r = evaluate_sample(ci, index, values, matched_surface_gain(*s.base), s.cert);
+  SampleResult r;
+  try {
+    const Case ci = sample_case(*s.base, *s.box, uu, 0, values);
+    r = evaluate_sample(ci, index, values, matched_surface_gain(*s.base), s.cert);
+  } catch (const std::exception& e) {
+    // A point that cannot even start (an unreachable pose at this stiffness, say) is a failing
+    // point; no exception may cross NLopt's C frames.
+    r = SampleResult{};
+    r.index = index;
+    r.values = values;
+    r.error = e.what();
+    r.pass = false;
+    for (auto& cond : r.conditions) cond.holds = false, cond.min_margin = -kInf;
+    for (auto& it : r.spec) it.pass = false;
+  }
   ++s.evals;
   double m = normalised_margin(r);
   if (!std::isfinite(m)) m = m > 0 ? 1e6 : -1e6;  // NLopt never sees NaN or infinity

@@ -70,6 +70,16 @@ TEST(Certificate, StatementsCoverTheSpecAndItsLimits) {
       }
     }
   EXPECT_LT(cert.refinement_change, 0.05) << "the grid resolves the box";
+  // The proof's chain of bounds: after reaching, |h| < J; the force error ends below the
+  // ultimate bound F_inf; the steady bound a trajectory is held to lies between F_inf and the
+  // spec's band (the transient is waited out until half the gap is left).
+  ASSERT_EQ(cert.steps.size(), 1u);
+  const CertStepBounds& b = cert.steps[0];
+  EXPECT_GT(cert.force_error_N, 0.5 * cert.band_h_N) << "an error below J/2 is not a bound";
+  EXPECT_NEAR(b.steady_bound_N, 0.5 * (b.band_N + cert.force_error_N), 1e-12);
+  EXPECT_LT(cert.force_error_N, b.band_N);
+  EXPECT_GT(b.steady_from_s, b.reaching_s);
+  EXPECT_GT(b.settling_s, b.steady_from_s) << "the filter's lag comes on top";
   EXPECT_NEAR(cert.w_bound_N, c.controller.switching_gain_N[2], 0);
 }
 

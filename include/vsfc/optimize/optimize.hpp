@@ -133,6 +133,7 @@ class CaseProblem : public RobustProblem {
     bool pass = false;
     /// What limits it: "condition 2", "condition 3", "condition 4" or a spec item's name.
     std::string limiting;
+    std::string contradictions;  ///< certified bounds the trajectory violates (checks only)
     std::string error;
   };
   const std::vector<Detail>& last_detail() const { return detail_; }
@@ -157,8 +158,10 @@ class CaseProblem : public RobustProblem {
   bool certificate_applies() const { return cert_applies_; }
 
  private:
+  /// With a certificate, each trajectory is also checked against its bounds (as verify does).
   void evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
-                          std::vector<Detail>& out, std::vector<double>* J) const;
+                          std::vector<Detail>& out, std::vector<double>* J,
+                          const Certificate* cert = nullptr) const;
   Case base_;
   OptimizeConfig cfg_;
   int jobs_ = 1;

@@ -60,6 +60,9 @@ struct Summary {
   // Also reported in text, not in the JSON keys:
   int step_axis = 2;
   double band_N = 0;  ///< the spec's settling band of the first step, N
+  /// The band of the last step that changes the force: the steady window belongs to it, N.
+  double steady_band_N = 0;
+  std::vector<double> step_overshoot_pct;  ///< per reference step, %
   /// Integral after the step of the filtered true force's error outside the settling band, per
   /// unit step: int max(0, |y - f_d| / |step| - band) dt, s. Continuous in the gains where the
   /// settling time jumps; `vsfc optimize` uses it as a tie-breaker.
