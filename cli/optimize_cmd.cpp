@@ -409,18 +409,26 @@ int run_optimize(const OptimizeOptions& o) {
     ch.title = "Trade-off over the box (hold-out): worst settling against worst steady ripple";
     ch.x_label = "worst steady ripple, peak to peak [N]";
     ch.y_label = "worst settling time [s]";
-    const char* colors[2] = {"#1f77b4", "#d62728"};
+    // One marker series per combination, coloured by law and shaded by period, named in the
+    // legend (labels beside close points would overlap).
+    const char* palette[2][3] = {{"#1f77b4", "#6baed6", "#08306b"},
+                                 {"#d62728", "#fc9272", "#67000d"}};
     for (size_t li = 0; li < laws.size(); ++li) {
-      svg::Series sr{laws[li] + " law", {}, {}, colors[li % 2], 1.4, false, true};
+      size_t pi = 0;
       for (const auto& oc2 : outcomes)
-        if (oc2.law == laws[li] && oc2.claim_s) {
-          sr.x.push_back(oc2.ripple);
-          sr.y.push_back(*oc2.claim_s);
-          ch.markers.push_back(
-              {oc2.ripple,
-               fmt::format("{:.3g} ms", 1e3 * oc2.multiple * c.controller.position_period_s)});
+        if (oc2.law == laws[li]) {
+          if (oc2.claim_s)
+            ch.series.push_back(svg::Series{
+                fmt::format("{}, T_F = {:.3g} ms", oc2.law,
+                            1e3 * oc2.multiple * c.controller.position_period_s),
+                {oc2.ripple},
+                {*oc2.claim_s},
+                palette[li % 2][pi % 3],
+                1.4,
+                false,
+                true});
+          ++pi;
         }
-      ch.series.push_back(sr);
     }
     write_file_atomic(o.plot + "-tradeoff.svg", svg::render({ch}, 960, 420));
     fmt::print("  wrote {}-tradeoff.svg\n", o.plot);

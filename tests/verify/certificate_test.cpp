@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <string>
 
 #include "vsfc/io/case.hpp"
@@ -79,7 +81,10 @@ TEST(Certificate, StatementsCoverTheSpecAndItsLimits) {
   EXPECT_NEAR(b.steady_bound_N, 0.5 * (b.band_N + cert.force_error_N), 1e-12);
   EXPECT_LT(cert.force_error_N, b.band_N);
   EXPECT_GT(b.steady_from_s, b.reaching_s);
-  EXPECT_GT(b.settling_s, b.steady_from_s) << "the filter's lag comes on top";
+  // The metrics' filter W_f needs at least T_f ln(S / band) to forget a 3 N step: any sound
+  // settling bound has that lag on top of the time the raw force enters its steady bound.
+  EXPECT_GT(b.settling_s - b.steady_from_s,
+            c.measurement.filter_time_constant_s * std::log(b.size_N / b.band_N));
   EXPECT_NEAR(cert.w_bound_N, c.controller.switching_gain_N[2], 0);
 }
 

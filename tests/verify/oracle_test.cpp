@@ -68,15 +68,17 @@ Axis axis_of(const Case& c, double m, double Ke, double De) {
   return a;
 }
 
-// A start of the loop: the second filter at w0 (N), at the start pose at rest (X' = 0, X = X_r,
-// X_f = 0), where the spring carries the initial force.
+// A start of the loop: the second filter at w0 (N), at the start pose (X = 0, where the spring
+// carries the initial force) with the integrator at X_f = e0 (so the position loop's error
+// X_r - X = e0, m) and the velocity X' = v0 (m/s); by default at rest with X = X_r.
 struct Start {
-  double w0 = 0;
+  double w0 = 0, e0 = 0, v0 = 0;
 };
 
 struct OracleRun {
   std::vector<double> t, f, fd;  // every position tick: time, contact force, desired force
   std::vector<double> tk, h, w;  // every force tick: time, switching function, second filter
+  std::vector<double> e, xd;     // every force tick: X_r - X (m), X' (m/s)
 };
 
 // `periods` force periods of the loop. With `forced_z`, z_k is taken from it (0 beyond its end)
@@ -90,9 +92,9 @@ OracleRun run_oracle(const Axis& a, long periods, Start s = {},
   r.fd.reserve(static_cast<size_t>(n_ticks));
   // x: displacement along the normal from the start pose (m), v = x'. The spring carries f0 at
   // x = 0, so the start is the equilibrium exactly (h = 0 exactly, no spurious first switch).
-  double x = 0, v = 0;
+  double x = 0, v = s.v0;
   const auto force = [&](double xx, double vv) { return a.f0 + a.Ke * xx + a.De * vv; };
-  double w = s.w0, Xf = 0, z = 0, f_s = force(x, v);
+  double w = s.w0, Xf = s.e0, z = 0, f_s = force(x, v);
   const double E = std::exp(-a.T_F / a.T);
   const double dt = a.T_P / a.substeps;
   for (long k = 0; k < periods; ++k) {
@@ -112,6 +114,8 @@ OracleRun run_oracle(const Axis& a, long periods, Start s = {},
     r.tk.push_back(t_k);
     r.h.push_back(h);
     r.w.push_back(w);
+    r.e.push_back(Xf - x);
+    r.xd.push_back(v);
     for (int j = 0; j < a.divider; ++j) {
       const long n = n0 + j;
       const double t = static_cast<double>(n) * a.T_P;
