@@ -418,15 +418,15 @@ int run_optimize(const OptimizeOptions& o) {
       for (const auto& oc2 : outcomes)
         if (oc2.law == laws[li]) {
           if (oc2.claim_s)
-            ch.series.push_back(svg::Series{
-                fmt::format("{}, T_F = {:.3g} ms", oc2.law,
-                            1e3 * oc2.multiple * c.controller.position_period_s),
-                {oc2.ripple},
-                {*oc2.claim_s},
-                palette[li % 2][pi % 3],
-                1.4,
-                false,
-                true});
+            ch.series.push_back(
+                svg::Series{fmt::format("{}, T_F = {:.3g} ms", oc2.law,
+                                        1e3 * oc2.multiple * c.controller.position_period_s),
+                            {oc2.ripple},
+                            {*oc2.claim_s},
+                            palette[li % 2][pi % 3],
+                            1.4,
+                            false,
+                            true});
           ++pi;
         }
     }
