@@ -91,7 +91,8 @@ OracleRun run_oracle(const Axis& a, long periods, Start s = {},
   r.f.reserve(static_cast<size_t>(n_ticks));
   r.fd.reserve(static_cast<size_t>(n_ticks));
   // x: displacement along the normal from the start pose (m), v = x'. The spring carries f0 at
-  // x = 0, so the start is the equilibrium exactly (h = 0 exactly, no spurious first switch).
+  // x = 0, so the default start is the equilibrium exactly (h = 0 exactly, no spurious first
+  // switch).
   double x = 0, v = s.v0;
   const auto force = [&](double xx, double vv) { return a.f0 + a.Ke * xx + a.De * vv; };
   double w = s.w0, Xf = s.e0, z = 0, f_s = force(x, v);
@@ -539,6 +540,144 @@ TEST(Oracle, RefusesWhatItCannotProve) {
   const Certificate granted = certify(loose);
   EXPECT_TRUE(granted.certified) << granted.summary();
   fmt::print("deadline {:.4f} s: {}\n", loose.spec.settling_deadline_s, granted.summary());
+}
+
+TEST(Oracle, ReachingTimeBoundIsAttainedFromTheWorstStart) {
+  // The reaching-time bound, rebuilt from the oracle's responses alone. In the coordinates h and
+  // eta = (w, e, X') at a force tick the period map is eta' = F eta + q z, h' = h + alpha eta -
+  // beta z. While reaching after an up-step z = +u0 every period, so from a start (h0, eta0)
+  //   h_n - h0 = -n beta u0 + u0 sum_(m<n) alpha s_m + (alpha sum_(m<n) F^m) eta0,
+  // s_m = sum_(i<m) F^i q. Over the box |eta_i| <= etabar_i = u0 sum_n |e_i F^n q| the smallest
+  // fall is fall(n) = n beta u0 - u0 sum alpha s_m - sum_i |(alpha sum_(m<n) F^m)_i| etabar_i,
+  // reached at the corner eta0_i = +etabar_i sign((alpha sum_(m<n) F^m)_i) (the start that
+  // adds the most to h_n, so that h falls the least). Each piece is a run
+  // of the oracle: the z impulse gives beta, A1 and etabar (eta at tick k >= 1 is F^(k-1) q),
+  // unit initial w, e, X' under z = 0 give h_n - h_0 = (alpha sum_(m<n) F^m)_i, and z = u0 held
+  // from rest gives n beta u0 - u0 sum alpha s_m. The certificate's known answer is then
+  // T_F (1 + min(n*, ceil(S / r))), n* the first n with fall(n) >= S.
+  const double m = certify(load_case(kFig4)).task_mass_kg;
+  // 1000 periods: as in KnownAnswersForReachingAndBand, every response has decayed below 1e-12
+  // of its sum well before the end (checked below), and n* is far inside (a few hundred).
+  const long H = 1000;
+  for (const auto& [Ke, De] : kThreeEnvironments) {
+    const Case c = at_point(Ke, De);
+    const Certificate cert = certify(c);
+    ASSERT_TRUE(cert.applies) << Ke;
+    ASSERT_EQ(cert.steps.size(), 1u) << Ke;
+    const Axis a = axis_of(c, m, Ke, De);
+    const double u0 = a.u0, S = std::abs(a.f1 - a.f0), J = cert.band_h_N;
+    Axis lin = a;  // the map is linear and the feed-forward cancels the force level
+    lin.f0 = 0;
+    lin.t_seg = kInf;
+
+    // The z impulse: beta, A1 (for r) and etabar.
+    const std::vector<double> unit = {1.0}, none = {};
+    const OracleRun imp = run_oracle(lin, H, {}, &unit);
+    const double beta = -(imp.h[1] - imp.h[0]);
+    double A1 = 0, A1_tail = 0;
+    for (size_t n = 1; n + 1 < imp.h.size(); ++n) {
+      const double g = std::abs(imp.h[n + 1] - imp.h[n]);
+      A1 += g;
+      if (2 * n > imp.h.size()) A1_tail += g;
+    }
+    ASSERT_LT(A1_tail, 1e-12 * A1) << Ke;
+    double etabar[3] = {0, 0, 0}, tail[3] = {0, 0, 0};
+    for (size_t k = 1; k < imp.h.size(); ++k) {
+      const double comp[3] = {std::abs(imp.w[k]), std::abs(imp.e[k]), std::abs(imp.xd[k])};
+      for (int i = 0; i < 3; ++i) {
+        etabar[i] += u0 * comp[i];
+        if (2 * k > imp.h.size()) tail[i] += u0 * comp[i];
+      }
+    }
+    // The tails of e and X' do not go to zero but stay at a round-off fixed point of the RK4
+    // (measured: e 3e-19 m, X' 3e-18 m/s from ~400 periods on, where an increment v dt of x is
+    // below half an ulp of x ~ 1e-7 m, so x stands still while K_p e holds v). Summed over the
+    // horizon that adds ~3e-10 of etabar, i.e. ~1e-11 N to a fall: far below the margins below.
+    for (int i = 0; i < 3; ++i) ASSERT_LT(tail[i], 1e-9 * etabar[i]) << Ke << " " << i;
+
+    // The free responses of h to a unit initial w (N), e (m), X' (m/s) under z = 0:
+    // G[i][n] = h_n - h_0 = (alpha sum_(m<n) F^m)_i.
+    const Start units[3] = {{1.0, 0, 0}, {0, 1.0, 0}, {0, 0, 1.0}};
+    std::vector<double> G[3];
+    for (int i = 0; i < 3; ++i) {
+      const OracleRun o = run_oracle(lin, H, units[i], &none);
+      G[i].resize(o.h.size());
+      for (size_t n = 0; n < o.h.size(); ++n) G[i][n] = o.h[n] - o.h[0];
+    }
+    // z = u0 held from rest: P[n] = -(h_n - h_0) = n beta u0 - u0 sum_(m<n) alpha s_m.
+    const std::vector<double> held(static_cast<size_t>(H), u0);
+    const OracleRun forced = run_oracle(lin, H, {}, &held);
+    const auto fall = [&](long n) {
+      const size_t k = static_cast<size_t>(n);
+      double f = -(forced.h[k] - forced.h[0]);
+      for (int i = 0; i < 3; ++i) f -= std::abs(G[i][k]) * etabar[i];
+      return f;
+    };
+    long n_star = -1;
+    for (long n = 1; n < H; ++n)
+      if (fall(n) >= S) {
+        n_star = n;
+        break;
+      }
+    ASSERT_GT(n_star, 1) << Ke;
+
+    const double r = u0 * (beta - A1);
+    const CertStatement* reaching = statement(cert, "reaching");
+    ASSERT_NE(reaching, nullptr);
+    const long n_r = static_cast<long>(std::ceil(S / r));
+    const long n_r_cert = static_cast<long>(std::ceil(S / reaching->bound));
+    const long n_known = std::min(n_star, n_r);
+    const double known_s = a.T_F * static_cast<double>(1 + n_known);
+    const double fall_before = fall(n_star - 1), fall_at = fall(n_star);
+    fmt::print(
+        "K_e {:g}, D_e {:g}: beta {:.7g}, etabar (w, e, X') = ({:.6g} N, {:.6g} m, {:.6g} m/s); "
+        "n* {} (fall(n*-1) - S = {:.6g} N, fall(n*) - S = {:+.6g} N), ceil(S/r) {} (cert r: "
+        "{}); known reaching {:.9f} s, certificate {:.9f} s\n",
+        Ke, De, beta, etabar[0], etabar[1], etabar[2], n_star, fall_before - S, fall_at - S, n_r,
+        n_r_cert, known_s, cert.steps[0].reaching_s);
+    EXPECT_EQ(n_r, n_r_cert) << Ke << " " << De;
+    EXPECT_NEAR(cert.steps[0].reaching_s, known_s, 1e-9) << Ke << " " << De;
+
+    // Attained: the start that minimises the fall over n* - 1 periods, h0 just under S + J (the
+    // highest h the step can leave at its first tick). Then h is still outside the band at tick
+    // n* - 1 by S - tiny - fall(n* - 1), so no bound one period shorter holds from every
+    // admissible start. From the same start, and from the corner of n* itself, the bound holds
+    // at tick n*. The runs are under the sign law itself (not a held z): h stays positive, so
+    // z = +u0 throughout, as the bound assumes.
+    const double tiny = 1e-9 * S;
+    // The oracle agrees with itself under superposition to round-off (~1e-13 N, as in
+    // MatchesTheReducedMap); 1e-9 N is loose for that and far below the margins printed.
+    const double tol = 1e-9;
+    for (const long nc : {n_star - 1, n_star}) {
+      Start s0;
+      double* comp[3] = {&s0.w0, &s0.e0, &s0.v0};
+      for (int i = 0; i < 3; ++i) *comp[i] = etabar[i] * sgn(G[i][static_cast<size_t>(nc)]);
+      const double h0 = S + J - tiny;
+      Axis adv = a;  // f_d = f1 from tick 0, the force level 0: h_0 = f1 - D_e v0 - K_s w0
+      adv.f0 = 0;
+      adv.t_seg = 0;
+      adv.f1 = h0 + a.De * s0.v0 + a.Ks * s0.w0;
+      const OracleRun o = run_oracle(adv, n_star + 1, s0);
+      ASSERT_NEAR(o.h[0], h0, 1e-12) << Ke;
+      double h_min = kInf;
+      for (long k = 0; k < n_star; ++k) h_min = std::min(h_min, o.h[static_cast<size_t>(k)]);
+      const double h_last = o.h[static_cast<size_t>(n_star - 1)];
+      const double h_end = o.h[static_cast<size_t>(n_star)];
+      // The run against the prediction from the responses: h_n = h0 - fall at this corner.
+      double pred = h0 + forced.h[static_cast<size_t>(n_star - 1)] - forced.h[0];
+      for (int i = 0; i < 3; ++i) pred += G[i][static_cast<size_t>(n_star - 1)] * *comp[i];
+      fmt::print(
+          "  corner of n = {}: h at ticks 0..n*-1 >= {:.9g} N, h(n*-1) - J = {:+.6g} N (predicted "
+          "{:+.6g}), h(n*) - J = {:+.6g} N\n",
+          nc, h_min, h_last - J, pred - J, h_end - J);
+      EXPECT_NEAR(h_last, pred, tol) << Ke << " " << nc;
+      EXPECT_LT(h_end, J) << Ke << " " << nc;  // the bound holds from the worst start too
+      if (nc == n_star - 1) {
+        EXPECT_GE(h_min, J - tol) << Ke << " " << De;  // n* - 1 periods are not enough
+        EXPECT_GE(h_last - J, S - tiny - fall_before - tol) << Ke << " " << De;
+      }
+    }
+  }
 }
 
 }  // namespace
