@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-
 #include <string>
 
 #include "vsfc/io/case.hpp"
@@ -105,9 +104,21 @@ TEST(Certificate, ATrajectoryBeyondABoundIsAContradiction) {
     ASSERT_FALSE(v.empty()) << needle;
     EXPECT_NE(v.front().find(needle), std::string::npos) << v.front();
   };
-  broken([](Certificate& k) { k.band_h_N *= 0.1; }, "certified band");
-  broken([](Certificate& k) { k.w_bound_N *= 0.5; }, "u0");
-  broken([](Certificate& k) { k.steps[0].steady_bound_N = 1e-6; }, "|f - f_d|");
+  // Each bound 10 % below what the trajectory actually reaches: a check looser than the bound
+  // by more than that would miss it.
+  const CertStepBounds& b = cert.steps[0];
+  double h_max = 0, w_max = 0, e_max = 0;
+  for (const auto& r : sim.rows) {
+    w_max = std::max(w_max, std::abs(r.w[2]));
+    if (r.force_tick && r.t >= b.t_step_s + b.reaching_s) h_max = std::max(h_max, std::abs(r.h[2]));
+    if (r.t >= b.t_step_s + b.steady_from_s)
+      e_max = std::max(e_max, std::abs(r.f_true[2] - b.target_N));
+  }
+  ASSERT_GT(h_max, 0);
+  ASSERT_GT(e_max, 0);
+  broken([&](Certificate& k) { k.band_h_N = 0.9 * h_max; }, "certified band");
+  broken([&](Certificate& k) { k.w_bound_N = 0.9 * w_max; }, "u0");
+  broken([&](Certificate& k) { k.steps[0].steady_bound_N = 0.9 * e_max; }, "|f - f_d|");
   broken([](Certificate& k) { k.steps[0].min_force_N = 5.0; }, "contact force");
   broken([](Certificate& k) { k.steps[0].settling_s = 1.0; }, "settling");
   broken([](Certificate& k) { k.steps[0].overshoot_pct = 0.01; }, "overshoot");
