@@ -13,7 +13,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 work=${VSFC_MUTATE_DIR:-/tmp/vsfc-mutate}
 jobs=$(nproc)
 
-# file | exact text | replacement | what it breaks
+# file | exact text | replacement | what it breaks  (no field may contain "|")
 mutations=(
   "src/verify/certificate.cpp|R.r = L.u0 * (m.beta - A1);|R.r = L.u0 * (m.beta - 0.5 * A1);|reaching rate ignores half the inner loop"
   "src/verify/certificate.cpp|R.J = L.u0 * (m.beta + A1);|R.J = L.u0 * m.beta;|band drops the inner loop's term"
@@ -29,10 +29,10 @@ mutations=(
   "src/verify/certificate.cpp|std::abs(r.h[z]) > cert.band_h_N * (1 + 1e-6) + tol|std::abs(r.h[z]) > 2 * cert.band_h_N + tol|self-consistency check of the band loosened"
   "src/verify/certificate.cpp|need(c.tool.sensor == \"rigid\",|need(true,|certificate applies to a compliant sensor"
   "src/verify/certificate.cpp|need(std::abs(p.T_s[2] - p.T_f) <= 1e-12 * p.T_f,|need(true,|certificate applies with T_s != T_f"
-  "src/verify/certificate.cpp|if (tail <= 1e-12 * sum || tail < 1e-300) return sum + tail;|if (tail <= 1e-12 * sum || tail < 1e-300) return sum;|l1 sum drops its rigorous tail"
+  "src/verify/certificate.cpp|return sum + tail;|return sum;|l1 sum drops its rigorous tail"
   "src/verify/verify.cpp|out[static_cast<size_t>(i)] = SpecItem{value <= limit, value, limit};|out[static_cast<size_t>(i)] = SpecItem{value <= 1.1 * limit, value, limit};|spec limits 10 % loose"
   "src/verify/verify.cpp|set(0, s.settling_time_s ? *s.settling_time_s : kInf, sp.settling_deadline_s);|set(0, s.settling_time_s ? *s.settling_time_s : 0.0, sp.settling_deadline_s);|never settling passes"
-  "src/verify/verify.cpp|rep.search_failed = s.best && (!s.best->pass || normalised_margin(*s.best) < 0);|rep.search_failed = false;|a failing search point is not counted"
+  "src/verify/verify.cpp|rep.search_failed = s.best && (|rep.search_failed = false && s.best && (|a failing search point is not counted"
   "src/verify/verify.cpp|update(out.conditions[3], std::abs(prev->h[j]) - std::abs(row.h[j]), row.t);|update(out.conditions[3], std::abs(row.h[j]) - std::abs(prev->h[j]), row.t);|Sarpturk's margin sign flipped"
   "src/verify/verify.cpp|update(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) - dist, row.t);|update(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) + dist, row.t);|(22') distance term sign flipped"
   "src/verify/verify.cpp|(r.pass ? rep.passed : rep.failed) += 1;|rep.passed += 1;|failed samples counted as passed"

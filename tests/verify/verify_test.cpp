@@ -204,6 +204,13 @@ TEST(Sweep, ConditionTwoHoldsBelowTheBoundaryAndFailsAbove) {
   const SweepReport rb = run_sweep(below, o), ra = run_sweep(above, o);
   EXPECT_TRUE(rb.conditions[1].holds) << rb.conditions[1].min_margin;
   EXPECT_FALSE(ra.conditions[1].holds) << ra.conditions[1].min_margin;
+  // 3 % below the boundary u0 (2b - K_i K_e) is only 0.09 N/s, less than the sampled loop's own
+  // |D_e e'' + K_e e'| (about 1 N/s while reaching): the distance term decides, and it fails.
+  Case near = base;
+  near.verify.stiffness_N_per_m = {0.97 * Kb, 0.97 * Kb};
+  const SweepReport rn = run_sweep(near, o);
+  EXPECT_FALSE(rn.conditions[1].holds) << rn.conditions[1].min_margin;
+  EXPECT_LT(rn.conditions[1].min_margin, -0.5) << "the distance term is subtracted";
 }
 
 TEST(Sweep, ShardsMergeToTheWholeRunAndRerunsAreIdentical) {
