@@ -37,9 +37,9 @@ mutations=(
   "src/verify/verify.cpp|update(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) - dist, row.t);|update(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) + dist, row.t);|(22') distance term sign flipped"
   "src/verify/verify.cpp|(r.pass ? rep.passed : rep.failed) += 1;|rep.passed += 1;|failed samples counted as passed"
   "src/verify/verify.cpp|m = std::min(m, i >= 4 ? (it.value > 0 ? -it.value : 1.0) : (it.limit - it.value) / lim);|m = std::min(m, i >= 4 ? (it.value > 0 ? -it.value : 1.0) : (it.value - it.limit) / lim);|spec margin sign flipped"
-  "src/verify/verify.cpp|out.pass = out.conditions[3].holds;|out.pass = true;|condition 4 does not decide"
-  "src/verify/verify.cpp|return std::max(c.simulate.duration_s, last + std::max(D / 0.9, D + c.spec.window_s));|return std::max(c.simulate.duration_s, last + D);|run too short to decide the spec"
-  "src/verify/verify.cpp|if (seed) x ^=|if (false) x ^=|Sobol seed ignored"
+  "src/verify/verify.cpp|out.pass = out.conditions[3].holds;\\n  out.spec|out.pass = true;\\n  out.spec|condition 4 does not decide"
+  "src/verify/certificate.cpp|return std::max(c.simulate.duration_s, last + std::max(D / 0.9, D + c.spec.window_s));|return std::max(c.simulate.duration_s, last + D);|run too short to decide the spec"
+  "src/verify/verify.cpp|  if (seed)\\n    x ^=|  if (false)\\n    x ^=|Sobol seed ignored"
   "src/verify/verify.cpp|if (!bad.empty()) out.pass = false;|(void)bad;|a contradiction does not fail the sample"
   "src/optimize/optimize.cpp|? std::clamp((*d.settling_s - d.deadline_s) / d.deadline_s, -1.0, 10.0)|? -1.0|deadline not a constraint"
   "src/optimize/optimize.cpp|e.g.push_back(ok ? std::clamp(-d.margin, -1.0, 10.0) : 1.0);|e.g.push_back(ok ? -1.0 : 1.0);|spec and condition 4 not a constraint"
@@ -80,7 +80,7 @@ for i in "${!mutations[@]}"; do
   cp "$tree/$file" "$orig"
   if ! python3 - "$tree/$file" "$from" "$to" <<'EOF'
 import sys
-path, old, new = sys.argv[1], sys.argv[2], sys.argv[3].replace("\\n", "\n")
+path, old, new = sys.argv[1], sys.argv[2].replace("\\n", "\n"), sys.argv[3].replace("\\n", "\n")
 s = open(path).read()
 if s.count(old) != 1:
     sys.exit(f"mutation text found {s.count(old)} times in {path}")
