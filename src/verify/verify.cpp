@@ -241,6 +241,17 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
 
 }  // namespace
 
+SampleResult failed_sample(long index, const std::vector<double>& values, const std::string& error) {
+  SampleResult r;
+  r.index = index;
+  r.values = values;
+  r.error = error;
+  r.pass = false;
+  for (auto& cond : r.conditions) cond.holds = false, cond.min_margin = -kInf;
+  for (auto& it : r.spec) it.pass = false;
+  return r;
+}
+
 std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s) {
   std::array<SpecItem, kSpecItems> out;
   const SpecConfig& sp = c.spec;
@@ -273,10 +284,9 @@ SampleResult evaluate_sample(const Case& c0, long index, const std::vector<doubl
   try {
     sim = simulate(c);
   } catch (const RuntimeFailure& e) {
-    out.error = e.what();
-    out.pass = false;
-    for (auto& k : out.conditions) k.holds = false, k.min_margin = -kInf;
-    return out;
+    SampleResult f = failed_sample(index, values, e.what());
+    f.noise_seed = out.noise_seed;
+    return f;
   }
   out.metrics = sim.summary;
   const int z = 2;  // the contact axis
@@ -725,13 +735,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
       } catch (const std::exception& e) {
         // A sample that cannot even start (an unreachable pose, say) is a failed sample with its
         // reason; no exception may escape a worker thread.
-        r = SampleResult{};
-        r.index = i;
-        r.values = values;
-        r.error = e.what();
-        r.pass = false;
-        for (auto& cond : r.conditions) cond.holds = false, cond.min_margin = -kInf;
-        for (auto& it : r.spec) it.pass = false;
+        r = failed_sample(i, values, e.what());
       }
       std::lock_guard<std::mutex> lock(mu);
       pending.emplace(k, std::move(r));
@@ -938,13 +942,7 @@ double search_objective(unsigned n, const double* u, double* grad, void* data) {
   } catch (const std::exception& e) {
     // A point that cannot even start (an unreachable pose at this stiffness, say) is a failing
     // point; no exception may cross NLopt's C frames.
-    r = SampleResult{};
-    r.index = index;
-    r.values = values;
-    r.error = e.what();
-    r.pass = false;
-    for (auto& cond : r.conditions) cond.holds = false, cond.min_margin = -kInf;
-    for (auto& it : r.spec) it.pass = false;
+    r = failed_sample(index, values, e.what());
   }
   ++s.evals;
   double m = normalised_margin(r);

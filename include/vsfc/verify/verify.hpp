@@ -88,6 +88,10 @@ struct SampleResult {
   std::string error;  ///< a failed simulation (counted as a failed sample)
 };
 
+/// A sample that failed before it could be judged (a simulation that cannot start or stops):
+/// every condition and spec item fails, with the reason in `error`.
+SampleResult failed_sample(long index, const std::vector<double>& values, const std::string& error);
+
 /// The normal stiffness the force loop sees (N/m): K_e with a rigid sensor, the series stiffness
 /// k_s K_e / (k_s + K_e) of sensor and environment with a compliant one.
 double loop_stiffness(const Case& c);
