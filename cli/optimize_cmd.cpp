@@ -156,6 +156,224 @@ void write_optimize_plots(const std::string& prefix, const CaseProblem& p, const
   write_file_atomic(prefix + "-transients.svg", svg::render(charts));
 }
 
+/// What tuning one law and force period gave.
+struct Outcome {
+  std::string law;
+  double multiple = 6;
+  bool feasible = false, holdout_ok = false;
+  std::optional<double> claim_s;  ///< worst settling on the hold-out
+  double ripple = 0, overshoot = 0;
+  Case tuned;
+  std::unique_ptr<CaseProblem> problem;
+  OptimizerResult result;
+  size_t best = 0;
+  CaseProblem::Check holdout;
+};
+
+/// The laws optimize.laws names (default: the case's), each one vsfc verify can judge.
+std::vector<std::string> laws_to_tune(const Case& c) {
+  const OptimizeConfig& oc = c.optimize;
+  std::vector<std::string> laws;
+  std::string l = oc.laws.empty() ? c.controller.law : oc.laws;
+  size_t pos = 0;
+  while (pos <= l.size()) {
+    const size_t q = l.find(',', pos);
+    std::string w = l.substr(pos, q == std::string::npos ? std::string::npos : q - pos);
+    w.erase(0, w.find_first_not_of(' '));
+    w.erase(w.find_last_not_of(' ') + 1);
+    if (w != "sign" && w != "sat")
+      throw InputError(
+          fmt::format("{}: optimize.laws = \"{}\": allowed sign, sat (the laws "
+                      "vsfc verify can judge)",
+                      c.where("optimize.laws"), l));
+    laws.push_back(w);
+    if (q == std::string::npos) break;
+    pos = q + 1;
+  }
+  return laws;
+}
+
+/// The force periods optimize.force_period_multiples names, as multiples of T_P (default: the
+/// case's).
+std::vector<double> periods_to_tune(const Case& c) {
+  const OptimizeConfig& oc = c.optimize;
+  std::vector<double> multiples = oc.force_period_multiples;
+  const double ratio0 = c.controller.force_period_s / c.controller.position_period_s;
+  if (multiples.empty()) multiples.push_back(std::round(ratio0));
+  for (double m : multiples)
+    if (!(m >= 1) || m != std::round(m) || m > 100)
+      throw InputError(
+          fmt::format("{}: optimize.force_period_multiples: {} is not a whole "
+                      "number in 1..100",
+                      c.where("optimize.force_period_multiples"), m));
+  return multiples;
+}
+
+/// One law and force period: the adaptive rounds, then the hold-out.
+Outcome tune_one(const Case& c, const std::string& law, double mult, long budget, bool announce,
+                 const OptimizeOptions& o) {
+  const OptimizeConfig& oc = c.optimize;
+  const bool tty = ::isatty(2);
+  Outcome out;
+  out.law = law, out.multiple = mult;
+  Case cc = c;
+  cc.controller.law = law;
+  cc.controller.force_period_s = mult * c.controller.position_period_s;
+  if (announce)
+    fmt::print("== law {}, force period {} x T_P = {:.4g} ms\n", law, mult,
+               1e3 * cc.controller.force_period_s);
+  out.problem = std::make_unique<CaseProblem>(cc, o.jobs);
+  CaseProblem& problem = *out.problem;
+  OptimizerOptions opt;
+  opt.global = oc.algorithm;
+  opt.local = oc.local;
+  opt.max_time_s = oc.max_time_s;
+  opt.local_share = oc.local_share;
+  opt.seed = static_cast<uint64_t>(oc.seed);
+  opt.penalty = oc.penalty_s;
+  opt.start = problem.start();
+  if (!o.quiet)
+    opt.progress = [tty](const Evaluation& e, const Evaluation* best, long b) {
+      const std::string bs =
+          best ? fmt::format("best feasible {:.4f} s", best->objective) : "no feasible point yet";
+      if (tty)
+        fmt::print(stderr, "\r  optimize: {:>4}/{} [{:<6}] this {:.4f} s{}; {}    ", e.index + 1, b,
+                   e.stage, e.objective, e.feasible ? "" : ", infeasible", bs);
+      else if ((e.index + 1) % std::max(1L, b / 10) == 0 || e.index + 1 == b)
+        fmt::print(stderr, "  optimize: {}/{} evaluations ({}); {}\n", e.index + 1, b, e.stage, bs);
+    };
+  // Round 0 gets two thirds of the budget, the later rounds share the rest: each polishes
+  // from the best point so far over the scenarios found so far. The result is the best point
+  // of the last round whose re-check passed.
+  const long rounds = oc.adaptive_rounds;
+  const long first = rounds > 0 ? std::max(1L, budget * 2 / 3) : budget;
+  const long later = rounds > 0 ? std::max(1L, (budget - first) / rounds) : 0;
+  std::vector<double> x = opt.start;
+  bool have = false;
+  for (long round = 0; round <= rounds; ++round) {
+    OptimizerOptions oo = opt;
+    oo.max_evals = round == 0 ? first : later;
+    oo.start = x;
+    if (round > 0) oo.global = "none", oo.local = oc.local == "none" ? "sbplx" : oc.local;
+    OptimizerResult r = run_optimizer(problem, problem.variables(), oo);
+    if (!o.quiet && tty) fmt::print(stderr, "\n");
+    const long offset = static_cast<long>(out.result.history.size());
+    for (auto& e : r.history) {
+      e.index += offset;
+      e.stage = fmt::format("r{}:{}", round, e.stage);
+      out.result.history.push_back(e);
+    }
+    out.result.wall_s += r.wall_s;
+    for (auto [all, one] : {std::pair{&out.result.global_result, &r.global_result},
+                            std::pair{&out.result.local_result, &r.local_result}})
+      if (!one->empty())
+        *all += fmt::format("{}round {} {}", all->empty() ? "" : "; ", round, *one);
+    if (!r.best) {
+      fmt::print("  round {}: NO FEASIBLE POINT over its {} scenarios ({} evaluations)\n", round,
+                 problem.scenarios(), r.history.size());
+      break;
+    }
+    const std::vector<double> xr = r.history[*r.best].x;
+    x = xr;
+    const double ts = r.history[*r.best].info[0];
+    // Re-check on points no scenario is: Sobol, the corners, and the worst-case search. A
+    // round that ends on the point the previous one checked (and passed) needs no new one.
+    if (have && xr == out.result.history[out.best].x) {
+      fmt::print(
+          "  round {}: {} scenarios, {} evaluations, no better point (worst settling {}); its "
+          "re-check stands\n",
+          round, problem.scenarios(), r.history.size(), settling_text(ts));
+      continue;
+    }
+    CaseProblem::Check chk = problem.check(xr, "sobol", oc.recheck_samples,
+                                           static_cast<uint64_t>(oc.recheck_seed + round));
+    const CaseProblem::Check cor = problem.check(xr, "corners", 0, 0);
+    chk.points += cor.points, chk.failed += cor.failed;
+    for (const auto& v : cor.violators) chk.violators.push_back(v);
+    if (chk.first_failure.empty()) chk.first_failure = cor.first_failure;
+    if (oc.search_evals > 0) {
+      SweepReport rep;
+      const Case t = problem.scenario_case(0, xr);
+      const std::vector<double> from =
+          chk.violators.empty() ? chk.worst_values : chk.violators.front().second;
+      if (!from.empty()) {
+        search_worst_case(t, from, static_cast<int>(oc.search_evals), rep);
+        ++chk.points;
+        if (rep.search_failed && rep.search_best) {
+          ++chk.failed;
+          chk.violators.push_back({normalised_margin(*rep.search_best), rep.search_best->values});
+          if (chk.first_failure.empty())
+            chk.first_failure = fmt::format("the worst-case search at [{:.6g}]",
+                                            fmt::join(rep.search_best->values, ", "));
+        }
+      }
+    }
+    std::sort(chk.violators.begin(), chk.violators.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    fmt::print(
+        "  round {}: {} scenarios, {} evaluations, worst settling over them {}; re-check on "
+        "{} unseen points: {} fail{}{}\n",
+        round, problem.scenarios(), r.history.size(), settling_text(ts), chk.points, chk.failed,
+        chk.failed ? ", e.g. " : "", chk.first_failure);
+    if (chk.failed == 0) {
+      have = true;
+      out.best = static_cast<size_t>(offset) + *r.best;
+      out.tuned = problem.tuned(xr);
+    }
+    for (long k = 0; k < oc.added_per_round && k < static_cast<long>(chk.violators.size()); ++k)
+      problem.add_scenario(chk.violators[static_cast<size_t>(k)].second,
+                           fmt::format("added r{}.{}", round + 1, k + 1));
+  }
+  if (!have) fmt::print("  no round's result passed its re-check: the budget ended first\n");
+  if (have) {
+    out.feasible = true;
+    out.holdout = problem.check(out.result.history[out.best].x, "sobol", oc.holdout_samples,
+                                static_cast<uint64_t>(oc.holdout_seed));
+    out.holdout_ok = out.holdout.failed == 0 && out.holdout.points > 0;
+    out.claim_s = out.holdout.worst_settling_s;
+    out.ripple = out.holdout.worst_ripple_pp_N;
+    out.overshoot = out.holdout.worst_overshoot_pct;
+    fmt::print(
+        "  hold-out: {} Sobol points (seed {}), {} fail{}{}; worst settling {}, worst "
+        "overshoot {:.3g} %, worst steady ripple {:.4g} N\n",
+        out.holdout.points, oc.holdout_seed, out.holdout.failed,
+        out.holdout.failed ? ", e.g. " : "", out.holdout.first_failure,
+        out.claim_s ? settling_text(*out.claim_s) : "does not settle", out.overshoot, out.ripple);
+  }
+  return out;
+}
+
+/// The trade-off: hold-out worst settling against hold-out worst steady ripple, one marker
+/// series per combination, coloured by law and shaded by period, named in the legend (labels
+/// beside close points would overlap).
+void write_tradeoff_plot(const std::string& prefix, const std::vector<std::string>& laws,
+                         const std::vector<Outcome>& outcomes, double T_P) {
+  svg::Chart ch;
+  ch.title = "Trade-off over the box (hold-out): worst settling against worst steady ripple";
+  ch.x_label = "worst steady ripple, peak to peak [N]";
+  ch.y_label = "worst settling time [s]";
+  const char* palette[2][3] = {{"#1f77b4", "#6baed6", "#08306b"},
+                               {"#d62728", "#fc9272", "#67000d"}};
+  for (size_t li = 0; li < laws.size(); ++li) {
+    size_t pi = 0;
+    for (const auto& oc2 : outcomes)
+      if (oc2.law == laws[li]) {
+        if (oc2.claim_s)
+          ch.series.push_back(
+              svg::Series{fmt::format("{}, T_F = {:.3g} ms", oc2.law, 1e3 * oc2.multiple * T_P),
+                          {oc2.ripple},
+                          {*oc2.claim_s},
+                          palette[li % 2][pi % 3],
+                          1.4,
+                          false,
+                          true});
+        ++pi;
+      }
+  }
+  write_file_atomic(prefix + "-tradeoff.svg", svg::render({ch}, 960, 420));
+  fmt::print("  wrote {}-tradeoff.svg\n", prefix);
+}
+
 int run_optimize(const OptimizeOptions& o) {
   Case c = o.file.empty() ? load_case_text(kDefaultCaseText, kDefaultCaseName, o.sets)
                           : load_case(o.file, o.sets);
@@ -185,34 +403,8 @@ int run_optimize(const OptimizeOptions& o) {
                                  c.file.empty() ? "(case)" : c.file));
   // The law and the force period may be chosen too: one tuning per combination, then the best
   // whose hold-out passes.
-  std::vector<std::string> laws;
-  {
-    std::string l = oc.laws.empty() ? c.controller.law : oc.laws;
-    size_t pos = 0;
-    while (pos <= l.size()) {
-      const size_t q = l.find(',', pos);
-      std::string w = l.substr(pos, q == std::string::npos ? std::string::npos : q - pos);
-      w.erase(0, w.find_first_not_of(' '));
-      w.erase(w.find_last_not_of(' ') + 1);
-      if (w != "sign" && w != "sat")
-        throw InputError(
-            fmt::format("{}: optimize.laws = \"{}\": allowed sign, sat (the laws "
-                        "vsfc verify can judge)",
-                        c.where("optimize.laws"), l));
-      laws.push_back(w);
-      if (q == std::string::npos) break;
-      pos = q + 1;
-    }
-  }
-  std::vector<double> multiples = oc.force_period_multiples;
-  const double ratio0 = c.controller.force_period_s / c.controller.position_period_s;
-  if (multiples.empty()) multiples.push_back(std::round(ratio0));
-  for (double m : multiples)
-    if (!(m >= 1) || m != std::round(m) || m > 100)
-      throw InputError(
-          fmt::format("{}: optimize.force_period_multiples: {} is not a whole "
-                      "number in 1..100",
-                      c.where("optimize.force_period_multiples"), m));
+  const std::vector<std::string> laws = laws_to_tune(c);
+  const std::vector<double> multiples = periods_to_tune(c);
   auto is_recheck_seed = [&](long s) {
     return s >= oc.recheck_seed && s <= oc.recheck_seed + oc.adaptive_rounds;
   };
@@ -226,18 +418,6 @@ int run_optimize(const OptimizeOptions& o) {
   const std::string name = c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file;
   const long combos = static_cast<long>(laws.size() * multiples.size());
   const long budget = std::max(1L, oc.max_evals / combos);
-  struct Outcome {
-    std::string law;
-    double multiple = 6;
-    bool feasible = false, holdout_ok = false;
-    std::optional<double> claim_s;  ///< worst settling on the hold-out
-    double ripple = 0, overshoot = 0;
-    Case tuned;
-    std::unique_ptr<CaseProblem> problem;
-    OptimizerResult result;
-    size_t best = 0;
-    CaseProblem::Check holdout;
-  };
   std::vector<Outcome> outcomes;
   fmt::print("vsfc optimize: {}; {} law(s) x {} force period(s), {} evaluations each; {} threads\n",
              name, laws.size(), multiples.size(), budget, jobs);
@@ -255,139 +435,9 @@ int run_optimize(const OptimizeOptions& o) {
       "to {} rounds; then a hold-out of {} Sobol points (seed {}) that no round used\n",
       oc.recheck_samples, oc.recheck_seed, oc.search_evals, oc.added_per_round, oc.adaptive_rounds,
       oc.holdout_samples, oc.holdout_seed);
-  const bool tty = ::isatty(2);
   for (const std::string& law : laws)
     for (double mult : multiples) {
-      Outcome out;
-      out.law = law, out.multiple = mult;
-      Case cc = c;
-      cc.controller.law = law;
-      cc.controller.force_period_s = mult * c.controller.position_period_s;
-      if (combos > 1)
-        fmt::print("== law {}, force period {} x T_P = {:.4g} ms\n", law, mult,
-                   1e3 * cc.controller.force_period_s);
-      out.problem = std::make_unique<CaseProblem>(cc, o.jobs);
-      CaseProblem& problem = *out.problem;
-      OptimizerOptions opt;
-      opt.global = oc.algorithm;
-      opt.local = oc.local;
-      opt.max_time_s = oc.max_time_s;
-      opt.local_share = oc.local_share;
-      opt.seed = static_cast<uint64_t>(oc.seed);
-      opt.penalty = oc.penalty_s;
-      opt.start = problem.start();
-      if (!o.quiet)
-        opt.progress = [tty](const Evaluation& e, const Evaluation* best, long b) {
-          const std::string bs = best ? fmt::format("best feasible {:.4f} s", best->objective)
-                                      : "no feasible point yet";
-          if (tty)
-            fmt::print(stderr, "\r  optimize: {:>4}/{} [{:<6}] this {:.4f} s{}; {}    ",
-                       e.index + 1, b, e.stage, e.objective, e.feasible ? "" : ", infeasible", bs);
-          else if ((e.index + 1) % std::max(1L, b / 10) == 0 || e.index + 1 == b)
-            fmt::print(stderr, "  optimize: {}/{} evaluations ({}); {}\n", e.index + 1, b, e.stage,
-                       bs);
-        };
-      // Round 0 gets two thirds of the budget, the later rounds share the rest: each polishes
-      // from the best point so far over the scenarios found so far. The result is the best point
-      // of the last round whose re-check passed.
-      const long rounds = oc.adaptive_rounds;
-      const long first = rounds > 0 ? std::max(1L, budget * 2 / 3) : budget;
-      const long later = rounds > 0 ? std::max(1L, (budget - first) / rounds) : 0;
-      std::vector<double> x = opt.start;
-      bool have = false;
-      for (long round = 0; round <= rounds; ++round) {
-        OptimizerOptions oo = opt;
-        oo.max_evals = round == 0 ? first : later;
-        oo.start = x;
-        if (round > 0) oo.global = "none", oo.local = oc.local == "none" ? "sbplx" : oc.local;
-        OptimizerResult r = run_optimizer(problem, problem.variables(), oo);
-        if (!o.quiet && tty) fmt::print(stderr, "\n");
-        const long offset = static_cast<long>(out.result.history.size());
-        for (auto& e : r.history) {
-          e.index += offset;
-          e.stage = fmt::format("r{}:{}", round, e.stage);
-          out.result.history.push_back(e);
-        }
-        out.result.wall_s += r.wall_s;
-        for (auto [all, one] : {std::pair{&out.result.global_result, &r.global_result},
-                                std::pair{&out.result.local_result, &r.local_result}})
-          if (!one->empty())
-            *all += fmt::format("{}round {} {}", all->empty() ? "" : "; ", round, *one);
-        if (!r.best) {
-          fmt::print("  round {}: NO FEASIBLE POINT over its {} scenarios ({} evaluations)\n",
-                     round, problem.scenarios(), r.history.size());
-          break;
-        }
-        const std::vector<double> xr = r.history[*r.best].x;
-        x = xr;
-        const double ts = r.history[*r.best].info[0];
-        // Re-check on points no scenario is: Sobol, the corners, and the worst-case search. A
-        // round that ends on the point the previous one checked (and passed) needs no new one.
-        if (have && xr == out.result.history[out.best].x) {
-          fmt::print(
-              "  round {}: {} scenarios, {} evaluations, no better point (worst settling {}); its "
-              "re-check stands\n",
-              round, problem.scenarios(), r.history.size(), settling_text(ts));
-          continue;
-        }
-        CaseProblem::Check chk = problem.check(xr, "sobol", oc.recheck_samples,
-                                               static_cast<uint64_t>(oc.recheck_seed + round));
-        const CaseProblem::Check cor = problem.check(xr, "corners", 0, 0);
-        chk.points += cor.points, chk.failed += cor.failed;
-        for (const auto& v : cor.violators) chk.violators.push_back(v);
-        if (chk.first_failure.empty()) chk.first_failure = cor.first_failure;
-        if (oc.search_evals > 0) {
-          SweepReport rep;
-          const Case t = problem.scenario_case(0, xr);
-          const std::vector<double> from =
-              chk.violators.empty() ? chk.worst_values : chk.violators.front().second;
-          if (!from.empty()) {
-            search_worst_case(t, from, static_cast<int>(oc.search_evals), rep);
-            ++chk.points;
-            if (rep.search_failed && rep.search_best) {
-              ++chk.failed;
-              chk.violators.push_back(
-                  {normalised_margin(*rep.search_best), rep.search_best->values});
-              if (chk.first_failure.empty())
-                chk.first_failure = fmt::format("the worst-case search at [{:.6g}]",
-                                                fmt::join(rep.search_best->values, ", "));
-            }
-          }
-        }
-        std::sort(chk.violators.begin(), chk.violators.end(),
-                  [](const auto& a, const auto& b) { return a.first < b.first; });
-        fmt::print(
-            "  round {}: {} scenarios, {} evaluations, worst settling over them {}; re-check on "
-            "{} unseen points: {} fail{}{}\n",
-            round, problem.scenarios(), r.history.size(), settling_text(ts), chk.points, chk.failed,
-            chk.failed ? ", e.g. " : "", chk.first_failure);
-        if (chk.failed == 0) {
-          have = true;
-          out.best = static_cast<size_t>(offset) + *r.best;
-          out.tuned = problem.tuned(xr);
-        }
-        for (long k = 0; k < oc.added_per_round && k < static_cast<long>(chk.violators.size()); ++k)
-          problem.add_scenario(chk.violators[static_cast<size_t>(k)].second,
-                               fmt::format("added r{}.{}", round + 1, k + 1));
-      }
-      if (!have) fmt::print("  no round's result passed its re-check: the budget ended first\n");
-      if (have) {
-        out.feasible = true;
-        out.holdout = problem.check(out.result.history[out.best].x, "sobol", oc.holdout_samples,
-                                    static_cast<uint64_t>(oc.holdout_seed));
-        out.holdout_ok = out.holdout.failed == 0 && out.holdout.points > 0;
-        out.claim_s = out.holdout.worst_settling_s;
-        out.ripple = out.holdout.worst_ripple_pp_N;
-        out.overshoot = out.holdout.worst_overshoot_pct;
-        fmt::print(
-            "  hold-out: {} Sobol points (seed {}), {} fail{}{}; worst settling {}, worst "
-            "overshoot {:.3g} %, worst steady ripple {:.4g} N\n",
-            out.holdout.points, oc.holdout_seed, out.holdout.failed,
-            out.holdout.failed ? ", e.g. " : "", out.holdout.first_failure,
-            out.claim_s ? settling_text(*out.claim_s) : "does not settle", out.overshoot,
-            out.ripple);
-      }
-      outcomes.push_back(std::move(out));
+      outcomes.push_back(tune_one(c, law, mult, budget, combos > 1, o));
     }
   // The trade-off table, and the choice.
   Outcome* pick = nullptr;
@@ -402,37 +452,8 @@ int run_optimize(const OptimizeOptions& o) {
   }
   for (auto& oc2 : outcomes)
     if (oc2.holdout_ok && oc2.claim_s && (!pick || *oc2.claim_s < *pick->claim_s)) pick = &oc2;
-  if (combos > 1 && !o.plot.empty()) {
-    // The trade-off: hold-out worst settling against hold-out worst steady ripple, one marker per
-    // force period, one series per law.
-    svg::Chart ch;
-    ch.title = "Trade-off over the box (hold-out): worst settling against worst steady ripple";
-    ch.x_label = "worst steady ripple, peak to peak [N]";
-    ch.y_label = "worst settling time [s]";
-    // One marker series per combination, coloured by law and shaded by period, named in the
-    // legend (labels beside close points would overlap).
-    const char* palette[2][3] = {{"#1f77b4", "#6baed6", "#08306b"},
-                                 {"#d62728", "#fc9272", "#67000d"}};
-    for (size_t li = 0; li < laws.size(); ++li) {
-      size_t pi = 0;
-      for (const auto& oc2 : outcomes)
-        if (oc2.law == laws[li]) {
-          if (oc2.claim_s)
-            ch.series.push_back(
-                svg::Series{fmt::format("{}, T_F = {:.3g} ms", oc2.law,
-                                        1e3 * oc2.multiple * c.controller.position_period_s),
-                            {oc2.ripple},
-                            {*oc2.claim_s},
-                            palette[li % 2][pi % 3],
-                            1.4,
-                            false,
-                            true});
-          ++pi;
-        }
-    }
-    write_file_atomic(o.plot + "-tradeoff.svg", svg::render({ch}, 960, 420));
-    fmt::print("  wrote {}-tradeoff.svg\n", o.plot);
-  }
+  if (combos > 1 && !o.plot.empty())
+    write_tradeoff_plot(o.plot, laws, outcomes, c.controller.position_period_s);
   if (!pick) {
     for (auto& oc2 : outcomes)
       if (oc2.feasible && !o.history.empty() && &oc2 == &outcomes.front())
