@@ -213,6 +213,25 @@ TEST(Sweep, ConditionTwoHoldsBelowTheBoundaryAndFailsAbove) {
   EXPECT_LT(rn.conditions[1].min_margin, -0.5) << "the distance term is subtracted";
 }
 
+TEST(Sweep, ConditionFourDecidesEvenWhenTheSpecHolds) {
+  // The compliant case at a stiff environment: the force settles and every spec item holds, but
+  // |h| grows outside the predicted band at some force ticks (Sarpturk's sampled condition, by
+  // 3e-3 N): the sample fails, and condition 4 is what fails it.
+  const Case c = load_case(
+      std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-compliant.toml",
+      {"verify.stiffness_N_per_m=[9.69e4,9.69e4]", "verify.damping_N_s_per_m=[59.1,59.1]"});
+  SweepOptions o;
+  o.samples = 1;
+  o.method = "grid";
+  o.progress = false;
+  const SweepReport r = run_sweep(c, o);
+  ASSERT_EQ(r.samples, 1);
+  for (int i = 0; i < kSpecItems; ++i) EXPECT_EQ(r.spec_stats[static_cast<size_t>(i)].failed, 0);
+  EXPECT_FALSE(r.conditions[3].holds);
+  EXPECT_EQ(r.failed, 1);
+  EXPECT_FALSE(r.ok());
+}
+
 TEST(Sweep, ShardsMergeToTheWholeRunAndRerunsAreIdentical) {
   const auto dir = std::filesystem::temp_directory_path() / "vsfc_verify_shards";
   std::filesystem::create_directories(dir);
