@@ -229,6 +229,11 @@ TEST(CaseProblem, EachConstraintIsViolatedExactlyWhenItsLimitIs) {
   ASSERT_EQ(names[0], "settles[nominal]");
   EXPECT_LT(loose.g[0], 0) << "2.06 s beats a 5 s deadline";
   EXPECT_GT(tight.g[0], 0) << "2.06 s misses a 1 s deadline";
+  // A deadline it settles after, within a run long enough to see it settle: the violation is
+  // by how much it is late, (2.06 - 1.8) / 1.8.
+  const auto [late, names1] = g_of({"spec.settling_deadline_s=1.8"});
+  EXPECT_GT(late.g[0], 0.05);
+  EXPECT_LT(late.g[0], 0.3);
   const auto gmax = [](const Evaluation& e) { return *std::max_element(e.g.begin(), e.g.end()); };
   EXPECT_LE(gmax(loose), 0) << "every constraint holds with a 5 s deadline";
   EXPECT_GT(gmax(tight), 0);

@@ -122,6 +122,15 @@ TEST(Certificate, ATrajectoryBeyondABoundIsAContradiction) {
   broken([](Certificate& k) { k.steps[0].min_force_N = 5.0; }, "contact force");
   broken([](Certificate& k) { k.steps[0].settling_s = 1.0; }, "settling");
   broken([](Certificate& k) { k.steps[0].overshoot_pct = 0.01; }, "overshoot");
+  // In a sweep's sample, a contradiction fails the sample and is reported with it.
+  Certificate k = cert;
+  k.band_h_N = 0.9 * h_max;
+  const SampleResult ok = evaluate_sample(c, 0, {}, matched_surface_gain(c), &cert);
+  const SampleResult bad = evaluate_sample(c, 0, {}, matched_surface_gain(c), &k);
+  EXPECT_TRUE(ok.pass);
+  EXPECT_TRUE(ok.contradictions.empty());
+  EXPECT_FALSE(bad.pass);
+  EXPECT_NE(bad.contradictions.find("certified band"), std::string::npos) << bad.contradictions;
 }
 
 // Acceptance: for the Fig. 4 case, the tuned case and a deliberately marginal one, a 300-point
