@@ -1,6 +1,7 @@
 #include "vsfc/io/output.hpp"
 
 #include <fmt/format.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -10,24 +11,148 @@
 
 #include "vsfc/io/errors.hpp"
 
+namespace fs = std::filesystem;
+
 namespace vsfc {
 
-void write_file_atomic(const std::string& path, const std::string& content) {
-  const std::string tmp = fmt::format("{}.tmp.{}", path, ::getpid());
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw RuntimeFailure(fmt::format("{}: cannot write ({})", path, std::strerror(errno)));
-  const bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size() &&
-                  std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed) {
-    std::remove(tmp.c_str());
-    throw RuntimeFailure(fmt::format("{}: write failed ({})", path, std::strerror(errno)));
+namespace {
+
+/// Follows a chain of symbolic links (also a dangling one) to the path that would be written.
+std::string follow_links(const std::string& path) {
+  fs::path p = path;
+  for (int hops = 0; hops < 40; ++hops) {
+    std::error_code ec;
+    if (!fs::is_symlink(fs::symlink_status(p, ec))) return p.string();
+    const fs::path to = fs::read_symlink(p, ec);
+    if (ec) return p.string();
+    p = to.is_absolute() ? to : p.parent_path() / to;
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::remove(tmp.c_str());
-    throw RuntimeFailure(fmt::format("{}: cannot rename into place ({})", path, ec.message()));
+  throw InputError(fmt::format("{}: too many levels of symbolic links", path));
+}
+
+}  // namespace
+
+OutputFile::OutputFile(const std::string& path, std::string what, Temp temp)
+    : path_(path), what_(std::move(what)) {
+  if (path.empty()) throw InputError(fmt::format("{}: empty output path", what_));
+  target_ = follow_links(path);
+  struct stat st {};
+  const bool exists = ::stat(target_.c_str(), &st) == 0;
+  if (exists && S_ISDIR(st.st_mode))
+    throw InputError(fmt::format("{} {}: is a directory (expected a file name)", what_, path));
+  in_place_ = exists && !S_ISREG(st.st_mode);
+  if (in_place_) {
+    writing_ = target_;
+  } else {
+    writing_ = temp == Temp::Partial ? target_ + ".partial"
+                                     : fmt::format("{}.tmp.{}", target_, ::getpid());
+    keep_on_abort_ = temp == Temp::Partial;
+  }
+  f_ = std::fopen(writing_.c_str(), "wb");
+  if (!f_)
+    throw RuntimeFailure(
+        fmt::format("{} {}: cannot write ({})", what_, path, std::strerror(errno)));
+  // A replaced file keeps its permissions.
+  if (exists && !in_place_) (void)::fchmod(::fileno(f_), st.st_mode & 07777);
+}
+
+OutputFile::~OutputFile() {
+  if (committed_ || !f_) return;
+  std::fclose(f_);
+  if (!in_place_ && !keep_on_abort_) std::remove(writing_.c_str());
+}
+
+void OutputFile::write(std::string_view text) {
+  if (std::fwrite(text.data(), 1, text.size(), f_) != text.size())
+    throw RuntimeFailure(
+        fmt::format("{} {}: write failed ({})", what_, path_, std::strerror(errno)));
+}
+
+bool OutputFile::sync() {
+  if (std::fflush(f_) != 0) return false;
+  // fsync of a device or a FIFO is meaningless (EINVAL): only a regular file is synced.
+  return in_place_ || ::fsync(::fileno(f_)) == 0;
+}
+
+void OutputFile::commit() {
+  if (committed_) return;
+  const bool ok = sync();
+  const int err = errno;
+  const bool closed = std::fclose(f_) == 0;
+  f_ = nullptr;
+  committed_ = true;
+  if (!ok || !closed) {
+    if (!in_place_) std::remove(writing_.c_str());
+    throw RuntimeFailure(
+        fmt::format("{} {}: write failed ({})", what_, path_, std::strerror(ok ? errno : err)));
+  }
+  if (in_place_) return;
+  if (std::rename(writing_.c_str(), target_.c_str()) != 0) {
+    const int e = errno;
+    std::remove(writing_.c_str());
+    throw RuntimeFailure(
+        fmt::format("{} {}: cannot rename into place ({})", what_, path_, std::strerror(e)));
+  }
+}
+
+void write_file_atomic(const std::string& path, const std::string& content) {
+  OutputFile out(path, "output");
+  out.write(content);
+  out.commit();
+}
+
+namespace {
+
+struct Identity {
+  bool exists = false, regular = false;
+  dev_t dev = 0;
+  ino_t ino = 0;
+  std::string name;  ///< normalised absolute path of a file that does not exist yet
+};
+
+Identity identify(const std::string& path) {
+  Identity id;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) {
+    id.exists = true;
+    id.regular = S_ISREG(st.st_mode);
+    id.dev = st.st_dev;
+    id.ino = st.st_ino;
+  } else {
+    std::error_code ec;
+    const fs::path p = fs::weakly_canonical(fs::absolute(follow_links(path)), ec);
+    id.name = ec ? fs::absolute(path).lexically_normal().string() : p.string();
+  }
+  return id;
+}
+
+bool same(const Identity& a, const Identity& b) {
+  if (a.exists != b.exists) return false;
+  return a.exists ? a.dev == b.dev && a.ino == b.ino : a.name == b.name;
+}
+
+}  // namespace
+
+void check_distinct_paths(const std::vector<NamedPath>& inputs,
+                          const std::vector<NamedPath>& outputs) {
+  std::vector<std::pair<const NamedPath*, Identity>> in, out;
+  for (const auto& p : inputs)
+    if (!p.path.empty()) in.emplace_back(&p, identify(p.path));
+  for (const auto& p : outputs) {
+    if (p.path.empty()) continue;
+    Identity id = identify(p.path);
+    if (id.exists && !id.regular) continue;  // /dev/null may be named twice
+    for (const auto& [q, qid] : in)
+      if (same(id, qid))
+        throw InputError(fmt::format("{} {}: is the same file as the input {} {}; refusing to "
+                                     "overwrite an input",
+                                     p.flag, p.path, q->flag, q->path));
+    for (const auto& [q, qid] : out)
+      if (same(id, qid))
+        throw InputError(fmt::format("{} {}: is the same file as {} {}; two outputs of one "
+                                     "command must differ",
+                                     p.flag, p.path, q->flag, q->path));
+    out.emplace_back(&p, id);
   }
 }
 
