@@ -20,6 +20,9 @@ find_package(CLI11 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(urdfdom REQUIRED)
+# tinyxml comes with urdfdom (liburdfdom-dev depends on it): the URDF numbers are checked in the
+# XML because urdfdom silently drops elements it cannot read.
+find_library(VSFC_TINYXML tinyxml REQUIRED)
 find_package(SUNDIALS 6 REQUIRED)
 find_package(NLopt REQUIRED)
 if(TARGET NLopt::nlopt_cxx)
@@ -64,7 +67,7 @@ target_include_directories(vsfc_core PUBLIC
   ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(vsfc_core
   PUBLIC Eigen3::Eigen fmt::fmt tomlplusplus::tomlplusplus
-  PRIVATE urdfdom::urdfdom_model SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
+  PRIVATE urdfdom::urdfdom_model ${VSFC_TINYXML} SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
           SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
           nlohmann_json::nlohmann_json ${VSFC_NLOPT})
 target_compile_options(vsfc_core PRIVATE ${VSFC_WARNINGS})

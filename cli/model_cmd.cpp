@@ -11,6 +11,7 @@
 #include "vsfc/dynamics/dynamics.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/model/builtin.hpp"
+#include "vsfc/model/urdf.hpp"
 
 namespace vsfc::cli {
 
@@ -59,6 +60,8 @@ Case resolve_case(const ModelOptions& o) {
     return builtin_case(o.robot, o.sets);
   const std::filesystem::path p(o.robot);
   if (p.extension() == ".urdf") {
+    // Read here first, so that a URDF error names the file and the flags, not case keys.
+    (void)load_urdf(std::filesystem::absolute(p).string(), o.base_link, o.tip_link, "--tip-link");
     std::vector<std::string> sets = {
         "robot.model=urdf", "robot.urdf=" + schema::toml_string(std::filesystem::absolute(p)),
         "robot.base_link=" + schema::toml_string(o.base_link),

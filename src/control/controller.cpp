@@ -36,17 +36,26 @@ RobotDescription nominal_description(const Case& c) {
   return d;
 }
 
+namespace {
+constexpr int kMaxDivider = 100000;  ///< position ticks per force period
+}  // namespace
+
 ControllerParams controller_params(const Case& c) {
   const ControllerConfig& k = c.controller;
   ControllerParams p;
   p.T_F = k.force_period_s;
   const double ratio = k.force_period_s / k.position_period_s;
-  p.divider = static_cast<int>(std::lround(ratio));
-  if (p.divider < 1 || std::abs(ratio - p.divider) > 1e-9 * ratio)
+  // The ratio is checked before it is rounded: a huge one would wrap the int divider.
+  const bool whole = std::isfinite(ratio) && ratio >= 0.5 && ratio <= kMaxDivider + 0.5 &&
+                     std::abs(ratio - std::round(ratio)) <= 1e-9 * ratio;
+  if (!whole)
     throw InputError(fmt::format(
-        "{}: controller.position_period_s = {} s does not divide controller.force_period_s = {} s "
-        "(ratio {:.6g}; allowed: force period / position period a whole number >= 1)",
-        c.where("controller.position_period_s"), k.position_period_s, k.force_period_s, ratio));
+        "{}: controller.force_period_s = {} s is {} times controller.position_period_s = {} s "
+        "({}); allowed: a whole number from 1 to {}",
+        c.where("controller.force_period_s"), format_number(k.force_period_s),
+        format_number(ratio), format_number(k.position_period_s),
+        c.where("controller.position_period_s"), kMaxDivider));
+  p.divider = static_cast<int>(std::lround(ratio));
   if (k.law == "sign") p.law = ControllerParams::Law::kSign;
   if (k.law == "cont") p.law = ControllerParams::Law::kCont;
   if (k.law == "sat") p.law = ControllerParams::Law::kSat;

@@ -31,7 +31,8 @@ std::vector<std::string> split_key(const std::string& key) {
 void apply_set(toml::table& root, const std::string& assignment, schema::Provenance& prov) {
   const size_t eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
-    throw InputError(fmt::format("--set {}: expected section.key=value", assignment));
+    throw InputError(
+        fmt::format("--set {}: expected section.key=value", clip_text(assignment, 80)));
   const std::string key = assignment.substr(0, eq), raw = assignment.substr(eq + 1);
   // The value is TOML (numbers, booleans, arrays, quoted strings); a bare word is a string.
   toml::table parsed;
@@ -42,7 +43,8 @@ void apply_set(toml::table& root, const std::string& assignment, schema::Provena
   }
   const std::vector<std::string> segs = split_key(key);
   if (segs.size() < 2)
-    throw InputError(fmt::format("--set {}: the key needs a section, e.g. robot.model", key));
+    throw InputError(
+        fmt::format("--set {}: the key needs a section, e.g. robot.model", clip_text(key, 80)));
   toml::table* t = &root;
   for (size_t i = 0; i + 1 < segs.size(); ++i) {
     std::string name = segs[i];
@@ -52,21 +54,24 @@ void apply_set(toml::table& root, const std::string& assignment, schema::Provena
       try {
         index = std::stol(name.substr(lb + 1, rb - lb - 1));
       } catch (const std::exception&) {
-        throw InputError(fmt::format("--set {}: bad index in '{}'", key, name));
+        throw InputError(
+            fmt::format("--set {}: bad index in '{}'", clip_text(key, 80), clip_text(name)));
       }
       name = name.substr(0, lb);
     }
-    if (name.empty()) throw InputError(fmt::format("--set {}: empty key segment", key));
+    if (name.empty())
+      throw InputError(fmt::format("--set {}: empty key segment", clip_text(key, 80)));
     if (index > 0) {
       toml::array* a = t->get_as<toml::array>(name);
       if (!a || index > static_cast<long>(a->size()) || !(*a)[index - 1].is_table())
-        throw InputError(
-            fmt::format("--set {}: '{}' has no entry {} (entries count from 1)", key, name, index));
+        throw InputError(fmt::format("--set {}: '{}' has no entry {} (entries count from 1)",
+                                     clip_text(key, 80), name, index));
       t = (*a)[index - 1].as_table();
     } else {
       toml::node* n = t->get(name);
       if (!n) n = &t->insert_or_assign(name, toml::table{}).first->second;
-      if (!n->is_table()) throw InputError(fmt::format("--set {}: '{}' is not a table", key, name));
+      if (!n->is_table())
+        throw InputError(fmt::format("--set {}: '{}' is not a table", clip_text(key, 80), name));
       t = n->as_table();
     }
   }
@@ -86,6 +91,16 @@ Case read_table(toml::table& root, const std::string& file, const std::vector<st
   if (!c.robot.urdf.empty() && std::filesystem::path(c.robot.urdf).is_relative() && !file.empty())
     c.robot.urdf =
         (std::filesystem::absolute(file).parent_path() / c.robot.urdf).lexically_normal().string();
+  // A normal is normalised where it is used; a huge one must not overflow to "no contact".
+  const double n = c.environment.surface_normal.stableNorm();
+  if (!std::isfinite(n) || n < 1e-9 * c.environment.surface_normal.cwiseAbs().maxCoeff() ||
+      c.environment.surface_normal.isZero(0))
+    throw InputError(fmt::format(
+        "{}: environment.surface_normal = [{}, {}, {}] has no direction (allowed: any finite "
+        "non-zero vector)",
+        c.where("environment.surface_normal"), format_number(c.environment.surface_normal.x()),
+        format_number(c.environment.surface_normal.y()),
+        format_number(c.environment.surface_normal.z())));
   // Cross-key checks happen where the model is built, so that every subcommand sees them.
   (void)robot_description(c);
   return c;
@@ -100,6 +115,9 @@ std::string Case::where(const std::string& key) const {
 }
 
 Case load_case(const std::string& path, const std::vector<std::string>& sets) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw InputError(fmt::format("{}: is a directory (expected a case file, .toml)", path));
   std::ifstream in(path);
   if (!in) throw InputError(fmt::format("{}: cannot open case file", path));
   std::stringstream buf;

@@ -144,14 +144,16 @@ void check_distinct_paths(const std::vector<NamedPath>& inputs,
     if (id.exists && !id.regular) continue;  // /dev/null may be named twice
     for (const auto& [q, qid] : in)
       if (same(id, qid))
-        throw InputError(fmt::format("{} {}: is the same file as the input {} {}; refusing to "
-                                     "overwrite an input",
-                                     p.flag, p.path, q->flag, q->path));
+        throw InputError(
+            fmt::format("{} {}: is the same file as the input {} {}; refusing to "
+                        "overwrite an input",
+                        p.flag, p.path, q->flag, q->path));
     for (const auto& [q, qid] : out)
       if (same(id, qid))
-        throw InputError(fmt::format("{} {}: is the same file as {} {}; two outputs of one "
-                                     "command must differ",
-                                     p.flag, p.path, q->flag, q->path));
+        throw InputError(
+            fmt::format("{} {}: is the same file as {} {}; two outputs of one "
+                        "command must differ",
+                        p.flag, p.path, q->flag, q->path));
     out.emplace_back(&p, id);
   }
 }

@@ -113,7 +113,7 @@ namespace {
 std::string type_of(const toml::node& n) {
   switch (n.type()) {
     case toml::node_type::string:
-      return fmt::format("the string \"{}\"", *n.value<std::string>());
+      return fmt::format("the string \"{}\"", clip_text(*n.value<std::string>()));
     case toml::node_type::integer:
       return "an integer";
     case toml::node_type::floating_point:
@@ -236,7 +236,7 @@ void Reader::finish() const {
     const std::string hint =
         best.empty() ? "" : fmt::format("; did you mean '{}'?", path(best.c_str()));
     const std::string loc = where(node, path(key.c_str()));
-    throw InputError(fmt::format("{}: unknown key '{}'{}", loc, path(key.c_str()), hint));
+    throw InputError(fmt::format("{}: unknown key '{}'{}", loc, clip_text(path(key.c_str()), 80), hint));
   }
 }
 

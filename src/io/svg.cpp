@@ -7,9 +7,22 @@
 
 namespace vsfc::svg {
 
+namespace {
+/// Axis extents are clamped here so that hi - lo and the padding never overflow (values beyond
+/// are drawn at the clip edge).
+constexpr double kAxisLimit = 1e300;
+}  // namespace
+
 std::vector<double> nice_ticks(double lo, double hi, int target) {
-  if (!(hi > lo)) {
-    const double pad = std::max(1e-9, std::abs(lo) * 0.05 + 1e-9);
+  // Any finite input gives a finite, bounded tick list: the range is clamped to what a double
+  // can difference, widened to a few ulps of its magnitude, and ticks are counted by index (a
+  // `v += step` loop never ends when step is below the ulp of v).
+  if (!std::isfinite(lo) || !std::isfinite(hi)) lo = 0, hi = 1;
+  lo = std::clamp(lo, -kAxisLimit, kAxisLimit), hi = std::clamp(hi, -kAxisLimit, kAxisLimit);
+  if (lo > hi) std::swap(lo, hi);
+  const double mag_lohi = std::max(std::abs(lo), std::abs(hi));
+  if (hi - lo < 1e-9 * std::max(1e-300, mag_lohi) || hi - lo < 1e-300) {
+    const double pad = std::max(1e-9, mag_lohi * 0.05 + 1e-9);
     lo -= pad;
     hi += pad;
   }
@@ -22,8 +35,12 @@ std::vector<double> nice_ticks(double lo, double hi, int target) {
       break;
     }
   std::vector<double> t;
-  for (double v = std::ceil(lo / step - 1e-9) * step; v <= hi + 1e-9 * step; v += step)
+  const double k0 = std::ceil(lo / step - 1e-9), k1 = std::floor(hi / step + 1e-9);
+  for (double k = k0; k <= k1 && t.size() < 64; k += 1.0) {
+    const double v = k * step;
     t.push_back(std::abs(v) < 1e-12 * step ? 0.0 : v);
+  }
+  if (t.empty()) t = {lo, hi};
   return t;
 }
 
@@ -63,24 +80,38 @@ std::string render(const std::vector<Chart>& charts, int width, int height) {
     const Chart& c = charts[ci];
     const double oy = static_cast<double>(ci) * height;
     const double L = 80, R = width - 30.0, T = oy + 36, B = oy + height - 52.0;
-    double xlo = 1e300, xhi = -1e300, ylo = 1e300, yhi = -1e300;
+    double xlo = kAxisLimit, xhi = -kAxisLimit, ylo = kAxisLimit, yhi = -kAxisLimit;
     for (const auto& s : c.series)
-      for (size_t i = 0; i < s.x.size(); ++i) {
-        if (!std::isfinite(s.y[i])) continue;
+      for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+        if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
         xlo = std::min(xlo, s.x[i]), xhi = std::max(xhi, s.x[i]);
         ylo = std::min(ylo, s.y[i]), yhi = std::max(yhi, s.y[i]);
       }
-    if (xlo > xhi) xlo = 0, xhi = 1, ylo = 0, yhi = 1;
+    if (xlo > xhi) xlo = 0, xhi = 1;
+    if (ylo > yhi) ylo = 0, yhi = 1;
     if (c.band) ylo = std::min(ylo, c.band->first), yhi = std::max(yhi, c.band->second);
     if (c.y_range) ylo = c.y_range->first, yhi = c.y_range->second;
+    // The ticks decide the axes: they widen a flat signal and keep every extent finite.
+    const auto xt = nice_ticks(xlo, xhi, 10);
+    xlo = std::max(-kAxisLimit, std::min(xlo, xt.front()));
+    xhi = std::min(kAxisLimit, std::max(xhi, xt.back()));
+    if (!(xhi - xlo > 0)) xlo = xt.front(), xhi = xt.back();
     // A flat signal gets a unit-wide axis rather than a round-off-wide one.
+    ylo = std::clamp(ylo, -kAxisLimit, kAxisLimit), yhi = std::clamp(yhi, -kAxisLimit, kAxisLimit);
     if (yhi - ylo < 1e-9 * std::max(1.0, std::abs(yhi))) ylo -= 1.0, yhi += 1.0;
     const double ypad = (yhi - ylo) * 0.06;
     ylo -= ypad, yhi += ypad;
-    const auto xt = nice_ticks(xlo, xhi, 10), yt = nice_ticks(ylo, yhi, 6);
+    const auto yt = nice_ticks(ylo, yhi, 6);
     ylo = std::min(ylo, yt.front()), yhi = std::max(yhi, yt.back());
-    auto X = [&](double x) { return L + (x - xlo) / (xhi - xlo) * (R - L); };
-    auto Y = [&](double y) { return B - (y - ylo) / (yhi - ylo) * (B - T); };
+    if (!(yhi - ylo > 0)) ylo = yt.front(), yhi = yt.back();
+    // Pixel coordinates of values beyond the axes are clamped: the clip path hides them and
+    // the SVG never carries inf or nan.
+    auto X = [&](double x) {
+      return std::clamp(L + (x - xlo) / (xhi - xlo) * (R - L), L - 1e4, R + 1e4);
+    };
+    auto Y = [&](double y) {
+      return std::clamp(B - (y - ylo) / (yhi - ylo) * (B - T), T - 1e4, B + 1e4);
+    };
     out += fmt::format("<text x=\"{}\" y=\"{}\" font-size=\"15\" font-weight=\"bold\">{}</text>\n",
                        L, oy + 22, esc(c.title));
     if (c.band)
@@ -126,8 +157,8 @@ std::string render(const std::vector<Chart>& charts, int width, int height) {
         ci, L, T, R - L, B - T);
     for (const auto& s : c.series) {
       if (s.points) {
-        for (size_t i = 0; i < s.x.size(); ++i)
-          if (std::isfinite(s.y[i]))
+        for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i)
+          if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]))
             out += fmt::format(
                 "<circle cx=\"{:.2f}\" cy=\"{:.2f}\" r=\"3.5\" fill=\"{}\" "
                 "fill-opacity=\"0.8\"/>\n",
@@ -136,8 +167,9 @@ std::string render(const std::vector<Chart>& charts, int width, int height) {
       }
       std::string pts;
       pts.reserve(s.x.size() * 16);
-      for (size_t i = 0; i < s.x.size(); ++i)
-        if (std::isfinite(s.y[i])) pts += fmt::format("{:.2f},{:.2f} ", X(s.x[i]), Y(s.y[i]));
+      for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i)
+        if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]))
+          pts += fmt::format("{:.2f},{:.2f} ", X(s.x[i]), Y(s.y[i]));
       out += fmt::format(
           "<polyline clip-path=\"url(#c{})\" fill=\"none\" stroke=\"{}\" stroke-width=\"{}\"{} "
           "points=\"{}\"/>\n",

@@ -1,6 +1,7 @@
 #include "vsfc/model/urdf.hpp"
 
 #include <fmt/format.h>
+#include <tinyxml.h>
 #include <urdf_parser/urdf_parser.h>
 
 #include <algorithm>
@@ -80,14 +81,69 @@ struct MassAcc {
   }
 };
 
+/// urdfdom drops an element whose number it cannot read (mass="nan" makes a link massless) and
+/// reads "1e400" as inf, so the XML is checked first: every attribute of the elements that carry
+/// numbers must be a list of finite numbers, with the element's line in the message.
+bool carries_numbers(const std::string& tag) {
+  for (const char* t : {"mass", "inertia", "origin", "axis", "limit", "dynamics",
+                        "safety_controller", "calibration", "mimic"})
+    if (tag == t) return true;
+  return false;
+}
+
+void check_urdf_numbers(const std::string& path, const std::string& xml) {
+  TiXmlDocument doc;
+  doc.Parse(xml.c_str());
+  if (doc.Error())
+    throw InputError(
+        fmt::format("{}:{}: malformed XML: {}", path, doc.ErrorRow(), doc.ErrorDesc()));
+  auto check = [&](auto&& self, const TiXmlElement* e, const std::string& link) -> void {
+    const std::string tag = e->ValueStr();
+    const std::string owner = (tag == "link" || tag == "joint") && e->Attribute("name")
+                                  ? fmt::format("{} '{}'", tag, e->Attribute("name"))
+                                  : link;
+    if (carries_numbers(tag)) {
+      for (const TiXmlAttribute* a = e->FirstAttribute(); a; a = a->Next()) {
+        if (tag == "mimic" && a->NameTStr() == "joint") continue;
+        if (tag == "calibration" && a->NameTStr() == "name") continue;
+        std::istringstream in(a->ValueStr());
+        std::string word;
+        int count = 0;
+        while (in >> word) {
+          char* end = nullptr;
+          const double v = std::strtod(word.c_str(), &end);
+          if (end == word.c_str() || *end != '\0' || !std::isfinite(v))
+            throw InputError(fmt::format("{}:{}: {}: <{} {}=\"{}\">: '{}' is not a finite number",
+                                         path, e->Row(), owner, tag, a->Name(),
+                                         a->ValueStr().substr(0, 60), word.substr(0, 40)));
+          ++count;
+        }
+        if (count == 0)
+          throw InputError(fmt::format("{}:{}: {}: <{} {}=\"\">: empty value", path, e->Row(),
+                                       owner, tag, a->Name()));
+      }
+      if (tag == "mass") {
+        const double m = std::strtod(e->Attribute("value") ? e->Attribute("value") : "", nullptr);
+        if (!e->Attribute("value") || m < 0)
+          throw InputError(fmt::format("{}:{}: {}: <mass value> must be a number >= 0 kg", path,
+                                       e->Row(), owner));
+      }
+    }
+    for (const TiXmlElement* c = e->FirstChildElement(); c; c = c->NextSiblingElement())
+      self(self, c, owner);
+  };
+  if (const TiXmlElement* root = doc.RootElement()) check(check, root, "robot");
+}
+
 }  // namespace
 
 RobotDescription load_urdf(const std::string& path, const std::string& base_link,
-                           const std::string& tip_link) {
+                           const std::string& tip_link, const std::string& tip_option) {
   std::ifstream in(path);
   if (!in) throw InputError(fmt::format("{}: cannot open URDF file", path));
   std::stringstream buf;
   buf << in.rdbuf();
+  check_urdf_numbers(path, buf.str());
   const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(buf.str());
   if (!model)
     throw InputError(fmt::format("{}: malformed URDF (urdfdom could not parse it)", path));
@@ -105,9 +161,8 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
       urdf::LinkConstSharedPtr next;
       for (const auto& c : l->child_links) {
         if (next)
-          throw InputError(
-              fmt::format("{}: link '{}' has several children; name the tip link (robot.tip_link)",
-                          path, l->name));
+          throw InputError(fmt::format("{}: link '{}' has several children; name the tip link ({})",
+                                       path, l->name, tip_option));
         next = c;
       }
       if (!next) break;
@@ -180,9 +235,10 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
     js.pre = pending * origin;
     pending.setIdentity();
     js.axis = Eigen::Vector3d(j->axis.x, j->axis.y, j->axis.z);
-    if (js.axis.norm() < 1e-12)
-      throw InputError(fmt::format("{}: joint '{}' has a zero axis", path, j->name));
-    js.axis.normalize();
+    if (!js.axis.allFinite() || !(js.axis.stableNorm() > 1e-12) ||
+        !std::isfinite(js.axis.stableNorm()))
+      throw InputError(fmt::format("{}: joint '{}' has a zero or non-finite axis", path, j->name));
+    js.axis = js.axis.stableNormalized();
     if (j->type == urdf::Joint::REVOLUTE && j->limits) {
       js.q_min_rad = j->limits->lower;
       js.q_max_rad = j->limits->upper;

@@ -16,7 +16,7 @@ double signed_pow(double d, double n) {
 }  // namespace
 
 Eigen::Matrix3d task_frame_from_normal(const Eigen::Vector3d& surface_normal) {
-  const Eigen::Vector3d z = -surface_normal.normalized();
+  const Eigen::Vector3d z = -surface_normal.stableNormalized();
   Eigen::Vector3d x = Eigen::Vector3d::UnitX() - z.x() * z;
   if (x.norm() < 1e-6) x = Eigen::Vector3d::UnitY() - z.y() * z;
   x.normalize();
@@ -89,10 +89,11 @@ Plant::Plant(const Case& c) : case_(c) {
     throw InputError(
         fmt::format("{}: tool.mass_kg = {} must be > 0 with tool.sensor = \"compliant\"",
                     c.where("tool.mass_kg"), m_tool_));
-  if (c.environment.surface_normal.norm() < 1e-9)
-    throw InputError(fmt::format("{}: environment.surface_normal must not be zero",
+  if (!(c.environment.surface_normal.stableNorm() > 0) ||
+      !std::isfinite(c.environment.surface_normal.stableNorm()))
+    throw InputError(fmt::format("{}: environment.surface_normal must be finite and not zero",
                                  c.where("environment.surface_normal")));
-  n_W_ = c.environment.surface_normal.normalized();
+  n_W_ = c.environment.surface_normal.stableNormalized();
   p_e_ = c.environment.surface_point_m;
   R_K_ = task_frame_from_normal(n_W_);
   dyn_.friction = c.plant.friction;

@@ -303,7 +303,12 @@ SimulationResult simulate_continuous(const Case& c_in) {
   const double T_end = c.simulate.duration_s;
   breaks.push_back(T_end);
   const double TP = params.T_P();
-  const double out_dt = c.simulate.output_period_s > 0 ? c.simulate.output_period_s : TP;
+  long out_every = 1;
+  if (c.simulate.output_period_s > 0)
+    out_every = whole_multiple(c.simulate.output_period_s, TP, "simulate.output_period_s", c,
+                               "controller.position_period_s", 1, kMaxTicks);
+  (void)simulated_ticks(c, TP, out_every);
+  const double out_dt = TP * static_cast<double>(out_every);
   SimulationResult result;
   Summary summary;
   CvodeCounters& cc = summary.cvode;

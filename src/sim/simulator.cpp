@@ -165,17 +165,49 @@ UpdateAnalysis analyse_update(Plant& plant, RobotData& pdata, const HybridContro
   return out;
 }
 
-int whole_multiple(double value, double period, const std::string& key, const Case& c,
-                   const char* of) {
+}  // namespace
+
+long whole_multiple(double value, double period, const std::string& key, const Case& c,
+                    const char* of, long min_count, long max_count) {
+  // Every count derived from a case value is checked here, where it is derived: a ratio that is
+  // not finite, rounds below min_count or exceeds max_count would wrap, divide by zero or size a
+  // buffer without bound further on.
   const double r = value / period;
+  const auto allowed = [&] {
+    return fmt::format("allowed: {} to {} times {} = {} s", min_count, max_count, of,
+                       format_number(period));
+  };
+  if (!std::isfinite(r) || r > static_cast<double>(max_count) + 0.5)
+    throw InputError(fmt::format("{}: {} = {} s is {} times {}; {}", c.where(key), key,
+                                 format_number(value), format_number(r), of, allowed()));
   const long k = std::lround(r);
+  if (k < min_count)
+    throw InputError(fmt::format("{}: {} = {} s rounds to {} times {}; {}", c.where(key), key,
+                                 format_number(value), k, of, allowed()));
   if (std::abs(r - static_cast<double>(k)) > 1e-9 * std::max(1.0, r))
     throw InputError(fmt::format("{}: {} = {} s is not a whole multiple of {} = {} s", c.where(key),
-                                 key, value, of, period));
-  return static_cast<int>(k);
+                                 key, format_number(value), of, format_number(period)));
+  return k;
 }
 
-}  // namespace
+long simulated_ticks(const Case& c, double TP, long out_every) {
+  const double r = c.simulate.duration_s / TP;
+  if (!std::isfinite(r) || r > static_cast<double>(kMaxTicks))
+    throw InputError(fmt::format(
+        "{}: simulate.duration_s = {} s is {} position periods of {} s; allowed at most {} "
+        "(shorten the run or lengthen controller.position_period_s)",
+        c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(r),
+        format_number(TP), kMaxTicks));
+  const long K = std::lround(r);
+  if (K / std::max(1L, out_every) + 1 > kMaxRows)
+    throw InputError(fmt::format(
+        "{}: simulate.duration_s = {} s would record {} trajectory rows (one every {} s); allowed "
+        "at most {} (set simulate.output_period_s to a larger multiple of the position period)",
+        c.where("simulate.duration_s"), format_number(c.simulate.duration_s),
+        K / std::max(1L, out_every) + 1, format_number(TP * static_cast<double>(out_every)),
+        kMaxRows));
+  return K;
+}
 
 TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, const VecN& qd,
                         const VecN& tau) {
@@ -214,8 +246,9 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   if (n != 6) throw InputError("vsfc simulates 6-joint arms");
   m.n = n;
   m.TP = m.params.T_P();
-  const int delay_samples = whole_multiple(c.measurement.delay_s, m.TP * m.params.sample_every,
-                                           "measurement.delay_s", c, "the sensor sampling period");
+  const int delay_samples = static_cast<int>(
+      whole_multiple(c.measurement.delay_s, m.TP * m.params.sample_every, "measurement.delay_s", c,
+                     "the sensor sampling period", 0, kMaxDelaySamples));
   if (c.simulate.q_guess_rad.size() != static_cast<size_t>(n))
     throw InputError(fmt::format("{}: simulate.q_guess_rad has {} entries; the robot has {} joints",
                                  c.where("simulate.q_guess_rad"), c.simulate.q_guess_rad.size(),
@@ -365,13 +398,13 @@ SimulationResult simulate(const Case& c) {
   const ControllerParams& params = sp.params();
   HybridController controller(nominal, params);
   const double TP = params.T_P();
-  int out_every = 1;
+  long out_every = 1;
   if (c.simulate.output_period_s > 0)
     out_every = whole_multiple(c.simulate.output_period_s, TP, "simulate.output_period_s", c,
-                               "controller.position_period_s");
+                               "controller.position_period_s", 1, kMaxTicks);
   Summary summary;
   SimulationResult result;
-  const long K = std::lround(c.simulate.duration_s / TP);
+  const long K = simulated_ticks(c, TP, out_every);
   result.rows.reserve(static_cast<size_t>(K / out_every + 2));
 
   UpdateAnalysis update;

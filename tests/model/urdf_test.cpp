@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -135,6 +136,33 @@ TEST_F(UrdfFile, UnknownLinksAreNamed) {
 TEST_F(UrdfFile, MalformedXmlIsRefused) {
   const std::string f = write("<link name=\"a\"><joint");
   expect_error(f, "", "", "malformed");
+}
+
+TEST_F(UrdfFile, NonFiniteNumbersAreRefusedNotDropped) {
+  // urdfdom drops an inertial whose mass it cannot read (the link would become massless) and
+  // reads 1e400 as inf; both are refused with the element and the link named.
+  auto bad_mass = [&](const std::string& value) {
+    std::string arm = link("arm", 1.0);
+    arm.replace(arm.find("value=\"") + 7, 8, value);
+    return write(link("base") + arm + joint("pivot", "revolute", "base", "arm"));
+  };
+  for (const char* v : {"nan", "1e400", "-inf", "1kg", ""}) {
+    SCOPED_TRACE(v);
+    expect_error(bad_mass(v), "base", "arm", "link 'arm'");
+  }
+  expect_error(bad_mass("-1.00000"), "base", "arm", "must be a number >= 0");
+  expect_error(
+      write(link("base") + link("arm", 1.0) + joint("pivot", "revolute", "base", "arm", "0 nan 0")),
+      "base", "arm", "joint 'pivot'");
+  expect_error(write(link("base") + link("arm", 1.0) +
+                     joint("pivot", "revolute", "base", "arm", "0 0 0", "0 1e999 0")),
+               "base", "arm", "axis");
+  // A huge but finite axis is a direction: it is normalised without overflow.
+  const RobotDescription d =
+      load_urdf(write(link("base") + link("arm", 1.0) +
+                      joint("pivot", "revolute", "base", "arm", "0 0 0", "0 1e308 1e308")),
+                "base", "arm");
+  EXPECT_NEAR(d.joints[0].axis.y(), std::sqrt(0.5), 1e-15);
 }
 
 TEST(UrdfMissing, MissingFileIsNamed) {

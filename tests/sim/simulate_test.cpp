@@ -254,7 +254,8 @@ TEST(Simulate, PaperCasesSettleToSixNewtonsWithTheDocumentedSummary) {
 
 TEST(Simulate, BadInputNamesTheKey) {
   const std::string text = test::read_file(kFig4);
-  EXPECT_NE(input_error(text, {"controller.position_period_s=0.004"}).find("does not divide"),
+  EXPECT_NE(input_error(text, {"controller.position_period_s=0.004"})
+                .find("allowed: a whole number from 1 to"),
             std::string::npos);
   EXPECT_NE(input_error(text, {"controller.force_period_s=0"})
                 .find("controller.force_period_s = 0.0 is out of range"),

@@ -2,6 +2,7 @@
 // Error types and the CLI exit-status contract.
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace vsfc {
 
@@ -28,5 +29,9 @@ class RuntimeFailure : public std::runtime_error {
 
 /// Formats a double for messages: shortest text that round-trips, "nan", "inf".
 std::string format_number(double v);
+
+/// A user-given text for a message: at most `max_chars` characters (then "... (N characters)"),
+/// control characters shown as '?', so a message never carries a 300-digit value or a newline.
+std::string clip_text(std::string_view s, size_t max_chars = 48);
 
 }  // namespace vsfc

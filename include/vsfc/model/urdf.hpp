@@ -13,8 +13,10 @@ namespace vsfc {
 /// Parses `path` and extracts the chain base_link -> tip_link. An empty base_link means the
 /// URDF's root link; an empty tip_link means its only leaf reachable through moving joints.
 /// Throws InputError naming the file and the offending link or joint (prismatic, floating or
-/// planar joints, branches with moving joints, unknown links, malformed XML).
+/// planar joints, branches with moving joints, unknown links, malformed XML, numbers that are
+/// not finite). `tip_option` names where the user sets the tip link, for the messages.
 RobotDescription load_urdf(const std::string& path, const std::string& base_link = "",
-                           const std::string& tip_link = "");
+                           const std::string& tip_link = "",
+                           const std::string& tip_option = "robot.tip_link");
 
 }  // namespace vsfc
