@@ -12,6 +12,16 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(VSFC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VSFC_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(VSFC_BUILD_FUZZERS "Build the libFuzzer targets (clang; instruments everything with ASan/UBSan)"
+       OFF)
+if(VSFC_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "VSFC_BUILD_FUZZERS needs clang: CXX=clang++ cmake -DVSFC_BUILD_FUZZERS=ON")
+  endif()
+  # Coverage and sanitizers for every target; the fuzzer main only for the fuzz executables.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Every dependency comes from a Debian package and its own CMake config.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -99,4 +109,13 @@ if(VSFC_BUILD_TESTS)
 endif()
 if(VSFC_BUILD_BENCH)
   add_subdirectory(tests/bench)
+endif()
+if(VSFC_BUILD_FUZZERS)
+  # fuzz_case: the case reader and --set (tests/fuzz/case_fuzz.cpp); fuzz_packet: protocol v1.
+  foreach(target case packet)
+    add_executable(fuzz_${target} tests/fuzz/${target}_fuzz.cpp)
+    target_include_directories(fuzz_${target} PRIVATE tests/fuzz)
+    target_link_libraries(fuzz_${target} PRIVATE vsfc_core)
+    target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+  endforeach()
 endif()

@@ -28,6 +28,16 @@ std::string opt_text(const std::optional<double>& v, const char* unit) {
 int run_simulate(const SimulateOptions& o) {
   const Case c = o.file.empty() ? load_case_text(kDefaultCaseText, kDefaultCaseName, o.sets)
                                 : load_case(o.file, o.sets);
+  // Plots are written by default, named after the case (PREFIX-force.svg, ...).
+  const std::string plot_prefix =
+      o.no_plot ? ""
+                : (!o.plot.empty()  ? o.plot
+                   : c.file.empty() ? "paper-fig4-sign"
+                                    : std::filesystem::path(c.file).stem().string());
+  std::vector<NamedPath> outputs = {{"-o", o.trajectory}, {"--summary", o.summary}};
+  for (const char* suffix : {"-force.svg", "-h.svg", "-lyapunov.svg"})
+    if (!plot_prefix.empty()) outputs.push_back({"--plot", plot_prefix + suffix});
+  check_distinct_paths({{"CASE", o.file}, {"robot.urdf", c.robot.urdf}}, outputs);
   const SimulationResult r = simulate(c);
   const Summary& s = r.summary;
   const char* ax = s.step_axis == 0 ? "x" : (s.step_axis == 1 ? "y" : "z");
@@ -64,13 +74,8 @@ int run_simulate(const SimulateOptions& o) {
   fmt::print("  speed                {:.3f} s wall, {:.1f} x real time\n", s.wall_s, s.rtf);
   if (!o.trajectory.empty()) write_trajectory_csv(o.trajectory, r.rows);
   if (!o.summary.empty()) write_file_atomic(o.summary, summary_json(s));
-  if (!o.no_plot) {
-    // Plots are written by default, named after the case (PREFIX-force.svg, ...).
-    const std::string stem =
-        c.file.empty() ? "paper-fig4-sign" : std::filesystem::path(c.file).stem().string();
-    for (const auto& p : write_plots(o.plot.empty() ? stem : o.plot, c, r))
-      fmt::print("  wrote {}\n", p);
-  }
+  if (!plot_prefix.empty())
+    for (const auto& p : write_plots(plot_prefix, c, r)) fmt::print("  wrote {}\n", p);
   return 0;
 }
 

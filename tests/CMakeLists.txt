@@ -44,3 +44,6 @@ vsfc_test_target(test_runner run/runner_test.cpp)
 target_link_libraries(test_runner PRIVATE Threads::Threads)
 # Loopback runs measure wall time (state timeouts): alone, not next to a busy test.
 gtest_discover_tests(test_runner DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)
+
+# The case reader under seeded mutations of every shipped case (the libFuzzer target's contract).
+vsfc_test(test_case_fuzz fuzz/case_mutation_test.cpp fuzz/case_fuzz.cpp)

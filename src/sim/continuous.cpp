@@ -330,6 +330,8 @@ SimulationResult simulate_continuous(const Case& c_in) {
   double t = 0.0;
   record(t, cv.y());
   long k_out = 1;
+  constexpr long kMaxEventsPerRow = 200;
+  long events_this_row = 0;
   size_t ib = 0;
   while (ib < breaks.size() && breaks[ib] <= 0) ++ib;
   CVodeSetStopTime(cv.mem(), breaks[ib]);
@@ -352,6 +354,14 @@ SimulationResult simulate_continuous(const Case& c_in) {
           ++axis_events;
         }
       ++cc.events;
+      // Events without end inside one output period (a Zeno bounce or switching of absurd
+      // gains) would never reach the next row.
+      if (++events_this_row > kMaxEventsPerRow)
+        throw RuntimeFailure(fmt::format(
+            "integrator stopped at t = {:.6f} s: more than {} contact or switching events within "
+            "one output period (continuous mode; gains or stiffness far outside what this loop "
+            "can follow)",
+            t, kMaxEventsPerRow));
       cv.reinit(t, cc);
       CVodeSetStopTime(cv.mem(), breaks[ib]);
       continue;
@@ -362,6 +372,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
     if (t >= next_out - 1e-12) {
       record(t, cv.y());
       ++k_out;
+      events_this_row = 0;
     }
     if (t >= breaks[ib] - 1e-12 && ib + 1 < breaks.size()) {
       // f_d jumped: restart and let the axes whose h left zero switch.

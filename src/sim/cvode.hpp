@@ -21,6 +21,10 @@ namespace vsfc {
 inline void cvode_quiet_errors(int, const char*, const char*, char*, void*) {}
 
 /// One CVODE solver for one run: created once, restarted with CVodeReInit (RAII).
+/// CVODE steps allowed in one call (one position period, or one output period of the continuous
+/// model).
+inline constexpr long kMaxStepsPerCall = 20000;
+
 class Cvode {
  public:
   Cvode(void* user, CVRhsFn rhs, CVRootFn roots, int nroots, const Eigen::VectorXd& y0,
@@ -43,7 +47,10 @@ class Cvode {
     check(CVodeSetUserData(mem_, user), "CVodeSetUserData");
     check(CVodeRootInit(mem_, nroots, roots), "CVodeRootInit");
     CVodeSetNoInactiveRootWarn(mem_);
-    CVodeSetMaxNumSteps(mem_, 100000);
+    // Normal runs take 2-4 steps per position period; a case whose gains or stiffness need
+    // thousands is not integrable in useful time: CVODE stops with CV_TOO_MUCH_WORK, reported
+    // as a runtime failure, instead of crawling for hours.
+    CVodeSetMaxNumSteps(mem_, kMaxStepsPerCall);
     CVodeSetErrHandlerFn(mem_, cvode_quiet_errors, nullptr);
     dky_ = N_VClone(y_);  // dense-output buffer, allocated once
   }

@@ -309,6 +309,10 @@ void SampledPlant::apply(const VecN& tau) {
   m_->plant.set_torque(tau);
 }
 
+namespace {
+constexpr long kMaxEventsPerTick = 200;
+}  // namespace
+
 void SampledPlant::advance(long k) {
   Impl& m = *m_;
   Plant& plant = m.plant;
@@ -323,6 +327,7 @@ void SampledPlant::advance(long k) {
   // Start from the last step size: skips CVODE's initial-step estimate (extra RHS calls).
   if (m.h_last > 0) CVodeSetInitStep(cv.mem(), std::min(m.h_last, tk1 - t));
   CVodeSetStopTime(cv.mem(), tk1);
+  long events = 0;
   for (;;) {
     if (tk1 - t <= 4 * 2.2e-16 * std::max(std::abs(t), std::abs(tk1))) {
       t = tk1;
@@ -339,6 +344,14 @@ void SampledPlant::advance(long k) {
       if (on && dir[0] < 0)
         plant.set_contact(false, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
       ++cc.events;
+      // Contact that makes and breaks without end inside one period (a Zeno bounce of absurd
+      // gains or stiffness) would never reach the next tick.
+      if (++events > kMaxEventsPerTick)
+        throw RuntimeFailure(fmt::format(
+            "integrator stopped at t = {:.6f} s: more than {} contact events within one position "
+            "period (the tool bounces on the surface without end; gains or stiffness far outside "
+            "what this loop can follow)",
+            t, kMaxEventsPerTick));
       m.jac.valid = false;  // the contact mode changed the right-hand side
       cv.reinit(t, cc);
       CVodeSetStopTime(cv.mem(), tk1);
