@@ -39,7 +39,12 @@ void apply_set(toml::table& root, const std::string& assignment, schema::Provena
   try {
     parsed = toml::parse("v = " + raw, std::string_view(kSetSource));
   } catch (const toml::parse_error&) {
-    parsed = toml::parse("v = " + schema::toml_string(raw), std::string_view(kSetSource));
+    try {
+      parsed = toml::parse("v = " + schema::toml_string(raw), std::string_view(kSetSource));
+    } catch (const toml::parse_error& e) {  // not even a string: invalid UTF-8, say
+      throw InputError(fmt::format("--set {}: the value is neither a TOML value nor text ({})",
+                                   clip_text(key, 80), e.description()));
+    }
   }
   const std::vector<std::string> segs = split_key(key);
   if (segs.size() < 2)

@@ -105,6 +105,15 @@ TEST(Hardening, MessagesClipLongValues) {
       EXPECT_NE(std::string(e.what()).find("characters)"), std::string::npos) << e.what();
     }
   }
+  // Bytes that are neither TOML nor UTF-8 text (found by libFuzzer: an uncaught parse error).
+  for (const std::string& set : {std::string("simulate.mode=\xff\xfe"), std::string("a.b=\x01")}) {
+    try {
+      load_case(kFig4, {set});
+      ADD_FAILURE() << set;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--set"), std::string::npos) << e.what();
+    }
+  }
   EXPECT_EQ(format_number(-std::nan("")), "nan");
   EXPECT_EQ(clip_text("a\nb"), "a?b");
 }
