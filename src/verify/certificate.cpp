@@ -375,6 +375,10 @@ std::vector<std::string> assumptions_broken(const Case& c) {
 
 }  // namespace
 
+namespace {
+constexpr double kMaxSpecDuration_s = 3600;  ///< simulate.duration_s's maximum
+}  // namespace
+
 double spec_duration_s(const Case& c) {
   const double D = c.spec.settling_deadline_s;
   if (!std::isfinite(D))
@@ -392,7 +396,18 @@ double spec_duration_s(const Case& c) {
           "can be decided ({} s + spec.settling_deadline_s {} s / 0.9)",
           c.where("reference.segment"), i + 1, seg[i + 1].start_s, last, D));
   }
-  return std::max(c.simulate.duration_s, last + std::max(D / 0.9, D + c.spec.window_s));
+  const double T = std::max(c.simulate.duration_s, last + std::max(D / 0.9, D + c.spec.window_s));
+  // The lengthened run obeys simulate.duration_s's own range.
+  if (!(T <= kMaxSpecDuration_s))
+    throw InputError(fmt::format(
+        "{}: spec.settling_deadline_s = {} s and spec.window_s = {} s ({}) after the last step at "
+        "{} s (reference.segment, {}) need runs of {} s to be decided; allowed at most {} s (the "
+        "range of simulate.duration_s)",
+        c.where("spec.settling_deadline_s"), format_number(D), format_number(c.spec.window_s),
+        c.where("spec.window_s"), format_number(last),
+        seg.empty() ? c.file : c.where(fmt::format("reference.segment[{}].start_s", seg.size())),
+        format_number(T), kMaxSpecDuration_s));
+  return T;
 }
 
 std::string Certificate::summary() const {

@@ -16,6 +16,7 @@
 #include "vsfc/io/errors.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/sim/simulator.hpp"
+#include "vsfc/verify/certificate.hpp"
 
 namespace fs = std::filesystem;
 
@@ -62,6 +63,17 @@ TEST(Hardening, DerivedCountsAreRangeCheckedWhereDerived) {
                "trajectory rows");
   // The same in the continuous model.
   expect_error({"simulate.mode=\"continuous\"", "simulate.output_period_s=1e-15"}, "rounds to 0");
+  // The spec lengthens verify's runs: within simulate.duration_s's range, or an input error.
+  for (const char* set : {"spec.window_s=1e300", "reference.segment[1].start_s=1e300",
+                          "reference.segment[1].ramp_s=4000"}) {
+    try {
+      (void)spec_duration_s(load_case(kFig4, {set}));
+      ADD_FAILURE() << set;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("allowed at most 3600 s"), std::string::npos)
+          << e.what();
+    }
+  }
   // Legal values still work: whole multiples, zero delay.
   EXPECT_EQ(sim_error({"simulate.output_period_s=0.0106", "measurement.delay_s=0.0106"}), "");
 }
