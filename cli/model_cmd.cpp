@@ -93,12 +93,18 @@ nlohmann::json vec(const V& v) {
   return j;
 }
 
+/// One number of the text output: fixed point, or scientific where fixed would be 300 digits.
+std::string cell(double v) {
+  if (v != 0 && (std::abs(v) >= 1e7 || std::abs(v) < 1e-6)) return fmt::format(" {:>11.4e}", v);
+  return fmt::format(" {:>11.6f}", v);
+}
+
 template <class M>
 std::string text_matrix(const M& m) {
   std::string s;
   for (int r = 0; r < m.rows(); ++r) {
     s += "   ";
-    for (int c = 0; c < m.cols(); ++c) s += fmt::format(" {:>11.6f}", m(r, c));
+    for (int c = 0; c < m.cols(); ++c) s += cell(m(r, c));
     s += "\n";
   }
   return s;
@@ -107,7 +113,7 @@ std::string text_matrix(const M& m) {
 template <class V>
 std::string text_vector(const V& v) {
   std::string s;
-  for (int i = 0; i < v.size(); ++i) s += fmt::format(" {:>11.6f}", v[i]);
+  for (int i = 0; i < v.size(); ++i) s += cell(v[i]);
   return s;
 }
 
@@ -137,6 +143,19 @@ int run_model(const ModelOptions& o) {
   const VecN Cqd = coriolis_matrix(model, data, q, qd) * qd;
   const VecN F = friction(model, data, qd, opt);
   const VecN tau = rnea(model, data, q, qd, qdd, opt, w, wf);
+  // Finite inputs can still overflow (q' = 1e308 squares to inf): refuse rather than print nan.
+  const std::pair<const char*, bool> finite[] = {{"the Jacobian", J.allFinite()},
+                                                 {"D(q)", D.allFinite()},
+                                                 {"G(q)", G.allFinite()},
+                                                 {"C(q,q') q' (--qd)", Cqd.allFinite()},
+                                                 {"the friction torque (--qd)", F.allFinite()},
+                                                 {"tau (--qd, --qdd, --wrench)", tau.allFinite()}};
+  for (const auto& [what, ok] : finite)
+    if (!ok)
+      throw InputError(fmt::format(
+          "{} is not finite: the inputs overflow the dynamics (allowed: --q, --qd, --qdd and "
+          "--wrench small enough that every torque is a finite number)",
+          what));
   const auto& desc = model.description();
   if (desc.estimated)
     fmt::print(stderr, "vsfc: note: robot '{}' uses ESTIMATED dynamic parameters ({})\n", desc.name,
