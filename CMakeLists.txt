@@ -71,6 +71,7 @@ add_library(vsfc_core
   src/io/output.cpp
   src/sim/plot.cpp
   src/io/svg.cpp
+  src/io/input.cpp
   src/io/schema.cpp
 )
 target_include_directories(vsfc_core PUBLIC

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "vsfc/io/input.hpp"
+
 namespace vsfc {
 
 namespace {
@@ -120,16 +122,10 @@ std::string Case::where(const std::string& key) const {
 }
 
 Case load_case(const std::string& path, const std::vector<std::string>& sets) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec))
-    throw InputError(fmt::format("{}: is a directory (expected a case file, .toml)", path));
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("{}: cannot open case file", path));
-  std::stringstream buf;
-  buf << in.rdbuf();
+  const std::string text = read_text_file(path, "case file", kMaxCaseBytes);
   toml::table root;
   try {
-    root = toml::parse(buf.str(), std::string_view(path));
+    root = toml::parse(text, std::string_view(path));
   } catch (const toml::parse_error& e) {
     throw InputError(fmt::format("{}:{}:{}: malformed TOML: {}", path, e.source().begin.line,
                                  e.source().begin.column, e.description()));

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "vsfc/io/errors.hpp"
+#include "vsfc/io/input.hpp"
 
 namespace vsfc {
 
@@ -139,12 +140,9 @@ void check_urdf_numbers(const std::string& path, const std::string& xml) {
 
 RobotDescription load_urdf(const std::string& path, const std::string& base_link,
                            const std::string& tip_link, const std::string& tip_option) {
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("{}: cannot open URDF file", path));
-  std::stringstream buf;
-  buf << in.rdbuf();
-  check_urdf_numbers(path, buf.str());
-  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(buf.str());
+  const std::string xml = read_text_file(path, "URDF file", kMaxCaseBytes);
+  check_urdf_numbers(path, xml);
+  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model)
     throw InputError(fmt::format("{}: malformed URDF (urdfdom could not parse it)", path));
 

@@ -102,6 +102,13 @@ TEST(Hardening, ADirectoryIsNotACase) {
     EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
   }
   fs::remove_all(d);
+  // A device that never ends is refused at the size bound, not read until memory runs out.
+  try {
+    load_case("/dev/zero");
+    ADD_FAILURE() << "/dev/zero was read as a case";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("larger than 16 MiB"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Hardening, MessagesClipLongValues) {
