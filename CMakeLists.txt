@@ -59,6 +59,7 @@ add_library(vsfc_core
   src/sim/plot.cpp
   src/io/svg.cpp
   src/io/schema.cpp
+  src/io/flags.cpp
 )
 target_include_directories(vsfc_core PUBLIC
   ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_BINARY_DIR}/generated)

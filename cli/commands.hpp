@@ -30,4 +30,15 @@ void setup_run(CLI::App& app, Runner& run);
 /// Adds the common `--set section.key=value` option.
 void add_set_option(CLI::App& sub, std::vector<std::string>& sets);
 
+/// A numeric flag kept as text until it is checked against its range (vsfc/io/flags.hpp), so a
+/// negative or malformed value is never mistaken for "not given".
+struct FlagText {
+  std::string text;
+  bool given = false;
+};
+CLI::Option* add_flag_text(CLI::App& sub, const std::string& name, FlagText& f,
+                           const std::string& help);
+/// --jobs of verify, check and optimize: threads, 0 (all cores) to 1024; no case key has it.
+int jobs_flag(const FlagText& f);
+
 }  // namespace vsfc::cli

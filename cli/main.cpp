@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "vsfc/io/errors.hpp"
+#include "vsfc/io/flags.hpp"
 #include "vsfc/version.hpp"
 
 namespace vsfc::cli {
@@ -13,6 +14,17 @@ void add_set_option(CLI::App& sub, std::vector<std::string>& sets) {
   sub.add_option("--set", sets,
                  "Override a case value: section.key=value (TOML value; repeatable), "
                  "e.g. --set robot.gravity_m_s2=[0,0,-9.80665]");
+}
+
+CLI::Option* add_flag_text(CLI::App& sub, const std::string& name, FlagText& f,
+                           const std::string& help) {
+  return sub.add_option(name, f.text, help)->each([&f](const std::string&) { f.given = true; });
+}
+
+int jobs_flag(const FlagText& f) {
+  if (!f.given) return 0;
+  return static_cast<int>(vsfc::flag_integer(
+      "--jobs", f.text, vsfc::schema::Num{.unit = "threads", .min = 0, .max = 1024, .help = ""}));
 }
 }  // namespace vsfc::cli
 

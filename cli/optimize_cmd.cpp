@@ -11,6 +11,7 @@
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/errors.hpp"
+#include "vsfc/io/flags.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 #include "vsfc/optimize/optimize.hpp"
@@ -22,9 +23,7 @@ namespace {
 
 struct OptimizeOptions {
   std::string file, algorithm, local, out, history, plot;
-  long max_evals = -1, seed = -1;
-  double max_time = -1;
-  int jobs = 0;
+  FlagText max_evals, seed, max_time, jobs;
   bool quiet = false;
   std::vector<std::string> sets;
 };
@@ -222,7 +221,7 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
   if (announce)
     fmt::print("== law {}, force period {} x T_P = {:.4g} ms\n", law, mult,
                1e3 * cc.controller.force_period_s);
-  out.problem = std::make_unique<CaseProblem>(cc, o.jobs);
+  out.problem = std::make_unique<CaseProblem>(cc, jobs_flag(o.jobs));
   CaseProblem& problem = *out.problem;
   OptimizerOptions opt;
   opt.global = oc.algorithm;
@@ -387,16 +386,22 @@ int run_optimize(const OptimizeOptions& o) {
   };
   check_choice("--algorithm", c.optimize.algorithm, {"direct_l", "crs2", "isres", "none"});
   check_choice("--local", c.optimize.local, {"sbplx", "neldermead", "cobyla", "bobyqa", "none"});
-  if (o.max_evals == 0 || o.max_evals < -1)
-    throw InputError(fmt::format("--max-evals {}: must be >= 1", o.max_evals));
-  if (o.max_evals > 0) c.optimize.max_evals = o.max_evals;
-  if (o.seed >= 0) c.optimize.seed = o.seed;
-  if (o.max_time >= 0) c.optimize.max_time_s = o.max_time;
-  if (!(o.max_time >= -1) || (o.max_time < 0 && o.max_time != -1))
-    throw InputError(fmt::format("--max-time {}: must be >= 0 s", o.max_time));
+  // Every flag obeys the range of the [optimize] key it overrides.
+  if (o.max_evals.given)
+    c.optimize.max_evals = flag_integer("--max-evals", o.max_evals.text, "optimize.max_evals");
+  if (o.seed.given) c.optimize.seed = flag_integer("--seed", o.seed.text, "optimize.seed");
+  if (o.max_time.given)
+    c.optimize.max_time_s = flag_number("--max-time", o.max_time.text, "optimize.max_time_s");
   if (c.optimize.algorithm == "none" && c.optimize.local == "none")
     throw InputError("--algorithm none with --local none: nothing to run");
-  const int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::thread::hardware_concurrency());
+  const int jobs_given = jobs_flag(o.jobs);
+  const int jobs =
+      jobs_given > 0 ? jobs_given : static_cast<int>(std::thread::hardware_concurrency());
+  check_distinct_paths({{"CASE", o.file}},
+                       {{"-o", o.out},
+                        {"--history", o.history},
+                        {"--plot", o.plot.empty() ? "" : o.plot + "-convergence.svg"},
+                        {"--plot", o.plot.empty() ? "" : o.plot + "-transients.svg"}});
   const OptimizeConfig& oc = c.optimize;
   if (c.optimize.variable.empty())
     throw InputError(fmt::format("{}: [optimize] has no [[optimize.variable]] (key, min, max)",
@@ -560,12 +565,14 @@ void setup_optimize(CLI::App& app, Runner& run) {
   s->add_option("--local", o->local,
                 "Local polish: sbplx | neldermead | cobyla | bobyqa | none (default: "
                 "optimize.local)");
-  s->add_option("--max-evals", o->max_evals,
-                "Candidate evaluations in all (default: optimize.max_evals)");
-  s->add_option("--max-time", o->max_time, "Wall-time limit, s (default: optimize.max_time_s)");
-  s->add_option("--seed", o->seed,
-                "Seed of the scenarios and of crs2/isres (default: optimize.seed)");
-  s->add_option("--jobs", o->jobs, "Threads for a candidate's scenarios (default: all cores)");
+  add_flag_text(*s, "--max-evals", o->max_evals,
+                "Candidate evaluations in all, 1 to 1e6 (default: optimize.max_evals)");
+  add_flag_text(*s, "--max-time", o->max_time,
+                "Wall-time limit, s, >= 0, 0: none (default: optimize.max_time_s)");
+  add_flag_text(*s, "--seed", o->seed,
+                "Seed of the scenarios and of crs2/isres, >= 0 (default: optimize.seed)");
+  add_flag_text(*s, "--jobs", o->jobs,
+                "Threads for a candidate's scenarios, 0 to 1024 (default 0: all cores)");
   s->add_option("-o,--output", o->out, "The tuned case (TOML)");
   s->add_option("--history", o->history, "Every evaluation as CSV");
   s->add_option("--plot", o->plot, "PREFIX-convergence.svg and PREFIX-transients.svg");

@@ -11,6 +11,7 @@
 #include "commands.hpp"
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
+#include "vsfc/io/flags.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 #include "vsfc/verify/certificate.hpp"
@@ -22,29 +23,12 @@ namespace {
 
 struct VerifyOptions {
   std::string file;
-  long samples = -1;
+  FlagText samples, seed, jobs, shard, search_evals;
   std::string method;
-  long seed = -1;
-  int jobs = 0;
-  std::string shard;
   std::string csv, report, plot;
   bool certify = false;
-  int search_evals = -1;
   std::vector<std::string> sets;
 };
-
-void parse_shard(const std::string& s, long& k, long& n) {
-  const size_t slash = s.find('/');
-  try {
-    if (slash == std::string::npos) throw std::invalid_argument("no slash");
-    k = std::stol(s.substr(0, slash));
-    n = std::stol(s.substr(slash + 1));
-  } catch (const std::exception&) {
-    throw InputError(fmt::format("--shard {}: expected K/N, e.g. 2/8", s));
-  }
-  if (n < 1 || k < 1 || k > n)
-    throw InputError(fmt::format("--shard {}: K must be in 1..N and N >= 1", s));
-}
 
 std::string replay_prefix(const Case& c, const std::vector<std::string>& sets) {
   std::string cmd = "vsfc simulate " + (c.file.empty() ? std::string() : c.file);
@@ -196,27 +180,41 @@ void write_map(const std::string& prefix, const std::string& csv) {
 int run_verify(const VerifyOptions& o) {
   const Case c = o.file.empty() ? load_case_text(kDefaultCaseText, kDefaultCaseName, o.sets)
                                 : load_case(o.file, o.sets);
+  // Every flag obeys the range of the case key it overrides.
   SweepOptions so;
-  so.samples = o.samples > 0 ? o.samples : c.verify.samples;
-  if (o.samples == 0) throw InputError("--samples 0: at least one sample is needed");
+  so.samples = o.samples.given ? flag_integer("--samples", o.samples.text, "verify.samples")
+                               : c.verify.samples;
   so.method = o.method.empty() ? c.verify.method : o.method;
   const std::vector<std::string> methods = {"grid", "lhs", "sobol", "corners", "random"};
   if (std::find(methods.begin(), methods.end(), so.method) == methods.end())
     throw InputError(
         fmt::format("--method {}: allowed grid, lhs, sobol, corners, random", so.method));
-  so.seed = static_cast<uint64_t>(o.seed >= 0 ? o.seed : c.verify.seed);
-  so.jobs = o.jobs;
-  if (!o.shard.empty()) parse_shard(o.shard, so.shard_k, so.shard_n);
+  so.seed = static_cast<uint64_t>(o.seed.given ? flag_integer("--seed", o.seed.text, "verify.seed")
+                                               : c.verify.seed);
+  so.jobs = jobs_flag(o.jobs);
+  if (o.shard.given)
+    parse_shard(o.shard.text, static_cast<long>(case_key_range("verify.samples").max), so.shard_k,
+                so.shard_n);
+  // The search's budget obeys optimize.search_evals, the range of the same search in a re-check.
+  const int evals = o.search_evals.given
+                        ? static_cast<int>(flag_integer("--search-evals", o.search_evals.text,
+                                                        "optimize.search_evals"))
+                        : (so.shard_n > 1 ? 0 : 30);
+  if (!o.plot.empty() && o.csv.empty())
+    throw InputError(
+        fmt::format("--plot {}: the map is drawn from the sample CSV; give -o too", o.plot));
+  check_distinct_paths({{"CASE", o.file}}, {{"-o", o.csv},
+                                            {"--report", o.report},
+                                            {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
   so.csv_path = o.csv;
   so.certify = o.certify;
   so.replay_prefix = replay_prefix(c, o.sets);
   const VerifyBox box = verify_box(c);
   SweepReport r = run_sweep(c, so);
-  const int evals = o.search_evals >= 0 ? o.search_evals : (so.shard_n > 1 ? 0 : 30);
   if (evals > 0 && r.worst) search_worst_case(c, r.worst->values, evals, r);
   print_report(r, box);
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
-  if (!o.plot.empty() && !o.csv.empty()) write_map(o.plot, o.csv);
+  if (!o.plot.empty()) write_map(o.plot, o.csv);
   // 4: the certificate was asked for and does not apply (the sweep itself passed).
   if (r.samples > 0 && r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
       !r.certificate->applies)
@@ -231,11 +229,12 @@ struct MergeOptions {
 
 struct CheckOptions {
   std::vector<std::string> files;
-  int jobs = 0;
+  FlagText jobs;
   std::vector<std::string> sets;
 };
 
 int run_check(const CheckOptions& o) {
+  const int jobs = jobs_flag(o.jobs);
   bool all = true;
   fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n", "case", "expectation", "limit", "measured",
              "result");
@@ -307,7 +306,7 @@ int run_check(const CheckOptions& o) {
       so.samples = samples;
       so.method = method;
       so.seed = static_cast<uint64_t>(seed);
-      so.jobs = o.jobs;
+      so.jobs = jobs;
       so.progress = false;
       return run_sweep(c, so);
     };
@@ -338,20 +337,25 @@ void setup_verify(CLI::App& app, Runner& run) {
       "Sweep the environment box: the spec, condition (22) under (18), (22'), Filippov "
       "existence, Sarpturk; --certify proves the sampled loop over the box");
   v->add_option("CASE", o->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
-  v->add_option("--samples", o->samples, "Number of samples (default: verify.samples)");
+  add_flag_text(*v, "--samples", o->samples,
+                "Number of samples, 1 to 1e7 (the range of verify.samples; default: "
+                "verify.samples)");
   v->add_option("--method", o->method,
                 "grid | lhs | sobol | corners | random (default: verify.method)");
-  v->add_option("--seed", o->seed, "Seed of lhs and random (default: verify.seed)");
-  v->add_option("--jobs", o->jobs, "Threads (default: all cores)");
-  v->add_option("--shard", o->shard, "K/N: compute only the samples with index % N == K - 1");
-  v->add_option("-o,--samples-csv", o->csv, "Per-sample CSV (streamed)");
+  add_flag_text(*v, "--seed", o->seed,
+                "Seed of lhs, random and sobol, >= 0 (default: verify.seed)");
+  add_flag_text(*v, "--jobs", o->jobs, "Threads, 0 to 1024 (default 0: all cores)");
+  add_flag_text(*v, "--shard", o->shard,
+                "K/N, 1 <= K <= N: compute only the samples with index % N == K - 1");
+  v->add_option("-o,--samples-csv", o->csv,
+                "Per-sample CSV (streamed; written when the sweep is complete)");
   v->add_option("--report", o->report, "Report JSON");
   v->add_option("--plot", o->plot, "PREFIX-map.svg: pass/fail over K_e x D_e (needs -o)");
   v->add_flag("--certify", o->certify,
               "Certify the sampled loop over the box (exit 4 if the case breaks its assumptions)");
-  v->add_option(
-      "--search-evals", o->search_evals,
-      "Simulations of the NLopt worst-case search after the sweep (default 30; 0 with --shard)");
+  add_flag_text(*v, "--search-evals", o->search_evals,
+                "Simulations of the NLopt worst-case search after the sweep, 0 to 100000 "
+                "(default 30; 0 with --shard)");
   add_set_option(*v, o->sets);
   v->callback([&run, o] { run = [o] { return run_verify(*o); }; });
 
@@ -376,7 +380,7 @@ void setup_verify(CLI::App& app, Runner& run) {
   CLI::App* ck =
       app.add_subcommand("check", "Check each case's [expect] section; exit 1 if any fails");
   ck->add_option("CASES", k->files, "Case files")->required();
-  ck->add_option("--jobs", k->jobs, "Threads for sweeps (default: all cores)");
+  add_flag_text(*ck, "--jobs", k->jobs, "Threads for sweeps, 0 to 1024 (default 0: all cores)");
   add_set_option(*ck, k->sets);
   ck->callback([&run, k] { run = [k] { return run_check(*k); }; });
 }

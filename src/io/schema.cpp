@@ -299,10 +299,10 @@ std::string Writer::str() const {
 // KeyLister
 
 void KeyLister::number(const char* key, double& x, const Num& s) {
-  out_.push_back({path(key), "number", s.unit, toml_number(x), range_text(s), s.help});
+  out_.push_back({path(key), "number", s.unit, toml_number(x), range_text(s), s.help, s});
 }
 void KeyLister::integer(const char* key, long& x, const Num& s) {
-  out_.push_back({path(key), "integer", s.unit, fmt::format("{}", x), range_text(s), s.help});
+  out_.push_back({path(key), "integer", s.unit, fmt::format("{}", x), range_text(s), s.help, s});
 }
 void KeyLister::boolean(const char* key, bool& x, const char* help) {
   out_.push_back({path(key), "bool", "", x ? "true" : "false", "true, false", help});

@@ -241,7 +241,8 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
 
 }  // namespace
 
-SampleResult failed_sample(long index, const std::vector<double>& values, const std::string& error) {
+SampleResult failed_sample(long index, const std::vector<double>& values,
+                           const std::string& error) {
   SampleResult r;
   r.index = index;
   r.values = values;
@@ -687,9 +688,16 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
         c.where("controller.law"), c.controller.law));
   (void)spec_duration_s(c);  // a spec that cannot be decided is bad input, before any sample
   const long N = method_size(o.method, o.samples, box.dims());
-  std::vector<long> mine;
-  for (long i = 0; i < N; ++i)
-    if (i % o.shard_n == o.shard_k - 1) mine.push_back(i);
+  if (o.shard_n < 1 || o.shard_k < 1 || o.shard_k > o.shard_n)
+    throw InputError(fmt::format("--shard {}/{}: K must be in 1..N", o.shard_k, o.shard_n));
+  if (o.shard_n > N)
+    throw InputError(fmt::format(
+        "--shard {}/{}: N = {} is more than the {} samples of this sweep (method {}); a shard "
+        "would be empty",
+        o.shard_k, o.shard_n, o.shard_n, N, o.method));
+  // This shard's samples are first, first + n, ...: no list of indices is kept.
+  const long first = o.shard_k - 1, stride = o.shard_n;
+  const long count = (N - first + stride - 1) / stride;
   SweepReport rep;
   rep.method = o.method;
   rep.seed = o.seed;
@@ -724,8 +732,8 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   auto worker = [&] {
     for (;;) {
       const size_t k = next++;
-      if (k >= mine.size()) return;
-      const long i = mine[k];
+      if (k >= static_cast<size_t>(count)) return;
+      const long i = first + static_cast<long>(k) * stride;
       std::vector<double> values;
       SampleResult r;
       try {
@@ -748,7 +756,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
       }
       const long d = ++done;
       if (o.progress) {
-        const long total = static_cast<long>(mine.size());
+        const long total = count;
         if (tty)
           fmt::print(stderr, "\r  verify: {:>6}/{} samples [{:<30}]", d, total,
                      std::string(static_cast<size_t>(30 * d / std::max(1L, total)), '#'));

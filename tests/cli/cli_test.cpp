@@ -279,6 +279,48 @@ TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
     std::filesystem::remove(base + suffix);
 }
 
+TEST(Cli, EveryNumericFlagObeysTheRangeOfItsKey) {
+  // Each was accepted, or silently replaced by a default, before; --samples 1e12 grew to
+  // 16.7 GB before std::bad_alloc. Exit 2, naming the flag, the value and the allowed range.
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string v = "verify " + fig4 + " ";
+  const std::string opt = "optimize " + fig4 + " ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {v + "--samples -1", "--samples -1: out of range (allowed: whole numbers in [1, 10000000]"},
+      {v + "--samples 1000000000000", "--samples 1000000000000: out of range"},
+      {v + "--samples 12x", "--samples 12x: not a whole number"},
+      {v + "--jobs -1", "--jobs -1: out of range (allowed: whole numbers in [0, 1024] threads)"},
+      {v + "--seed -5",
+       "--seed -5: out of range (allowed: whole numbers in [0, inf), the range "
+       "of verify.seed)"},
+      {v + "--search-evals -1", "--search-evals -1: out of range"},
+      {v + "--shard 1/2/3", "--shard 1/2/3: expected K/N"},
+      {v + "--shard 1/0", "--shard 1/0: expected K/N"},
+      {v + "--shard 0/2", "--shard 0/2: expected K/N"},
+      {v + "--shard 3/2", "--shard 3/2: expected K/N"},
+      {v + "--shard a/b", "--shard a/b: expected K/N"},
+      {v + "--shard 1/2x", "--shard 1/2x: expected K/N"},
+      {v + "--shard 5/5 --samples 4", "N = 5 is more than the 4 samples"},
+      {v + "--plot p", "--plot p: the map is drawn from the sample CSV; give -o too"},
+      {"check " + fig4 + " --jobs -1", "--jobs -1: out of range"},
+      {opt + "--max-evals -1",
+       "--max-evals -1: out of range (allowed: whole numbers in [1, "
+       "1000000], the range of optimize.max_evals)"},
+      {opt + "--max-time -1",
+       "--max-time -1: out of range (allowed: [0.0, inf) s, the range of "
+       "optimize.max_time_s)"},
+      {opt + "--max-time nan", "--max-time nan: not allowed"},
+      {opt + "--seed -5", "--seed -5: out of range"},
+      {opt + "--jobs -1", "--jobs -1: out of range"},
+      {opt + "-o " + fig4, "refusing to overwrite an input"},
+  };
+  for (const auto& [args, needle] : cases) {
+    const Result r = run(args);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(needle), std::string::npos) << args << "\n" << r.out;
+  }
+}
+
 TEST(Cli, TheShippedTunedCasePassesItsChecks) {
   const Result r = run(std::string("check ") + VSFC_SOURCE_DIR + "/cases/tuned-sign.toml");
   EXPECT_EQ(r.status, 0) << r.out;

@@ -6,9 +6,11 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "vsfc/dynamics/dynamics.hpp"
+#include "vsfc/io/flags.hpp"
 #include "vsfc/model/builtin.hpp"
 
 namespace vsfc {
@@ -164,6 +166,39 @@ TEST(CaseDocs, EveryKeyIsDocumented) {
   for (const auto& k : case_keys())
     EXPECT_NE(doc.find("`" + k.key + "`"), std::string::npos)
         << k.key << " is not in docs/cases.md";
+}
+
+TEST(Flags, ANumericFlagObeysTheRangeOfTheKeyItOverrides) {
+  const schema::Num samples = case_key_range("verify.samples");
+  EXPECT_EQ(samples.min, 1);
+  EXPECT_EQ(samples.max, 1e7);
+  EXPECT_EQ(flag_integer("--samples", "64", "verify.samples"), 64);
+  auto message = [](const std::function<void()>& f) -> std::string {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  EXPECT_EQ(message([] { flag_integer("--samples", "-1", "verify.samples"); }),
+            "--samples -1: out of range (allowed: whole numbers in [1, 10000000], the range of "
+            "verify.samples)");
+  for (const char* bad : {"", "1.5", "12x", " 3", "0x10", "99999999999999999999"})
+    EXPECT_NE(message([&] { flag_integer("--samples", bad, "verify.samples"); }), "(accepted)")
+        << "'" << bad << "'";
+  EXPECT_EQ(flag_number("--max-time", "2.5", "optimize.max_time_s"), 2.5);
+  for (const char* bad : {"-1", "nan", "inf", "1s"})
+    EXPECT_NE(message([&] { flag_number("--max-time", bad, "optimize.max_time_s"); }), "(accepted)")
+        << bad;
+  EXPECT_THROW(case_key_range("verify.method"), std::logic_error) << "not a number key";
+  long k = 0, n = 0;
+  parse_shard("2/8", 100, k, n);
+  EXPECT_EQ(k, 2);
+  EXPECT_EQ(n, 8);
+  for (const char* bad :
+       {"1/2/3", "1/0", "0/2", "3/2", "a/b", "1/2x", "2", "/2", "1/", "-1/2", "1/101"})
+    EXPECT_NE(message([&] { parse_shard(bad, 100, k, n); }), "(accepted)") << bad;
 }
 
 }  // namespace

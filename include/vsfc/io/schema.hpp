@@ -158,6 +158,7 @@ struct KeyInfo {
   std::string default_value;
   std::string range;
   std::string help;
+  Num num{};  ///< number and integer keys: the allowed range (flags that override them obey it)
 };
 
 /// struct -> key reference rows (defaults from a default-constructed struct).
