@@ -368,6 +368,9 @@ void setup_verify(CLI::App& app, Runner& run) {
   mg->add_option("--report", m->report, "Merged report JSON");
   mg->callback([&run, m] {
     run = [m] {
+      std::vector<NamedPath> in;
+      for (const auto& s : m->shards) in.push_back({"SHARDS", s});
+      check_distinct_paths(in, {{"-o", m->csv}, {"--report", m->report}});
       const SweepReport r = merge_shards(m->shards, m->csv);
       if (!m->report.empty()) write_file_atomic(m->report, report_json(r));
       fmt::print("merged {} shard files: {} samples, {} passed, {} failed\n", m->shards.size(),

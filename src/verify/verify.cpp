@@ -6,17 +6,21 @@
 #include <unistd.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <sstream>
+#include <string_view>
 #include <thread>
 
+#include "vsfc/io/case.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/sim/continuous.hpp"
 
@@ -383,7 +387,7 @@ std::string csv_header(const VerifyBox& box) {
   for (const char* n : kConditionNames) h += fmt::format(",{0}_holds,{0}_min_margin,{0}_at_s", n);
   h += ",paper_22_margin_paper_units_m_s2,Ks18,settling_time_s,overshoot_pct,steady_ripple_pp_N,"
        "steady_state_error_N,reaching_time_s,share_existence,share_Vdot_nonpos,band_measured_N,"
-       "band_predicted_N,scale_N_s,scale_N";
+       "band_predicted_N,scale_N_s,scale_N,final_error_N,band_N";
   for (int i = 0; i < kSpecItems; ++i)
     h += fmt::format(",spec_{0}_pass,spec_{0}_{1},spec_{0}_limit", kSpecNames[i], kSpecUnits[i]);
   h += ",normalised_margin,contradictions,error\n";
@@ -403,6 +407,9 @@ std::string csv_row(const SampleResult& r) {
                    m.reaching_time_s ? num(*m.reaching_time_s) : "", num(r.share_existence),
                    num(r.share_Vdot_nonpos), num(r.band_measured_N), num(r.band_predicted_N),
                    num(r.scale_N_s), num(r.scale_N));
+  // The normalised margin of a sample that never settles needs these two: without them a merge
+  // or a resume would rank the worst sample differently from the run.
+  s += fmt::format(",{},{}", num(m.final_error_N), num(m.band_N));
   for (const auto& it : r.spec)
     s += fmt::format(",{},{},{}", it.pass ? 1 : 0, num(it.value), num(it.limit));
   s += fmt::format(",{},\"{}\",\"{}\"\n", num(normalised_margin(r)), r.contradictions, r.error);
@@ -425,44 +432,71 @@ std::vector<std::string> split_csv(const std::string& line) {
   return out;
 }
 
+/// Strict field readers: a row is whole or it is refused (a merge or a resume must never count a
+/// truncated or garbled row).
+double field_number(const std::string& s, const char* col) {
+  char* end = nullptr;
+  const double v = std::strtod(s.c_str(), &end);
+  if (s.empty() || end != s.c_str() + s.size())
+    throw std::invalid_argument(fmt::format("column {} = '{}' is not a number", col, s));
+  return v;
+}
+long field_integer(const std::string& s, const char* col) {
+  char* end = nullptr;
+  const long long v = std::strtoll(s.c_str(), &end, 10);
+  if (s.empty() || end != s.c_str() + s.size())
+    throw std::invalid_argument(fmt::format("column {} = '{}' is not a whole number", col, s));
+  return static_cast<long>(v);
+}
+bool field_bool(const std::string& s, const char* col) {
+  if (s != "0" && s != "1")
+    throw std::invalid_argument(fmt::format("column {} = '{}' is not 0 or 1", col, s));
+  return s == "1";
+}
+
+/// A row with exactly the header's fields (the caller checks the count), every field readable.
 SampleResult parse_row(const std::vector<std::string>& f, int dims) {
   SampleResult r;
   size_t k = 0;
-  auto d = [&](const std::string& s) {
-    return s.empty() ? std::nan("") : std::strtod(s.c_str(), nullptr);
+  auto d = [&](const char* col) { return field_number(f.at(k++), col); };
+  auto opt = [&](const char* col) -> std::optional<double> {
+    const std::string& s = f.at(k++);
+    if (s.empty()) return std::nullopt;
+    return field_number(s, col);
   };
-  r.index = std::stol(f[k++]);
-  for (int j = 0; j < dims; ++j) r.values.push_back(d(f[k++]));
-  r.noise_seed = std::stol(f[k++]);
-  r.pass = f[k++] == "1";
+  auto b = [&](const char* col) { return field_bool(f.at(k++), col); };
+  r.index = field_integer(f.at(k++), "index");
+  for (int j = 0; j < dims; ++j) r.values.push_back(d("(box value)"));
+  r.noise_seed = field_integer(f.at(k++), "noise_seed");
+  r.pass = b("pass");
   for (auto& c : r.conditions) {
-    c.holds = f[k++] == "1";
-    c.min_margin = d(f[k++]);
-    c.at_s = d(f[k++]);
+    c.holds = b("(condition)_holds");
+    c.min_margin = d("(condition)_min_margin");
+    c.at_s = d("(condition)_at_s");
   }
-  r.paper_margin_paper_units = d(f[k++]);
-  r.Ks18 = d(f[k++]);
-  const std::string st = f[k++];
-  if (!st.empty()) r.metrics.settling_time_s = d(st);
-  r.metrics.overshoot_pct = d(f[k++]);
-  r.metrics.steady_ripple_pp_N = d(f[k++]);
-  r.metrics.steady_state_error_N = d(f[k++]);
-  const std::string rt = f[k++];
-  if (!rt.empty()) r.metrics.reaching_time_s = d(rt);
-  r.share_existence = d(f[k++]);
-  r.share_Vdot_nonpos = d(f[k++]);
-  r.band_measured_N = d(f[k++]);
-  r.band_predicted_N = d(f[k++]);
-  r.scale_N_s = d(f[k++]);
-  r.scale_N = d(f[k++]);
+  r.paper_margin_paper_units = d("paper_22_margin_paper_units_m_s2");
+  r.Ks18 = d("Ks18");
+  r.metrics.settling_time_s = opt("settling_time_s");
+  r.metrics.overshoot_pct = d("overshoot_pct");
+  r.metrics.steady_ripple_pp_N = d("steady_ripple_pp_N");
+  r.metrics.steady_state_error_N = d("steady_state_error_N");
+  r.metrics.reaching_time_s = opt("reaching_time_s");
+  r.share_existence = d("share_existence");
+  r.share_Vdot_nonpos = d("share_Vdot_nonpos");
+  r.band_measured_N = d("band_measured_N");
+  r.band_predicted_N = d("band_predicted_N");
+  r.scale_N_s = d("scale_N_s");
+  r.scale_N = d("scale_N");
+  r.metrics.final_error_N = d("final_error_N");
+  r.metrics.band_N = d("band_N");
   for (auto& it : r.spec) {
-    it.pass = f[k++] == "1";
-    it.value = d(f[k++]);
-    it.limit = d(f[k++]);
+    it.pass = b("spec_(item)_pass");
+    it.value = d("spec_(item)_value");
+    it.limit = d("spec_(item)_limit");
   }
-  ++k;  // normalised_margin: recomputed from the fields above
-  r.contradictions = f[k++];
-  r.error = f[k++];
+  (void)d("normalised_margin");  // recomputed from the fields above
+  r.contradictions = f.at(k++);
+  r.error = f.at(k++);
   if (k != f.size()) throw std::invalid_argument("extra fields");
   return r;
 }
@@ -660,22 +694,192 @@ double normalised_margin(const SampleResult& r) {
 
 namespace {
 
-std::FILE* open_csv(const std::string& tmp, const std::string& path) {
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw RuntimeFailure(fmt::format("{}: cannot write", path));
-  return f;
+/// FNV-1a, 64 bits: tells a shard or a resume file of another configuration from this one (it
+/// catches mistakes, it is no defence against a forged file).
+std::string fnv1a_hex(const std::string& text) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  for (const unsigned char ch : text) h = (h ^ ch) * 0x100000001b3ULL;
+  return fmt::format("{:016x}", h);
 }
 
-std::string csv_preamble(const SweepReport& rep, long N, const VerifyBox& box) {
-  const std::string cert =
-      rep.certificate ? (rep.certificate->certified ? "true" : "false") : "null";
-  return fmt::format("# vsfc verify: method={} seed={} samples={} certified={}\n", rep.method,
-                     rep.seed, N, cert) +
-         fmt::format("# certificate: {}\n", certificate_json(rep.certificate).dump()) +
-         fmt::format("# replay: {}\n", nlohmann::json(rep.replay_prefix).dump()) + csv_header(box);
+constexpr std::string_view kMetaPrefix = "# vsfc verify: ";
+constexpr std::string_view kShardPrefix = "# shard: ";
+constexpr std::string_view kCertPrefix = "# certificate: ";
+constexpr std::string_view kReplayPrefix = "# replay: ";
+constexpr std::string_view kInterruptedPrefix = "# interrupted: ";
+
+bool starts_with(const std::string& s, std::string_view p) {
+  return s.compare(0, p.size(), p) == 0;
+}
+
+std::string certified_text(const std::optional<Certificate>& c) {
+  return c ? (c->certified ? "true" : "false") : "null";
+}
+
+std::string meta_line(const SweepReport& rep, long N) {
+  return fmt::format("{}method={} seed={} samples={} certified={} config={}\n", kMetaPrefix,
+                     rep.method, rep.seed, N, certified_text(rep.certificate), rep.config);
+}
+
+/// The preamble of a sweep's CSV: a shard's names its K/N on a line of its own, which a merge
+/// drops, so that the merged file is the unsharded run's byte for byte.
+std::string csv_preamble(const SweepReport& rep, long N, const VerifyBox& box, long k, long n) {
+  std::string s = meta_line(rep, N);
+  if (n > 1) s += fmt::format("{}{}/{}\n", kShardPrefix, k, n);
+  s += fmt::format("{}{}\n", kCertPrefix, certificate_json(rep.certificate).dump());
+  s += fmt::format("{}{}\n", kReplayPrefix, nlohmann::json(rep.replay_prefix).dump());
+  return s + csv_header(box);
+}
+
+/// Quotes and line ends inside the two text fields would break the row apart.
+void clean_texts(SampleResult& r) {
+  for (std::string* t : {&r.contradictions, &r.error})
+    for (char& ch : *t) {
+      if (ch == '"') ch = '\'';
+      if (ch == '\n' || ch == '\r') ch = ' ';
+    }
+}
+
+/// One verify CSV (a shard, a partial file, a whole run), read line by line and checked: the
+/// preamble, then whole rows of this shard's indices in increasing order, then (a partial file
+/// only) the trailer line that says it was interrupted.
+class SweepCsv {
+ public:
+  SweepCsv(const std::string& path, std::string what) : path(path), what(std::move(what)) {
+    in_.open(path, std::ios::binary);
+    if (!in_) throw InputError(fmt::format("{} {}: cannot open", this->what, path));
+    std::string l;
+    if (!getline(l) || !starts_with(l, kMetaPrefix))
+      fail("not a vsfc verify CSV (its first line is not '# vsfc verify: ...')");
+    std::map<std::string, std::string> kv;
+    std::stringstream ss(l.substr(kMetaPrefix.size()));
+    for (std::string tok; ss >> tok;)
+      if (const size_t eq = tok.find('='); eq != std::string::npos)
+        kv[tok.substr(0, eq)] = tok.substr(eq + 1);
+    for (const char* key : {"method", "seed", "samples", "certified", "config"})
+      if (!kv.count(key))
+        fail(
+            fmt::format("its first line has no {}= (written by an older vsfc? run it again)", key));
+    method = kv["method"], certified = kv["certified"], config = kv["config"];
+    try {
+      seed = std::stoull(kv["seed"]);
+      samples = std::stol(kv["samples"]);
+    } catch (const std::exception&) {
+      fail("its first line has an unreadable seed= or samples=");
+    }
+    if (!getline(l)) fail("ends after its first line");
+    if (starts_with(l, kShardPrefix)) {
+      const std::string kn = l.substr(kShardPrefix.size());
+      const size_t slash = kn.find('/');
+      try {
+        shard_k = std::stol(kn.substr(0, slash));
+        shard_n = std::stol(kn.substr(slash + 1));
+      } catch (const std::exception&) {
+        fail(fmt::format("unreadable shard line '{}'", l));
+      }
+      if (slash == std::string::npos || shard_n < 1 || shard_k < 1 || shard_k > shard_n)
+        fail(fmt::format("unreadable shard line '{}'", l));
+      if (!getline(l)) fail("ends in its preamble");
+    }
+    if (!starts_with(l, kCertPrefix)) fail("missing the '# certificate:' line");
+    cert_line = l;
+    if (!getline(l) || !starts_with(l, kReplayPrefix)) fail("missing the '# replay:' line");
+    replay_line = l;
+    if (!getline(header)) fail("has no column header");
+    const std::vector<std::string> cols = split_csv(header);
+    const auto ns = std::find(cols.begin(), cols.end(), "noise_seed");
+    if (cols.empty() || cols.front() != "index" || ns == cols.end())
+      fail("the column header is not a vsfc verify header");
+    columns = cols.size();
+    dims = static_cast<int>(ns - cols.begin()) - 1;
+  }
+
+  /// The next row (false after the last one). Throws InputError naming the file and line for a
+  /// line that is not a whole row of this shard.
+  bool next(std::string& line, SampleResult& r) {
+    if (!interrupted.empty() || !getline(line)) return false;
+    if (starts_with(line, kInterruptedPrefix)) {
+      interrupted = line.substr(kInterruptedPrefix.size());
+      std::string more;
+      if (getline(more)) fail("has lines after its '# interrupted:' line");
+      return false;
+    }
+    const std::vector<std::string> f = split_csv(line);
+    if (f.size() != columns)
+      fail(fmt::format("a row with {} fields, the header has {} (a truncated or garbled row)",
+                       f.size(), columns));
+    try {
+      r = parse_row(f, dims);
+    } catch (const std::exception& e) {
+      fail(fmt::format("an unreadable row: {}", e.what()));
+    }
+    if (r.index < 0 || r.index >= samples || r.index % shard_n != shard_k - 1 ||
+        r.index <= last_index_)
+      fail(
+          fmt::format("row of sample {}, which is not the next sample of shard {}/{} of {} "
+                      "(a duplicated, reordered or foreign row)",
+                      r.index, shard_k, shard_n, samples));
+    last_index_ = r.index;
+    return true;
+  }
+
+  [[noreturn]] void fail(const std::string& why) const {
+    throw InputError(fmt::format("{} {}:{}: {}", what, path, line_, why));
+  }
+
+  std::string path, what;
+  std::string method, certified, config, cert_line, replay_line, header;
+  uint64_t seed = 0;
+  long samples = 0, shard_k = 1, shard_n = 1;
+  size_t columns = 0;
+  int dims = 0;
+  std::string interrupted;  ///< the trailer of a partial file, once read
+
+ private:
+  /// false at the end of the file; a last line without its line end is a truncated file.
+  bool getline(std::string& l) {
+    if (!std::getline(in_, l)) return false;
+    ++line_;
+    if (in_.eof())
+      fail("the last line has no line end (a truncated file: a killed run or an incomplete copy)");
+    return true;
+  }
+  std::ifstream in_;
+  long line_ = 0;
+  long last_index_ = -1;
+};
+
+/// What two sweep CSVs disagree on, in words ("" when they are of the same sweep).
+std::string difference(const SweepCsv& a, const SweepCsv& b) {
+  if (a.method != b.method) return fmt::format("method {} against {}", a.method, b.method);
+  if (a.seed != b.seed) return fmt::format("seed {} against {}", a.seed, b.seed);
+  if (a.samples != b.samples) return fmt::format("samples {} against {}", a.samples, b.samples);
+  if (a.certified != b.certified || a.cert_line != b.cert_line)
+    return fmt::format("certificate (certified={} against {})", a.certified, b.certified);
+  if (a.config != b.config)
+    return fmt::format(
+        "configuration hash {} against {} (another case, other gains or other --set overrides)",
+        a.config, b.config);
+  if (a.header != b.header) return "column header";
+  if (a.replay_line != b.replay_line)
+    return fmt::format("replay command {} against {}", a.replay_line.substr(kReplayPrefix.size()),
+                       b.replay_line.substr(kReplayPrefix.size()));
+  return "";
 }
 
 }  // namespace
+
+std::string sweep_config_hash(const Case& c, const std::string& method, uint64_t seed, long samples,
+                              bool certify) {
+  // The fully resolved case (every default filled in, every --set applied), whatever file it
+  // came from; the sweep's own flags replace the [verify] keys they override.
+  Case k = c;
+  k.file.clear();
+  k.verify.method = method;
+  k.verify.seed = static_cast<long>(seed);
+  k.verify.samples = samples;
+  return fnv1a_hex(fmt::format("vsfc sweep v1\ncertify={}\n{}", certify, dump_case(k)));
+}
 
 SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   const VerifyBox box = verify_box(c);
@@ -703,6 +907,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   rep.seed = o.seed;
   rep.box_names = box.names;
   rep.replay_prefix = o.replay_prefix;
+  rep.config = sweep_config_hash(c, o.method, o.seed, o.samples, o.certify);
   rep.stiffness_seen =
       c.tool.sensor == "compliant"
           ? fmt::format(
@@ -715,25 +920,39 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   if (o.certify) rep.certificate = cert;
   const double Ks18 = matched_surface_gain(c);
   const int jobs = o.jobs > 0 ? o.jobs : std::max(1u, std::thread::hardware_concurrency());
-  // Stream rows in index order to a temporary file; memory holds only completed, unwritten rows.
-  std::FILE* f = nullptr;
-  const std::string tmp =
-      o.csv_path.empty() ? "" : fmt::format("{}.tmp.{}", o.csv_path, ::getpid());
-  if (!tmp.empty()) {
-    f = open_csv(tmp, o.csv_path);
-    fmt::print(f, "{}", csv_preamble(rep, N, box));
-  }
+  const std::string preamble = csv_preamble(rep, N, box, o.shard_k, o.shard_n);
+
+  // Rows stream in index order to -o through its temporary; memory holds only completed,
+  // unwritten rows.
+  std::optional<OutputFile> out;
+  if (!o.csv_path.empty()) out.emplace(o.csv_path, "-o");
+  auto emit = [&](const std::string& text) {
+    if (out) out->write(text);
+  };
+  emit(preamble);
   std::mutex mu;
-  std::map<size_t, SampleResult> pending;
-  size_t next_write = 0;
-  std::atomic<size_t> next{0};
+  std::map<long, SampleResult> pending;  // by sample index
+  long next_write = 0;                   // position in this shard's samples
+  std::atomic<long> next{0};
   std::atomic<long> done{0};
+  // Writes every row whose turn has come.
+  auto drain = [&] {
+    while (next_write < count) {
+      auto it = pending.find(first + next_write * stride);
+      if (it == pending.end()) return;
+      emit(csv_row(it->second));
+      accumulate(rep, it->second);
+      pending.erase(it);
+      ++next_write;
+    }
+  };
   const bool tty = ::isatty(2);
+  std::exception_ptr write_error;
   auto worker = [&] {
     for (;;) {
-      const size_t k = next++;
-      if (k >= static_cast<size_t>(count)) return;
-      const long i = first + static_cast<long>(k) * stride;
+      const long k = next++;
+      if (k >= count) return;
+      const long i = first + k * stride;
       std::vector<double> values;
       SampleResult r;
       try {
@@ -745,101 +964,107 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
         // reason; no exception may escape a worker thread.
         r = failed_sample(i, values, e.what());
       }
+      clean_texts(r);
       std::lock_guard<std::mutex> lock(mu);
-      pending.emplace(k, std::move(r));
-      while (!pending.empty() && pending.begin()->first == next_write) {
-        const SampleResult& w = pending.begin()->second;
-        if (f) fmt::print(f, "{}", csv_row(w));
-        accumulate(rep, w);
-        pending.erase(pending.begin());
-        ++next_write;
+      pending.emplace(i, std::move(r));
+      try {
+        drain();
+      } catch (...) {  // a full disk: stop the others, rethrow after the join
+        if (!write_error) write_error = std::current_exception();
+        next = count;
+        return;
       }
       const long d = ++done;
       if (o.progress) {
-        const long total = count;
         if (tty)
-          fmt::print(stderr, "\r  verify: {:>6}/{} samples [{:<30}]", d, total,
-                     std::string(static_cast<size_t>(30 * d / std::max(1L, total)), '#'));
-        else if (d == total || d % std::max(1L, total / 10) == 0)
-          fmt::print(stderr, "  verify: {}/{} samples\n", d, total);
+          fmt::print(stderr, "\r  verify: {:>6}/{} samples [{:<30}]", d, count,
+                     std::string(static_cast<size_t>(30 * d / std::max(1L, count)), '#'));
+        else if (d == count || d % std::max(1L, count / 10) == 0)
+          fmt::print(stderr, "  verify: {}/{} samples\n", d, count);
       }
     }
   };
   std::vector<std::thread> pool;
   for (int j = 0; j < jobs; ++j) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
-  if (rep.worst) rep.worst_command = rep.replay(rep.worst->values);
+  if (write_error) std::rethrow_exception(write_error);
   if (o.progress && tty) fmt::print(stderr, "\n");
-  if (f) {
-    const bool ok = std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
-    std::fclose(f);
-    if (!ok || std::rename(tmp.c_str(), o.csv_path.c_str()) != 0) {
-      std::remove(tmp.c_str());
-      throw RuntimeFailure(fmt::format("{}: write failed", o.csv_path));
-    }
-  }
+  if (rep.worst) rep.worst_command = rep.replay(rep.worst->values);
+  if (out) out->commit();
   return rep;
 }
 
 SweepReport merge_shards(const std::vector<std::string>& csvs, const std::string& out_csv) {
-  std::map<long, std::string> rows;
-  std::string header, meta_method, cert = "null", cert_line, replay_line;
-  long total = -1;
-  uint64_t seed = 0;
-  for (const auto& path : csvs) {
-    std::ifstream in(path);
-    if (!in) throw InputError(fmt::format("{}: cannot open shard CSV", path));
-    std::string line;
-    std::getline(in, line);
-    char method[32] = {0}, certified[8] = {0};
-    unsigned long long sd = 0;
-    long n = 0;
-    if (std::sscanf(line.c_str(), "# vsfc verify: method=%31s seed=%llu samples=%ld certified=%7s",
-                    method, &sd, &n, certified) != 4)
+  if (csvs.empty()) throw InputError("merge: no shard CSVs given");
+  std::vector<std::unique_ptr<SweepCsv>> files;
+  for (const auto& p : csvs) files.push_back(std::make_unique<SweepCsv>(p, "shard"));
+  const SweepCsv& a = *files.front();
+  const long n = a.shard_n;
+  std::vector<SweepCsv*> by_k(static_cast<size_t>(n) + 1, nullptr);
+  for (const auto& f : files) {
+    if (const std::string d = difference(a, *f); !d.empty())
       throw InputError(
-          fmt::format("{}:1: not a vsfc verify CSV (missing the '# vsfc verify:' line)", path));
-    if (total >= 0 && (n != total || meta_method != method || seed != sd))
+          fmt::format("shard {}: not a shard of the same sweep as {}: {}", f->path, a.path, d));
+    if (f->shard_n != n)
       throw InputError(
-          fmt::format("{}: shard of a different sweep (method, seed or samples differ)", path));
-    total = n, meta_method = method, seed = sd, cert = certified;
-    std::getline(in, line);
-    if (line.rfind("# certificate: ", 0) != 0)
-      throw InputError(
-          fmt::format("{}:2: not a vsfc verify CSV (missing the '# certificate:' line)", path));
-    cert_line = line;
-    std::getline(in, line);
-    if (line.rfind("# replay: ", 0) != 0)
-      throw InputError(
-          fmt::format("{}:3: not a vsfc verify CSV (missing the '# replay:' line)", path));
-    replay_line = line;
-    std::getline(in, header);
-    while (std::getline(in, line))
-      if (!line.empty()) rows[std::stol(line.substr(0, line.find(',')))] = line;
+          fmt::format("shard {}: is shard {}/{}, but {} is shard {}/{} (mixed shard "
+                      "counts)",
+                      f->path, f->shard_k, f->shard_n, a.path, a.shard_k, a.shard_n));
+    SweepCsv*& slot = by_k[static_cast<size_t>(f->shard_k)];
+    if (slot)
+      throw InputError(fmt::format("shard {}: is shard {}/{}, and so is {}", f->path, f->shard_k, n,
+                                   slot->path));
+    slot = f.get();
   }
-  const std::vector<std::string> cols = split_csv(header);
-  const auto ns = std::find(cols.begin(), cols.end(), "noise_seed");
-  if (ns == cols.end()) throw InputError(fmt::format("{}:4: no noise_seed column", csvs.front()));
-  const int dims = static_cast<int>(ns - cols.begin()) - 1;
+  std::vector<std::string> missing;
+  for (long k = 1; k <= n; ++k)
+    if (!by_k[static_cast<size_t>(k)]) missing.push_back(fmt::format("{}/{}", k, n));
+  if (!missing.empty())
+    throw InputError(fmt::format(
+        "merge: the shard set is incomplete: missing shard {} of the sweep of {} samples (every "
+        "K of 1..{} must be given exactly once)",
+        fmt::join(missing, ", "), a.samples, n));
   SweepReport rep;
-  rep.method = meta_method;
-  rep.seed = seed;
-  rep.certificate = certificate_from(nlohmann::json::parse(cert_line.substr(15)));
-  rep.box_names.assign(cols.begin() + 1, cols.begin() + 1 + dims);
-  rep.replay_prefix = nlohmann::json::parse(replay_line.substr(10)).get<std::string>();
-  std::string out =
-      fmt::format("# vsfc verify: method={} seed={} samples={} certified={}\n{}\n{}\n{}\n",
-                  meta_method, seed, total, cert, cert_line, replay_line, header);
-  for (const auto& [i, line] : rows) {
-    out += line + "\n";
-    try {
-      accumulate(rep, parse_row(split_csv(line), dims));
-    } catch (const std::exception&) {
-      throw InputError(
-          fmt::format("shard row of sample {} is malformed: {}", i, line.substr(0, 80)));
-    }
+  rep.method = a.method;
+  rep.seed = a.seed;
+  rep.config = a.config;
+  rep.certificate = certificate_from(nlohmann::json::parse(a.cert_line.substr(kCertPrefix.size())));
+  const std::vector<std::string> cols = split_csv(a.header);
+  rep.box_names.assign(cols.begin() + 1, cols.begin() + 1 + a.dims);
+  rep.replay_prefix =
+      nlohmann::json::parse(a.replay_line.substr(kReplayPrefix.size())).get<std::string>();
+  std::optional<OutputFile> out;
+  if (!out_csv.empty()) out.emplace(out_csv, "-o");
+  if (out)
+    out->write(fmt::format("{}{}\n{}\n{}\n", meta_line(rep, a.samples), a.cert_line, a.replay_line,
+                           a.header));
+  // Sample i is row i / n of shard i % n + 1: the shards are read side by side, in index order.
+  std::string line;
+  SampleResult r;
+  for (long i = 0; i < a.samples; ++i) {
+    SweepCsv& f = *by_k[static_cast<size_t>(i % n + 1)];
+    if (!f.next(line, r))
+      f.fail(fmt::format(
+          "sample {} of shard {}/{} is missing{}", i, f.shard_k, n,
+          f.interrupted.empty()
+              ? ""
+              : fmt::format(": an interrupted run's partial file ({}); finish it with the "
+                            "command it printed (--resume)",
+                            f.interrupted)));
+    if (r.index != i)
+      f.fail(
+          fmt::format("row of sample {} where sample {} was expected (missing rows)", r.index, i));
+    if (out) out->write(line + "\n");
+    accumulate(rep, r);
+  }
+  for (const auto& f : files) {
+    if (f->next(line, r)) f->fail(fmt::format("an extra row (sample {})", r.index));
+    if (!f->interrupted.empty())
+      f->fail(fmt::format("an interrupted run's partial file ({}); finish it with --resume",
+                          f->interrupted));
   }
   if (rep.worst) rep.worst_command = rep.replay(rep.worst->values);
-  if (!out_csv.empty()) write_file_atomic(out_csv, out);
+  if (out) out->commit();
   return rep;
 }
 

@@ -302,6 +302,7 @@ TEST(Cli, EveryNumericFlagObeysTheRangeOfItsKey) {
       {v + "--shard 1/2x", "--shard 1/2x: expected K/N"},
       {v + "--shard 5/5 --samples 4", "N = 5 is more than the 4 samples"},
       {v + "--plot p", "--plot p: the map is drawn from the sample CSV; give -o too"},
+      {v + "-o /tmp --samples 2", "is a directory"},
       {"check " + fig4 + " --jobs -1", "--jobs -1: out of range"},
       {opt + "--max-evals -1",
        "--max-evals -1: out of range (allowed: whole numbers in [1, "
@@ -319,6 +320,26 @@ TEST(Cli, EveryNumericFlagObeysTheRangeOfItsKey) {
     EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
     EXPECT_NE(r.out.find(needle), std::string::npos) << args << "\n" << r.out;
   }
+}
+
+TEST(Cli, MergeRefusesAnIncompleteShardSetAndAnOutputThatIsAShard) {
+  const std::string dir = "/tmp/vsfc_cli_merge_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  for (int k = 1; k <= 3; ++k)
+    ASSERT_EQ(run("verify " + fig4 + " --samples 6 --shard " + std::to_string(k) + "/3 -o " + dir +
+                  "/s" + std::to_string(k) + ".csv")
+                  .status,
+              0);
+  const Result two = run("merge " + dir + "/s1.csv " + dir + "/s2.csv -o " + dir + "/m.csv");
+  EXPECT_EQ(two.status, 2) << two.out;
+  EXPECT_NE(two.out.find("missing shard 3/3"), std::string::npos) << two.out;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/m.csv"));
+  const Result self =
+      run("merge " + dir + "/s1.csv " + dir + "/s2.csv " + dir + "/s3.csv -o " + dir + "/s1.csv");
+  EXPECT_EQ(self.status, 2) << self.out;
+  EXPECT_NE(self.out.find("refusing to overwrite an input"), std::string::npos) << self.out;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, TheShippedTunedCasePassesItsChecks) {

@@ -1,5 +1,5 @@
 // vsfc verify: samplers, known answers on both sides of the (22') boundary, the certificate
-// against dense sampling, shard + merge = whole run, reproducibility, bad input.
+// against dense sampling, shard + merge = whole run, merge refusals, reproducibility, bad input.
 #include "vsfc/verify/verify.hpp"
 
 #include <fmt/format.h>
@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -272,6 +273,144 @@ TEST(Sweep, ShardsMergeToTheWholeRunAndRerunsAreIdentical) {
   EXPECT_EQ(keys, (std::vector<std::string>{"certificate", "certified", "conditions",
                                             "contradictions", "failed", "method", "passed",
                                             "samples", "seed", "spec", "worst"}));
+  std::filesystem::remove_all(dir);
+}
+
+/// The N shard CSVs of a 6-sample sweep.
+std::vector<std::string> write_shards(const Case& c, const std::filesystem::path& dir,
+                                      const std::string& name, long n, uint64_t seed = 3) {
+  std::vector<std::string> files;
+  for (long k = 1; k <= n; ++k) {
+    SweepOptions s;
+    s.samples = 6;
+    s.method = "lhs";
+    s.seed = seed;
+    s.progress = false;
+    s.jobs = 1;
+    s.shard_k = k;
+    s.shard_n = n;
+    s.csv_path = (dir / fmt::format("{}{}of{}.csv", name, k, n)).string();
+    run_sweep(c, s);
+    files.push_back(s.csv_path);
+  }
+  return files;
+}
+
+std::string merge_error(const std::vector<std::string>& files) {
+  try {
+    merge_shards(files, "");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(merged without an error)";
+}
+
+/// `path` with its lines transformed by `edit` (it returns the new text of the whole file).
+std::string rewrite(const std::string& path, const std::string& to,
+                    const std::function<std::string(const std::vector<std::string>&)>& edit) {
+  std::vector<std::string> lines;
+  std::istringstream in(test::read_file(path));
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  std::ofstream(to, std::ios::binary) << edit(lines);
+  return to;
+}
+
+TEST(Merge, RefusesMissingMixedForeignDuplicateAndDamagedShards) {
+  const auto dir = std::filesystem::temp_directory_path() / "vsfc_merge_refusals";
+  std::filesystem::create_directories(dir);
+  const Case c = load_case(kFig4);
+  const auto s3 = write_shards(c, dir, "s", 3);
+  ASSERT_EQ(merge_error(s3), "(merged without an error)");
+  auto has = [](const std::string& msg, const std::string& what) {
+    return msg.find(what) != std::string::npos;
+  };
+  // 2 of 3: the "8 samples, 8 passed" while the header says 12.
+  std::string e = merge_error({s3[0], s3[1]});
+  EXPECT_TRUE(has(e, "missing shard 3/3")) << e;
+  e = merge_error({s3[0], s3[0], s3[1], s3[2]});
+  EXPECT_TRUE(has(e, "is shard 1/3, and so is")) << e;
+  // Mixed shard counts: 1/3 and 3/3 with 2/2.
+  const auto s2 = write_shards(c, dir, "s", 2);
+  e = merge_error({s3[0], s2[1], s3[2]});
+  EXPECT_TRUE(has(e, "mixed shard counts") && has(e, s2[1])) << e;
+  // Another case (other gains) and another seed, same method and sample count.
+  const auto g =
+      write_shards(load_case(kFig4, {"controller.switching_gain_N=[1.1,1.1,1.1]"}), dir, "gain", 3);
+  e = merge_error({s3[0], g[1], s3[2]});
+  EXPECT_TRUE(has(e, "configuration hash") && has(e, g[1])) << e;
+  const auto seed = write_shards(c, dir, "seed", 3, 4);
+  e = merge_error({s3[0], seed[1], s3[2]});
+  EXPECT_TRUE(has(e, "seed 3 against 4") && has(e, seed[1])) << e;
+  // A shard truncated mid-row (it used to count as passed), or at a line end (a row missing).
+  const std::string mid = rewrite(s3[1], (dir / "mid.csv").string(), [](const auto& l) {
+    std::string t;
+    for (size_t i = 0; i + 1 < l.size(); ++i) t += l[i] + "\n";
+    return t + l.back().substr(0, l.back().size() / 2);
+  });
+  e = merge_error({s3[0], mid, s3[2]});
+  EXPECT_TRUE(has(e, "no line end") && has(e, mid)) << e;
+  const std::string cut = rewrite(s3[1], (dir / "cut.csv").string(), [](const auto& l) {
+    std::string t;
+    for (size_t i = 0; i + 1 < l.size(); ++i) t += l[i] + "\n";
+    return t;
+  });
+  e = merge_error({s3[0], cut, s3[2]});
+  EXPECT_TRUE(has(e, "sample 4 of shard 2/3 is missing") && has(e, cut)) << e;
+  // Whole lines that are not whole rows: a field short, a number garbled, a row of another shard.
+  auto with_last = [&](const std::string& name,
+                       const std::function<std::string(const std::string&)>& f) {
+    return rewrite(s3[1], (dir / name).string(), [&](const auto& l) {
+      std::string t;
+      for (size_t i = 0; i + 1 < l.size(); ++i) t += l[i] + "\n";
+      return t + f(l.back()) + "\n";
+    });
+  };
+  const std::string shortrow =
+      with_last("short.csv", [](const std::string& r) { return r.substr(0, r.rfind(',')); });
+  e = merge_error({s3[0], shortrow, s3[2]});
+  EXPECT_TRUE(has(e, "fields, the header has")) << e;
+  const std::string garbled = with_last("garbled.csv", [](const std::string& r) {
+    const size_t a = r.find(',', r.find(',') + 1);  // the second box value
+    return r.substr(0, r.find(',') + 1) + "12x4" + r.substr(a);
+  });
+  e = merge_error({s3[0], garbled, s3[2]});
+  EXPECT_TRUE(has(e, "'12x4' is not a number") && has(e, garbled)) << e;
+  const std::string foreign = with_last("foreign.csv", [&](const std::string&) {
+    std::istringstream in(test::read_file(s3[0]));
+    std::string l, last;
+    while (std::getline(in, l)) last = l;
+    return last;  // sample 3 of shard 1/3
+  });
+  e = merge_error({s3[0], foreign, s3[2]});
+  EXPECT_TRUE(has(e, "row of sample 3, which is not the next sample of shard 2/3")) << e;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Merge, AndResumeRankTheWorstSampleAsTheRunDoes) {
+  // Samples that never settle are ranked by their final error over the band: the CSV must carry
+  // both, or a merge picks another worst sample than the run.
+  const auto dir = std::filesystem::temp_directory_path() / "vsfc_merge_never_settles";
+  std::filesystem::create_directories(dir);
+  // (Samples 1, 2, 5, 7 and 8 never settle at ten times the paper's force period; 7 is worst.)
+  const Case c = load_case(kFig4, {"controller.force_period_s=0.106"});
+  SweepOptions o;
+  o.samples = 9;
+  o.method = "grid";
+  o.progress = false;
+  o.jobs = 2;
+  const SweepReport whole = run_sweep(c, o);
+  ASSERT_EQ(whole.spec_stats[0].failed, 5);
+  ASSERT_TRUE(whole.worst.has_value());
+  EXPECT_EQ(whole.worst->index, 7);
+  std::vector<std::string> files;
+  for (long k = 1; k <= 3; ++k) {
+    SweepOptions s = o;
+    s.shard_k = k, s.shard_n = 3;
+    s.csv_path = (dir / fmt::format("s{}.csv", k)).string();
+    run_sweep(c, s);
+    files.push_back(s.csv_path);
+  }
+  EXPECT_EQ(report_json(merge_shards(files, "")), report_json(whole));
   std::filesystem::remove_all(dir);
 }
 

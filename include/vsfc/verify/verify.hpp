@@ -160,6 +160,7 @@ struct SweepReport {
   std::string search_result;                ///< NLopt's result code in words
   long search_evaluations = 0;
   bool search_failed = false;  ///< the search found a point that fails (a failure of the sweep)
+  std::string config;          ///< sweep_config_hash of the run (in the CSV's first line)
   /// The verdict: every sample and the search's point pass, and a requested certificate is
   /// certified. Exit status 0, else 1 (4: a requested certificate does not apply).
   bool ok() const;
@@ -174,13 +175,22 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o);
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
                        SweepReport& rep);
 
+/// The configuration hash of a sweep: the fully resolved case (defaults filled in, --set applied,
+/// its file name left out) with the method, seed, sample count and --certify. Shards and resume
+/// files must carry the same one.
+std::string sweep_config_hash(const Case& c, const std::string& method, uint64_t seed, long samples,
+                              bool certify);
+
 /// NLopt's result code in words (e.g. "evaluation budget used", "round-off limited").
 std::string nlopt_result_words(int code);
 
 /// The report JSON with exactly the keys: samples, passed, failed, method, seed, worst,
 /// certified, conditions, spec, certificate, contradictions.
 std::string report_json(const SweepReport& r);
-/// Merges shard CSVs (written by run_sweep) into one CSV and report, as the unsharded run.
+/// Merges shard CSVs (written by run_sweep) into one CSV and report, as the unsharded run. Refuses
+/// (InputError, naming the file) shards of another sweep (configuration hash, method, seed,
+/// samples, certificate), mixed shard counts, an incomplete or repeated shard set, partial files,
+/// and any row that is not whole, readable and exactly the next sample of its shard.
 SweepReport merge_shards(const std::vector<std::string>& csvs, const std::string& out_csv);
 
 /// The smallest margin over condition 4 (divided by the predicted band) and the spec items
