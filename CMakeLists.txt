@@ -60,6 +60,7 @@ add_library(vsfc_core
   src/io/svg.cpp
   src/io/schema.cpp
   src/io/flags.cpp
+  src/io/interrupt.cpp
 )
 target_include_directories(vsfc_core PUBLIC
   ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_BINARY_DIR}/generated)

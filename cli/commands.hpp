@@ -41,4 +41,9 @@ CLI::Option* add_flag_text(CLI::App& sub, const std::string& name, FlagText& f,
 /// --jobs of verify, check and optimize: threads, 0 (all cores) to 1024; no case key has it.
 int jobs_flag(const FlagText& f);
 
+/// The command line as given (argv), for the command that finishes an interrupted run.
+void set_invocation(int argc, char** argv);
+/// That command line with `flag VALUE` set (replaced if present, else appended), shell-quoted.
+std::string invocation_with(const std::string& flag, const std::string& value);
+
 }  // namespace vsfc::cli

@@ -26,15 +26,54 @@ int jobs_flag(const FlagText& f) {
   return static_cast<int>(vsfc::flag_integer(
       "--jobs", f.text, vsfc::schema::Num{.unit = "threads", .min = 0, .max = 1024, .help = ""}));
 }
+
+namespace {
+std::vector<std::string> g_argv;
+
+std::string shell_quote(const std::string& s) {
+  if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                        "0123456789_-+=/.,:%@") == std::string::npos)
+    return s;
+  std::string q = "'";
+  for (char ch : s) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
+  return q + "'";
+}
+}  // namespace
+
+void set_invocation(int argc, char** argv) {
+  g_argv.assign(argv, argv + argc);
+}
+
+std::string invocation_with(const std::string& flag, const std::string& value) {
+  std::vector<std::string> a = g_argv;
+  bool replaced = false;
+  for (size_t i = 1; i < a.size(); ++i) {
+    if (a[i] == flag && i + 1 < a.size()) {
+      a[i + 1] = value, replaced = true;
+      break;
+    }
+    if (a[i].rfind(flag + "=", 0) == 0) {
+      a[i] = flag + "=" + value, replaced = true;
+      break;
+    }
+  }
+  if (!replaced) a.push_back(flag), a.push_back(value);
+  std::string cmd;
+  for (const auto& s : a) cmd += (cmd.empty() ? "" : " ") + shell_quote(s);
+  return cmd;
+}
 }  // namespace vsfc::cli
 
 int main(int argc, char** argv) {
   CLI::App app{
       "vsfc: variable structure (sliding-mode) force control for robot manipulators.\n"
       "Exit status: 0 ok, 1 a check or verification failed, 2 bad usage or input,\n"
-      "3 runtime failure (integrator, robot fault)."};
+      "3 runtime failure (integrator, robot fault), 4 verify --certify: the certificate\n"
+      "does not apply, 130 / 143 verify stopped by SIGINT / SIGTERM (what was\n"
+      "done is kept; the message says where and how to go on)."};
   app.set_version_flag("--version", std::string("vsfc ") + vsfc::kVersion);
   app.require_subcommand(1);
+  vsfc::cli::set_invocation(argc, argv);
   vsfc::cli::Runner run;
   vsfc::cli::setup_model(app, run);
   vsfc::cli::setup_case(app, run);

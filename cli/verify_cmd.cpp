@@ -1,5 +1,6 @@
 // `vsfc verify CASE`, `vsfc merge`, `vsfc check CASE...`.
 #include <fmt/format.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,6 +13,7 @@
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/flags.hpp"
+#include "vsfc/io/interrupt.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 #include "vsfc/verify/certificate.hpp"
@@ -25,7 +27,7 @@ struct VerifyOptions {
   std::string file;
   FlagText samples, seed, jobs, shard, search_evals;
   std::string method;
-  std::string csv, report, plot;
+  std::string csv, report, plot, resume;
   bool certify = false;
   std::vector<std::string> sets;
 };
@@ -177,6 +179,17 @@ void write_map(const std::string& prefix, const std::string& csv) {
   fmt::print("wrote {}-map.svg\n", prefix);
 }
 
+/// Where an interrupted sweep keeps its completed rows: next to -o (a file), else in the working
+/// directory, named after the configuration (and the shard).
+std::string partial_path(const VerifyOptions& o, const std::string& config, long k, long n) {
+  if (!o.csv.empty()) {
+    struct stat st {};
+    if (::stat(o.csv.c_str(), &st) != 0 || S_ISREG(st.st_mode)) return o.csv + ".partial";
+  }
+  return fmt::format("vsfc-verify-{}{}.partial.csv", config.substr(0, 12),
+                     n > 1 ? fmt::format("-shard-{}-of-{}", k, n) : "");
+}
+
 int run_verify(const VerifyOptions& o) {
   const Case c = o.file.empty() ? load_case_text(kDefaultCaseText, kDefaultCaseName, o.sets)
                                 : load_case(o.file, o.sets);
@@ -196,22 +209,40 @@ int run_verify(const VerifyOptions& o) {
     parse_shard(o.shard.text, static_cast<long>(case_key_range("verify.samples").max), so.shard_k,
                 so.shard_n);
   // The search's budget obeys optimize.search_evals, the range of the same search in a re-check.
-  const int evals = o.search_evals.given
+  so.search_evals = o.search_evals.given
                         ? static_cast<int>(flag_integer("--search-evals", o.search_evals.text,
                                                         "optimize.search_evals"))
                         : (so.shard_n > 1 ? 0 : 30);
   if (!o.plot.empty() && o.csv.empty())
     throw InputError(
         fmt::format("--plot {}: the map is drawn from the sample CSV; give -o too", o.plot));
-  check_distinct_paths({{"CASE", o.file}}, {{"-o", o.csv},
-                                            {"--report", o.report},
-                                            {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
+  check_distinct_paths({{"CASE", o.file}, {"--resume", o.resume}},
+                       {{"-o", o.csv},
+                        {"--report", o.report},
+                        {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
   so.csv_path = o.csv;
   so.certify = o.certify;
   so.replay_prefix = replay_prefix(c, o.sets);
+  so.resume_path = o.resume;
+  const std::string config = sweep_config_hash(c, so.method, so.seed, so.samples, so.certify);
+  so.partial_path = partial_path(o, config, so.shard_k, so.shard_n);
   const VerifyBox box = verify_box(c);
+  StopOnSignal signals;
+  so.stop = [] { return StopOnSignal::requested(); };
   SweepReport r = run_sweep(c, so);
-  if (evals > 0 && r.worst) search_worst_case(c, r.worst->values, evals, r);
+  if (r.interrupted) {
+    // Nothing is written as if complete: -o and --report keep their previous content.
+    fmt::print(
+        "vsfc verify: stopped by {}: {} of {} samples done{}; kept in {}\n"
+        "  -o and --report were not written. To finish (it skips the samples in that file and "
+        "gives the CSV and report of an uninterrupted run):\n  {}\n",
+        StopOnSignal::signal_name(), r.completed, r.planned,
+        r.search_interrupted ? " (the worst-case search did not finish)" : "", r.partial_path,
+        invocation_with("--resume", r.partial_path));
+    return StopOnSignal::exit_status();
+  }
+  if (r.resumed > 0)
+    fmt::print("resumed: {} of the {} samples from {}\n", r.resumed, r.planned, o.resume);
   print_report(r, box);
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
   if (!o.plot.empty()) write_map(o.plot, o.csv);
@@ -356,6 +387,10 @@ void setup_verify(CLI::App& app, Runner& run) {
   add_flag_text(*v, "--search-evals", o->search_evals,
                 "Simulations of the NLopt worst-case search after the sweep, 0 to 100000 "
                 "(default 30; 0 with --shard)");
+  v->add_option("--resume", o->resume,
+                "FILE: the partial file of an interrupted run (SIGINT/SIGTERM stop a sweep with "
+                "exit status 130/143 and name it), or a finished CSV of the same configuration: "
+                "its samples are not run again, the result is the uninterrupted run's");
   add_set_option(*v, o->sets);
   v->callback([&run, o] { run = [o] { return run_verify(*o); }; });
 

@@ -907,6 +907,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   rep.seed = o.seed;
   rep.box_names = box.names;
   rep.replay_prefix = o.replay_prefix;
+  rep.planned = count;
   rep.config = sweep_config_hash(c, o.method, o.seed, o.samples, o.certify);
   rep.stiffness_seen =
       c.tool.sensor == "compliant"
@@ -922,30 +923,81 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   const int jobs = o.jobs > 0 ? o.jobs : std::max(1u, std::thread::hardware_concurrency());
   const std::string preamble = csv_preamble(rep, N, box, o.shard_k, o.shard_n);
 
-  // Rows stream in index order to -o through its temporary; memory holds only completed,
-  // unwritten rows.
-  std::optional<OutputFile> out;
+  // A resume file: the samples it has are taken as they are, in their place in index order.
+  std::vector<long> resumed;  // sorted
+  std::unique_ptr<SweepCsv> resume;
+  if (!o.resume_path.empty()) {
+    auto check = std::make_unique<SweepCsv>(o.resume_path, "--resume");
+    const SweepCsv& f = *check;
+    auto refuse = [&](const std::string& what) {
+      throw InputError(fmt::format(
+          "--resume {}: a sweep of another configuration: {} (this run: method {}, seed {}, "
+          "{} samples, shard {}/{}, config {})",
+          o.resume_path, what, o.method, o.seed, N, o.shard_k, o.shard_n, rep.config));
+    };
+    if (f.method != o.method) refuse(fmt::format("method {}", f.method));
+    if (f.seed != o.seed) refuse(fmt::format("seed {}", f.seed));
+    if (f.samples != N) refuse(fmt::format("{} samples", f.samples));
+    if (f.shard_k != o.shard_k || f.shard_n != o.shard_n)
+      refuse(fmt::format("shard {}/{}", f.shard_k, f.shard_n));
+    if (f.certified != certified_text(rep.certificate))
+      refuse(fmt::format("certified={} (--certify differs)", f.certified));
+    if (f.config != rep.config)
+      refuse(
+          fmt::format("config {} (another case, other gains or other --set overrides)", f.config));
+    if (f.header + "\n" != csv_header(box)) refuse("another column header");
+    std::string line;
+    SampleResult r;
+    while (check->next(line, r)) resumed.push_back(r.index);
+    resume = std::make_unique<SweepCsv>(o.resume_path, "--resume");  // read again, in order
+  }
+  rep.resumed = static_cast<long>(resumed.size());
+  auto is_resumed = [&](long i) { return std::binary_search(resumed.begin(), resumed.end(), i); };
+
+  // Rows stream in index order to -o and, when a stop is possible, to the partial file's
+  // temporary; memory holds only completed, unwritten rows.
+  std::optional<OutputFile> out, partial;
   if (!o.csv_path.empty()) out.emplace(o.csv_path, "-o");
+  if (!o.partial_path.empty()) {
+    try {
+      partial.emplace(o.partial_path, "partial file");
+    } catch (const std::exception& e) {  // e.g. a read-only working directory: run all the same
+      fmt::print(stderr, "vsfc verify: warning: {}; an interruption would keep no sample\n",
+                 e.what());
+    }
+  }
   auto emit = [&](const std::string& text) {
     if (out) out->write(text);
+    if (partial) partial->write(text);
   };
   emit(preamble);
   std::mutex mu;
   std::map<long, SampleResult> pending;  // by sample index
   long next_write = 0;                   // position in this shard's samples
   std::atomic<long> next{0};
-  std::atomic<long> done{0};
-  // Writes every row whose turn has come.
+  std::atomic<long> done{rep.resumed};
+  // Writes every row whose turn has come: resumed rows from the file, computed ones when done.
   auto drain = [&] {
     while (next_write < count) {
-      auto it = pending.find(first + next_write * stride);
-      if (it == pending.end()) return;
-      emit(csv_row(it->second));
-      accumulate(rep, it->second);
-      pending.erase(it);
+      const long i = first + next_write * stride;
+      if (is_resumed(i)) {
+        std::string line;
+        SampleResult r;
+        if (!resume->next(line, r) || r.index != i)
+          throw RuntimeFailure(fmt::format("--resume {}: changed while being read", o.resume_path));
+        emit(line + "\n");
+        accumulate(rep, r);
+      } else {
+        auto it = pending.find(i);
+        if (it == pending.end()) return;
+        emit(csv_row(it->second));
+        accumulate(rep, it->second);
+        pending.erase(it);
+      }
       ++next_write;
     }
   };
+  drain();
   const bool tty = ::isatty(2);
   std::exception_ptr write_error;
   auto worker = [&] {
@@ -953,6 +1005,8 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
       const long k = next++;
       if (k >= count) return;
       const long i = first + k * stride;
+      if (is_resumed(i)) continue;
+      if (o.stop && o.stop()) return;  // sample i stays undone: the partial file lacks it
       std::vector<double> values;
       SampleResult r;
       try {
@@ -989,8 +1043,37 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   for (auto& t : pool) t.join();
   if (write_error) std::rethrow_exception(write_error);
   if (o.progress && tty) fmt::print(stderr, "\n");
-  if (rep.worst) rep.worst_command = rep.replay(rep.worst->values);
-  if (out) out->commit();
+  rep.completed = done;
+  const bool complete = next_write == count;
+  if (complete && rep.worst) rep.worst_command = rep.replay(rep.worst->values);
+  if (complete && o.search_evals > 0 && rep.worst)
+    search_worst_case(c, rep.worst->values, o.search_evals, rep, o.stop);
+  if (complete && !rep.search_interrupted) {
+    if (out) out->commit();
+    return rep;  // the partial file's temporary goes with `partial`
+  }
+  // Stopped: -o keeps its previous content; the completed rows, in index order, go to the
+  // partial file for --resume: the rows written so far, then the completed rows after the gap
+  // (computed or resumed, merged by index).
+  rep.interrupted = true;
+  if (!partial) return rep;
+  std::string line;
+  SampleResult r;
+  bool have_resumed = resume && resume->next(line, r);
+  for (auto it = pending.begin(); it != pending.end() || have_resumed;) {
+    if (have_resumed && (it == pending.end() || r.index < it->first)) {
+      partial->write(line + "\n");
+      have_resumed = resume->next(line, r);
+    } else {
+      partial->write(csv_row(it->second));
+      ++it;
+    }
+  }
+  partial->write(fmt::format("{}{} of {} samples of this shard done{}\n", kInterruptedPrefix,
+                             rep.completed, count,
+                             complete ? "; the worst-case search did not finish" : ""));
+  partial->commit();
+  rep.partial_path = o.partial_path;
   return rep;
 }
 
@@ -1161,11 +1244,19 @@ struct SearchState {
   long evals = 0;
   std::optional<SampleResult> best;
   double best_value = kInf;
+  const std::function<bool()>* stop = nullptr;
+  nlopt_opt opt = nullptr;
+  bool stopped = false;
 };
 
 double search_objective(unsigned n, const double* u, double* grad, void* data) {
   (void)grad;
   auto& s = *static_cast<SearchState*>(data);
+  if (s.stop && *s.stop && (*s.stop)()) {
+    s.stopped = true;
+    nlopt_force_stop(s.opt);
+    return 1e6;
+  }
   std::vector<double> uu(u, u + n), values;
   const long index = -1 - s.evals;  // search points are numbered -1, -2, ...
   SampleResult r;
@@ -1214,7 +1305,7 @@ std::string nlopt_result_words(int code) {
 }
 
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
-                       SweepReport& rep) {
+                       SweepReport& rep, const std::function<bool()>& stop) {
   const VerifyBox box = verify_box(c);
   const unsigned d = static_cast<unsigned>(box.dims());
   SearchState s;
@@ -1222,6 +1313,7 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
   s.box = &box;
   const Certificate cert = certify(c);
   s.cert = &cert;
+  s.stop = &stop;
   std::vector<double> lo(d, 0.0), hi(d, 1.0), u(d);
   for (unsigned j = 0; j < d; ++j) {
     const double w = box.hi[j] - box.lo[j];
@@ -1231,7 +1323,9 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
   const int global = std::max(1, evals * 2 / 3), local = std::max(1, evals - global);
   std::string words;
   for (int stage = 0; stage < 2; ++stage) {
+    if (s.stopped) break;
     nlopt_opt opt = nlopt_create(stage == 0 ? NLOPT_GN_DIRECT_L : NLOPT_LN_SBPLX, d);
+    s.opt = opt;
     nlopt_set_lower_bounds(opt, lo.data());
     nlopt_set_upper_bounds(opt, hi.data());
     nlopt_set_min_objective(opt, search_objective, &s);
@@ -1252,6 +1346,7 @@ void search_worst_case(const Case& c, const std::vector<double>& start_values, i
                          nlopt_result_words(res));
     nlopt_destroy(opt);
   }
+  rep.search_interrupted = s.stopped;
   rep.search_best = s.best;
   rep.search_result = words;
   rep.search_evaluations = s.evals;

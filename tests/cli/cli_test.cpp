@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -320,6 +321,85 @@ TEST(Cli, EveryNumericFlagObeysTheRangeOfItsKey) {
     EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
     EXPECT_NE(r.out.find(needle), std::string::npos) << args << "\n" << r.out;
   }
+}
+
+/// Starts `vsfc ARGS` with its output in `log`; returns its pid (the shell execs vsfc).
+pid_t spawn(const std::string& args, const std::string& log) {
+  const std::string cmd = "exec " + std::string(VSFC_BIN) + " " + args + " > " + log + " 2>&1";
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
+
+/// Waits until `file` contains `needle` (false after timeout_s).
+bool wait_for_text(const std::string& file, const std::string& needle, double timeout_s) {
+  for (int i = 0; i < static_cast<int>(timeout_s * 50); ++i) {
+    if (slurp(file).find(needle) != std::string::npos) return true;
+    ::usleep(20000);
+  }
+  return false;
+}
+
+int exit_status_of(pid_t pid) {
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 1000 + WTERMSIG(st);
+}
+
+/// Kills the child if a failed assertion leaves it running.
+struct Reaper {
+  pid_t pid;
+  ~Reaper() {
+    if (::waitpid(pid, nullptr, WNOHANG) == 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+TEST(Cli, VerifyStoppedBySigintKeepsItsSamplesAndItsResumeIsTheUninterruptedRun) {
+  const std::string dir = "/tmp/vsfc_cli_sigint_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string sweep = "verify " + fig4 + " --samples 60 --jobs 2 --search-evals 2";
+  const Result whole = run(sweep + " -o " + dir + "/whole.csv --report " + dir + "/whole.json");
+  ASSERT_EQ(whole.status, 0) << whole.out;
+  // A real SIGINT to a running sweep, once some samples are done.
+  std::ofstream(dir + "/out.csv") << "previous\n";
+  const std::string log = dir + "/log.txt";
+  const pid_t pid = spawn(sweep + " -o " + dir + "/out.csv --report " + dir + "/out.json", log);
+  const Reaper reaper{pid};
+  ASSERT_TRUE(wait_for_text(log, "verify: 12/60 samples", 60)) << slurp(log);
+  ::kill(pid, SIGINT);
+  EXPECT_EQ(exit_status_of(pid), 130) << slurp(log);
+  const std::string said = slurp(log);
+  EXPECT_NE(said.find("stopped by SIGINT"), std::string::npos) << said;
+  EXPECT_EQ(slurp(dir + "/out.csv"), "previous\n") << "an interrupted run writes no output";
+  EXPECT_FALSE(std::filesystem::exists(dir + "/out.json"));
+  const std::string partial = slurp(dir + "/out.csv.partial");
+  EXPECT_NE(partial.find("# interrupted: "), std::string::npos) << partial;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
+  // The command it printed finishes the sweep: the uninterrupted run's bytes.
+  const size_t at = said.find("To finish");
+  ASSERT_NE(at, std::string::npos) << said;
+  const size_t from = said.find('\n', at) + 1;
+  const std::string finish = said.substr(from, said.find('\n', from) - from);
+  EXPECT_NE(finish.find("--resume " + dir + "/out.csv.partial"), std::string::npos) << finish;
+  const Result done = run("--version > /dev/null; " + finish.substr(finish.find_first_not_of(' ')));
+  EXPECT_EQ(done.status, 0) << done.out;
+  EXPECT_NE(done.out.find("resumed: "), std::string::npos) << done.out;
+  EXPECT_EQ(slurp(dir + "/out.csv"), slurp(dir + "/whole.csv"));
+  EXPECT_EQ(slurp(dir + "/out.json"), slurp(dir + "/whole.json"));
+  // A resume of another case is refused.
+  const Result other = run(sweep + " -o " + dir + "/x.csv --resume " + dir +
+                           "/out.csv.partial --set controller.surface_gain=[0.04,0.04,0.04]");
+  EXPECT_EQ(other.status, 2) << other.out;
+  EXPECT_NE(other.out.find("another configuration"), std::string::npos) << other.out;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, MergeRefusesAnIncompleteShardSetAndAnOutputThatIsAShard) {

@@ -1,10 +1,12 @@
 // vsfc verify: samplers, known answers on both sides of the (22') boundary, the certificate
-// against dense sampling, shard + merge = whole run, merge refusals, reproducibility, bad input.
+// against dense sampling, shard + merge = whole run, merge refusals, stop and resume,
+// reproducibility, bad input.
 #include "vsfc/verify/verify.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -411,6 +413,73 @@ TEST(Merge, AndResumeRankTheWorstSampleAsTheRunDoes) {
     files.push_back(s.csv_path);
   }
   EXPECT_EQ(report_json(merge_shards(files, "")), report_json(whole));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Sweep, AStoppedSweepKeepsItsRowsAndAResumeGivesTheUninterruptedBytes) {
+  const auto dir = std::filesystem::temp_directory_path() / "vsfc_sweep_resume";
+  std::filesystem::create_directories(dir);
+  const Case c = load_case(kFig4);
+  SweepOptions o;
+  o.samples = 8;
+  o.method = "lhs";
+  o.seed = 5;
+  o.progress = false;
+  o.certify = true;
+  o.jobs = 2;
+  o.search_evals = 3;
+  o.replay_prefix = "vsfc simulate case.toml";
+  o.csv_path = (dir / "whole.csv").string();
+  const SweepReport whole = run_sweep(c, o);
+  ASSERT_FALSE(whole.interrupted);
+  // Stopped after a few samples (as SIGINT does): -o keeps its previous content, the rows done
+  // are in the partial file, index order, with the trailer.
+  const std::string out = (dir / "out.csv").string(), partial = out + ".partial";
+  std::ofstream(out) << "previous\n";
+  SweepOptions s = o;
+  s.csv_path = out;
+  s.partial_path = partial;
+  std::atomic<int> polls{0};
+  s.stop = [&] { return ++polls > 5; };
+  const SweepReport stopped = run_sweep(c, s);
+  EXPECT_TRUE(stopped.interrupted);
+  EXPECT_GE(stopped.completed, 3);
+  EXPECT_LT(stopped.completed, 8);
+  EXPECT_EQ(test::read_file(out), "previous\n");
+  const std::string kept = test::read_file(partial);
+  EXPECT_NE(kept.find(fmt::format("# interrupted: {} of 8", stopped.completed)), std::string::npos)
+      << kept;
+  EXPECT_THROW(merge_shards({partial}, ""), InputError) << "a partial file is no shard";
+  // Resumed (and stopped once more, then resumed again): the uninterrupted bytes and report.
+  s.resume_path = partial;
+  polls = 0;
+  const SweepReport again = run_sweep(c, s);
+  EXPECT_TRUE(again.interrupted);
+  EXPECT_GT(again.completed, stopped.completed);
+  s.stop = nullptr;
+  const SweepReport resumed = run_sweep(c, s);
+  EXPECT_FALSE(resumed.interrupted);
+  EXPECT_EQ(resumed.resumed, again.completed);
+  EXPECT_EQ(test::read_file(out), test::read_file(o.csv_path));
+  EXPECT_EQ(report_json(resumed), report_json(whole));
+  // A resume file of another configuration is refused, naming what differs.
+  SweepOptions other = o;
+  other.csv_path.clear();
+  other.resume_path = partial;
+  other.seed = 6;
+  try {
+    run_sweep(c, other);
+    ADD_FAILURE() << "a resume of another seed ran";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("seed 5"), std::string::npos) << e.what();
+  }
+  other.seed = 5;
+  try {
+    run_sweep(load_case(kFig4, {"controller.surface_gain=[0.04,0.04,0.04]"}), other);
+    ADD_FAILURE() << "a resume of another case ran";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("another case"), std::string::npos) << e.what();
+  }
   std::filesystem::remove_all(dir);
 }
 

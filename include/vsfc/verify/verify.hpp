@@ -119,11 +119,21 @@ struct SweepOptions {
   uint64_t seed = 1;
   int jobs = 0;  ///< 0: all cores
   long shard_k = 1, shard_n = 1;
-  std::string csv_path;  ///< streamed, through a temporary file
+  std::string csv_path;  ///< streamed, through a temporary file; written only when complete
   bool progress = true;
   bool certify = false;
-  int search_evals = 0;       ///< > 0: NLopt worst-case search with this budget
+  int search_evals = 0;       ///< > 0: NLopt worst-case search with this budget, after the sweep
   std::string replay_prefix;  ///< e.g. "vsfc simulate CASE --set ..."; box values are appended
+  /// A CSV of the same configuration and shard (a partial file, or a finished run's -o): its
+  /// samples are taken from it, not run again. The result is the uninterrupted run's, byte for
+  /// byte.
+  std::string resume_path;
+  /// Polled before each sample and each search simulation: true stops handing out work; the
+  /// running samples finish, and the completed rows go to partial_path.
+  std::function<bool()> stop;
+  /// Where a stopped sweep keeps its completed rows (index order, then a '# interrupted:'
+  /// line): the resume file of the next run. Empty: nothing is kept.
+  std::string partial_path;
 };
 
 /// Per condition or spec item over a sweep: how many samples fail it, the worst value and where.
@@ -161,6 +171,14 @@ struct SweepReport {
   long search_evaluations = 0;
   bool search_failed = false;  ///< the search found a point that fails (a failure of the sweep)
   std::string config;          ///< sweep_config_hash of the run (in the CSV's first line)
+  long planned = 0;            ///< samples of this shard
+  long resumed = 0;            ///< of them, taken from the resume file
+  long completed = 0;          ///< of them, done (resumed included)
+  /// SweepOptions::stop ended the sweep or its search early: the report is incomplete and -o
+  /// was not written; the completed rows are in partial_path (if one was given).
+  bool interrupted = false;
+  bool search_interrupted = false;
+  std::string partial_path;
   /// The verdict: every sample and the search's point pass, and a requested certificate is
   /// certified. Exit status 0, else 1 (4: a requested certificate does not apply).
   bool ok() const;
@@ -173,7 +191,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o);
 /// NLopt's search of the box for the largest violation (DIRECT-L, then a Sbplx polish) starting
 /// from the worst sample's parameters, `evals` simulations in all. Fills search_* of the report.
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
-                       SweepReport& rep);
+                       SweepReport& rep, const std::function<bool()>& stop = {});
 
 /// The configuration hash of a sweep: the fully resolved case (defaults filled in, --set applied,
 /// its file name left out) with the method, seed, sample count and --certify. Shards and resume
