@@ -69,7 +69,7 @@ int main(int argc, char** argv) {
       "vsfc: variable structure (sliding-mode) force control for robot manipulators.\n"
       "Exit status: 0 ok, 1 a check or verification failed, 2 bad usage or input,\n"
       "3 runtime failure (integrator, robot fault), 4 verify --certify: the certificate\n"
-      "does not apply, 130 / 143 verify stopped by SIGINT / SIGTERM (what was\n"
+      "does not apply, 130 / 143 verify or optimize stopped by SIGINT / SIGTERM (what was\n"
       "done is kept; the message says where and how to go on)."};
   app.set_version_flag("--version", std::string("vsfc ") + vsfc::kVersion);
   app.require_subcommand(1);

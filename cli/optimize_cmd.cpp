@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <functional>
 #include <memory>
 #include <thread>
 
@@ -12,6 +14,7 @@
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/errors.hpp"
 #include "vsfc/io/flags.hpp"
+#include "vsfc/io/interrupt.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 #include "vsfc/optimize/optimize.hpp"
@@ -167,6 +170,11 @@ struct Outcome {
   OptimizerResult result;
   size_t best = 0;
   CaseProblem::Check holdout;
+  bool rechecked = false;  ///< `best` passed its round's re-check
+  /// SIGINT/SIGTERM stopped this tuning; `unchecked` is then the best feasible point of the round
+  /// it stopped in when that round's re-check had not run (or not finished).
+  bool interrupted = false;
+  std::optional<size_t> unchecked;
 };
 
 /// The laws optimize.laws names (default: the case's), each one vsfc verify can judge.
@@ -210,7 +218,7 @@ std::vector<double> periods_to_tune(const Case& c) {
 
 /// One law and force period: the adaptive rounds, then the hold-out.
 Outcome tune_one(const Case& c, const std::string& law, double mult, long budget, bool announce,
-                 const OptimizeOptions& o) {
+                 const OptimizeOptions& o, const std::function<bool()>& stop) {
   const OptimizeConfig& oc = c.optimize;
   const bool tty = ::isatty(2);
   Outcome out;
@@ -223,7 +231,9 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
                1e3 * cc.controller.force_period_s);
   out.problem = std::make_unique<CaseProblem>(cc, jobs_flag(o.jobs));
   CaseProblem& problem = *out.problem;
+  problem.set_stop(stop);
   OptimizerOptions opt;
+  opt.stop = stop;
   opt.global = oc.algorithm;
   opt.local = oc.local;
   opt.max_time_s = oc.max_time_s;
@@ -267,6 +277,11 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
                             std::pair{&out.result.local_result, &r.local_result}})
       if (!one->empty())
         *all += fmt::format("{}round {} {}", all->empty() ? "" : "; ", round, *one);
+    if (r.interrupted) {
+      out.interrupted = true;
+      if (r.best) out.unchecked = static_cast<size_t>(offset) + *r.best;
+      break;
+    }
     if (!r.best) {
       fmt::print("  round {}: NO FEASIBLE POINT over its {} scenarios ({} evaluations)\n", round,
                  problem.scenarios(), r.history.size());
@@ -296,7 +311,8 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
       const std::vector<double> from =
           chk.violators.empty() ? chk.worst_values : chk.violators.front().second;
       if (!from.empty()) {
-        search_worst_case(t, from, static_cast<int>(oc.search_evals), rep);
+        search_worst_case(t, from, static_cast<int>(oc.search_evals), rep, stop);
+        chk.interrupted = chk.interrupted || rep.search_interrupted;
         ++chk.points;
         if (rep.search_failed && rep.search_best) {
           ++chk.failed;
@@ -307,6 +323,11 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
         }
       }
     }
+    if (chk.interrupted || cor.interrupted) {
+      out.interrupted = true;
+      out.unchecked = static_cast<size_t>(offset) + *r.best;
+      break;
+    }
     std::sort(chk.violators.begin(), chk.violators.end(),
               [](const auto& a, const auto& b) { return a.first < b.first; });
     fmt::print(
@@ -315,7 +336,7 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
         round, problem.scenarios(), r.history.size(), settling_text(ts), chk.points, chk.failed,
         chk.failed ? ", e.g. " : "", chk.first_failure);
     if (chk.failed == 0) {
-      have = true;
+      have = out.rechecked = true;
       out.best = static_cast<size_t>(offset) + *r.best;
       out.tuned = problem.tuned(xr);
     }
@@ -323,11 +344,16 @@ Outcome tune_one(const Case& c, const std::string& law, double mult, long budget
       problem.add_scenario(chk.violators[static_cast<size_t>(k)].second,
                            fmt::format("added r{}.{}", round + 1, k + 1));
   }
+  if (out.interrupted) return out;
   if (!have) fmt::print("  no round's result passed its re-check: the budget ended first\n");
   if (have) {
     out.feasible = true;
     out.holdout = problem.check(out.result.history[out.best].x, "sobol", oc.holdout_samples,
                                 static_cast<uint64_t>(oc.holdout_seed));
+    if (out.holdout.interrupted) {
+      out.interrupted = true;
+      return out;
+    }
     out.holdout_ok = out.holdout.failed == 0 && out.holdout.points > 0;
     out.claim_s = out.holdout.worst_settling_s;
     out.ripple = out.holdout.worst_ripple_pp_N;
@@ -371,6 +397,90 @@ void write_tradeoff_plot(const std::string& prefix, const std::vector<std::strin
   }
   write_file_atomic(prefix + "-tradeoff.svg", svg::render({ch}, 960, 420));
   fmt::print("  wrote {}-tradeoff.svg\n", prefix);
+}
+
+/// SIGINT/SIGTERM: the history so far and the best point so far, both marked as interrupted;
+/// the tuned case (-o) is never written, since nothing was hold-out-verified as a whole.
+int finish_interrupted(const Case& c, const std::vector<Outcome>& outcomes,
+                       const OptimizeOptions& o, long budget) {
+  // The best point so far by what it passed: the hold-out (a finished law and period), its
+  // round's re-check, or only the scenarios it was evaluated on.
+  const Outcome* pick = nullptr;
+  size_t at = 0;
+  int rank = 0;
+  double value = kInf;
+  long evaluations = 0;
+  for (const auto& oc2 : outcomes) {
+    evaluations += static_cast<long>(oc2.result.history.size());
+    int rk = 0;
+    size_t i = 0;
+    if (oc2.holdout_ok)
+      rk = 3, i = oc2.best;
+    else if (oc2.rechecked)
+      rk = 2, i = oc2.best;
+    else if (oc2.unchecked)
+      rk = 1, i = *oc2.unchecked;
+    else
+      continue;
+    const double v = oc2.result.history[i].objective;
+    if (rk > rank || (rk == rank && v < value)) pick = &oc2, at = i, rank = rk, value = v;
+  }
+  const char* sig = StopOnSignal::signal_name();
+  const std::string what =
+      rank == 3   ? "its hold-out passed, but the other laws or force periods were not all tuned"
+      : rank == 2 ? "feasible over its scenarios and its round's re-check passed; NOT "
+                    "hold-out-verified"
+                  : "feasible over the scenarios it was evaluated on; NOT re-checked and NOT "
+                    "hold-out-verified";
+  fmt::print("vsfc optimize: stopped by {} after {} evaluations; -o was not written\n", sig,
+             evaluations);
+  const Outcome& hist = pick ? *pick : outcomes.back();
+  if (!o.history.empty() && hist.problem) {
+    OptimizerOptions hopt;
+    hopt.global = c.optimize.algorithm, hopt.local = c.optimize.local;
+    hopt.seed = static_cast<uint64_t>(c.optimize.seed), hopt.max_evals = budget;
+    std::string h = history_csv(c, *hist.problem, hist.result, hopt);
+    h.insert(h.find('\n') + 1,
+             fmt::format("# interrupted: stopped by {} after {} evaluations of law {}, force "
+                         "period {} x T_P; the run did not finish\n",
+                         sig, hist.result.history.size(), hist.law, hist.multiple));
+    write_file_atomic(o.history, h);
+    fmt::print("  wrote {} (the evaluations so far, marked interrupted)\n", o.history);
+  }
+  if (!pick) {
+    fmt::print("  no feasible point so far\n");
+    return StopOnSignal::exit_status();
+  }
+  const Evaluation& best = pick->result.history[at];
+  const auto& vars = pick->problem->variables();
+  fmt::print("  best point so far (law {}, evaluation {}; {}):\n", pick->law, best.index, what);
+  for (size_t i = 0; i < vars.size(); ++i)
+    fmt::print("    {:<40} {:>12.5g}\n", vars[i].name, best.x[i]);
+  fmt::print("    worst settling over its {} scenarios: {}\n", best.J.size(),
+             settling_text(best.info[0]));
+  if (!o.out.empty()) {
+    std::filesystem::path file = o.out;
+    file.replace_extension(".interrupted.toml");
+    Case point = pick->problem->tuned(best.x);
+    point.controller.law = pick->law;
+    point.controller.force_period_s = pick->multiple * c.controller.position_period_s;
+    point.expect = ExpectConfig{};  // no claim: nothing was verified as a whole
+    const std::string head = fmt::format(
+        "# INTERRUPTED vsfc optimize run ({}): NOT a tuned case. The best gains found before it "
+        "stopped\n# (evaluation {}, worst settling {} over the {} scenarios it was evaluated "
+        "on): {}.\n# Do not use them before vsfc optimize finishes, or vsfc verify and vsfc "
+        "check pass them.\n",
+        sig, best.index, settling_text(best.info[0]), best.J.size(), what);
+    write_file_atomic(file.string(), head + dump_case(point));
+    fmt::print(
+        "  wrote {} (marked INTERRUPTED, no [expect] claims); {} keeps its previous "
+        "content\n",
+        file.string(), o.out);
+  }
+  fmt::print(
+      "  the run does not resume: run the same command again to finish (the same seed and budget "
+      "retrace the same evaluations)\n");
+  return StopOnSignal::exit_status();
 }
 
 int run_optimize(const OptimizeOptions& o) {
@@ -424,6 +534,8 @@ int run_optimize(const OptimizeOptions& o) {
   const long combos = static_cast<long>(laws.size() * multiples.size());
   const long budget = std::max(1L, oc.max_evals / combos);
   std::vector<Outcome> outcomes;
+  StopOnSignal signals;
+  const std::function<bool()> stop = [] { return StopOnSignal::requested(); };
   fmt::print("vsfc optimize: {}; {} law(s) x {} force period(s), {} evaluations each; {} threads\n",
              name, laws.size(), multiples.size(), budget, jobs);
   fmt::print(
@@ -441,9 +553,10 @@ int run_optimize(const OptimizeOptions& o) {
       oc.recheck_samples, oc.recheck_seed, oc.search_evals, oc.added_per_round, oc.adaptive_rounds,
       oc.holdout_samples, oc.holdout_seed);
   for (const std::string& law : laws)
-    for (double mult : multiples) {
-      outcomes.push_back(tune_one(c, law, mult, budget, combos > 1, o));
-    }
+    for (double mult : multiples)
+      if (outcomes.empty() || !outcomes.back().interrupted)
+        outcomes.push_back(tune_one(c, law, mult, budget, combos > 1, o, stop));
+  if (outcomes.back().interrupted) return finish_interrupted(c, outcomes, o, budget);
   // The trade-off table, and the choice.
   Outcome* pick = nullptr;
   if (combos > 1) {

@@ -71,7 +71,7 @@ struct Driver {
   bool epigraph = false;
   double t_cap = 1;
   nlopt_opt current = nullptr;
-  enum class Stop { kNone, kBudget, kTime } stop = Stop::kNone;
+  enum class Stop { kNone, kBudget, kTime, kInterrupted } stop = Stop::kNone;
   /// Every point evaluated so far: NLopt's methods revisit points (Sbplx re-evaluates its start,
   /// the epigraph's objective and constraints share one evaluation), a simulation is not cheap.
   std::map<std::vector<double>, size_t> seen;
@@ -82,6 +82,7 @@ struct Driver {
   bool out_of_budget() {
     if (static_cast<long>(res.history.size()) >= limit) stop = Stop::kBudget;
     if (o.max_time_s > 0 && elapsed() >= o.max_time_s) stop = Stop::kTime;
+    if (o.stop && o.stop()) stop = Stop::kInterrupted, res.interrupted = true;
     return stop != Stop::kNone;
   }
 
@@ -190,6 +191,7 @@ struct Driver {
     std::string words = display_name(name) + ": " + nlopt_result_words(r);
     if (r == NLOPT_FORCED_STOP && stop == Stop::kBudget) words += " (its evaluation budget used)";
     if (r == NLOPT_FORCED_STOP && stop == Stop::kTime) words += " (time limit reached)";
+    if (r == NLOPT_FORCED_STOP && stop == Stop::kInterrupted) words += " (interrupted)";
     return words;
   }
 };
@@ -217,7 +219,8 @@ OptimizerResult run_optimizer(RobustProblem& problem, const std::vector<Decision
     global = std::lround(static_cast<double>(rest) * (1.0 - o.local_share));
   if (global > 0) d.res.global_result = d.run_stage(o.global, global, u, false);
   const long local = o.max_evals - static_cast<long>(d.res.history.size());
-  if (o.local != "none" && local > 0 && !(o.max_time_s > 0 && d.elapsed() >= o.max_time_s)) {
+  if (o.local != "none" && local > 0 && !(o.max_time_s > 0 && d.elapsed() >= o.max_time_s) &&
+      !d.res.interrupted) {
     const Evaluation& from = d.res.history[d.res.best ? *d.res.best : d.res.best_penalised];
     for (size_t i = 0; i < vars.size(); ++i) u[i] = vars[i].unit(from.x[i]);
     d.res.local_result = d.run_stage(o.local, local, u, true);
@@ -479,17 +482,24 @@ Case CaseProblem::scenario_case(size_t j, const std::vector<double>& x) const {
   return c;
 }
 
-void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
+bool CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
                                      std::vector<Detail>& out, std::vector<double>* J,
-                                     const Certificate* cert) const {
+                                     const Certificate* cert, bool stoppable) const {
   out.assign(cases.size(), Detail{});
   if (J) J->assign(cases.size(), objective_cap());
   const double Ks18 = matched_surface_gain(tuned(x));
   std::atomic<size_t> next{0};
+  std::atomic<bool> stopped{false};
   auto worker = [&] {
     for (;;) {
+      // A check stops between points; an optimizer evaluation is never cut (its numbers would
+      // be wrong): the driver stops between evaluations.
       const size_t k = next++;
       if (k >= cases.size()) return;
+      if (stoppable && stop_ && stop_()) {  // case k is not run: the check has no verdict
+        stopped = true;
+        return;
+      }
       Detail& d = out[k];
       try {
         Case s = cases[k];
@@ -535,6 +545,7 @@ void CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
   const int n = std::min<int>(jobs_, static_cast<int>(cases.size()));
   for (int j = 0; j < n; ++j) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
+  return !stopped;
 }
 
 void CaseProblem::evaluate(const std::vector<double>& x, Evaluation& e) {
@@ -598,7 +609,10 @@ CaseProblem::Check CaseProblem::check_points(const std::vector<double>& x,
   // the certificate (where it applies).
   std::vector<Detail> detail;
   const Certificate cert = certify(tuned(x));
-  evaluate_scenarios(cases, x, detail, nullptr, &cert);
+  if (!evaluate_scenarios(cases, x, detail, nullptr, &cert, true)) {
+    out.interrupted = true;  // some points were not run: no verdict
+    return out;
+  }
   out.points = static_cast<long>(values.size());
   double worst = 0;
   bool all_settle = true;

@@ -402,6 +402,38 @@ TEST(Cli, VerifyStoppedBySigintKeepsItsSamplesAndItsResumeIsTheUninterruptedRun)
   std::filesystem::remove_all(dir);
 }
 
+TEST(Cli, OptimizeStoppedBySigtermKeepsItsHistoryAndMarksItsBestPointUnverified) {
+  const std::string dir = "/tmp/vsfc_cli_sigterm_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string args = std::string("optimize ") + VSFC_SOURCE_DIR +
+                           "/cases/paper-fig4-sign.toml --algorithm crs2 --local none "
+                           "--max-evals 40 --seed 3 --jobs 2 --set optimize.interior_scenarios=0 "
+                           "--set optimize.adaptive_rounds=1 --set optimize.recheck_samples=4 "
+                           "--set optimize.search_evals=0 --set optimize.holdout_samples=4 "
+                           "--set verify.stiffness_N_per_m=[4.5e4,5.5e4] "
+                           "--set verify.damping_N_s_per_m=[45,55] --set optimize.duration_s=2.5";
+  std::ofstream(dir + "/tuned.toml") << "previous\n";
+  const std::string log = dir + "/log.txt";
+  const pid_t pid = spawn(args + " -o " + dir + "/tuned.toml --history " + dir + "/h.csv", log);
+  const Reaper reaper{pid};
+  // Progress every 2 of the 26 evaluations of round 0.
+  ASSERT_TRUE(wait_for_text(log, "optimize: 4/", 120)) << slurp(log);
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(exit_status_of(pid), 143) << slurp(log);
+  const std::string said = slurp(log);
+  EXPECT_NE(said.find("stopped by SIGTERM"), std::string::npos) << said;
+  EXPECT_EQ(slurp(dir + "/tuned.toml"), "previous\n") << "never a tuned case as if verified";
+  const std::string h = slurp(dir + "/h.csv");
+  EXPECT_NE(h.find("# interrupted: stopped by SIGTERM after"), std::string::npos) << h;
+  EXPECT_GE(std::count(h.begin(), h.end(), '\n'), 3 + 4) << h;
+  const std::string point = slurp(dir + "/tuned.interrupted.toml");
+  EXPECT_EQ(point.rfind("# INTERRUPTED vsfc optimize run", 0), 0u) << point;
+  EXPECT_NE(point.find("NOT hold-out-verified"), std::string::npos) << point;
+  const Result show = run("case show " + dir + "/tuned.interrupted.toml");
+  EXPECT_EQ(show.status, 0) << show.out;
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Cli, MergeRefusesAnIncompleteShardSetAndAnOutputThatIsAShard) {
   const std::string dir = "/tmp/vsfc_cli_merge_" + std::to_string(::getpid());
   std::filesystem::create_directories(dir);

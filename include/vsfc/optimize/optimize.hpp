@@ -70,6 +70,8 @@ struct OptimizerOptions {
   std::vector<double> start;  ///< physical start point (clamped into the bounds)
   /// Called after every evaluation (progress display); may be empty.
   std::function<void(const Evaluation&, const Evaluation* best_feasible, long budget)> progress;
+  /// Polled before every evaluation: true ends the run there (OptimizerResult::interrupted).
+  std::function<bool()> stop;
 };
 
 struct OptimizerResult {
@@ -78,6 +80,7 @@ struct OptimizerResult {
   size_t best_penalised = 0;                ///< the lowest penalised objective (feasible or not)
   std::string global_result, local_result;  ///< NLopt's result codes in words ("" if not run)
   double wall_s = 0;
+  bool interrupted = false;  ///< OptimizerOptions::stop ended it (the history is what was done)
 };
 
 /// Runs the start point, the global stage, then the local polish from the best point so far.
@@ -148,6 +151,7 @@ class CaseProblem : public RobustProblem {
     std::vector<double> worst_values;  ///< box coordinates of the slowest point
     std::string first_failure;
     std::vector<std::pair<double, std::vector<double>>> violators;  ///< (margin, values)
+    bool interrupted = false;  ///< set_stop's predicate stopped it: no verdict
   };
   /// The points: `method` (sobol, corners, grid) with N points and the seed.
   Check check(const std::vector<double>& x, const std::string& method, long N, uint64_t seed) const;
@@ -156,12 +160,15 @@ class CaseProblem : public RobustProblem {
                      const std::vector<std::vector<double>>& values) const;
   /// Whether the certificate applies to the base case (then it is a constraint).
   bool certificate_applies() const { return cert_applies_; }
+  /// Polled by check() between points (an interrupted check has no verdict).
+  void set_stop(std::function<bool()> stop) { stop_ = std::move(stop); }
 
  private:
   /// With a certificate, each trajectory is also checked against its bounds (as verify does).
-  void evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
+  /// False when `stoppable` and the stop predicate ended it before every case ran.
+  bool evaluate_scenarios(const std::vector<Case>& cases, const std::vector<double>& x,
                           std::vector<Detail>& out, std::vector<double>* J,
-                          const Certificate* cert = nullptr) const;
+                          const Certificate* cert = nullptr, bool stoppable = false) const;
   Case base_;
   OptimizeConfig cfg_;
   int jobs_ = 1;
@@ -173,6 +180,7 @@ class CaseProblem : public RobustProblem {
   std::vector<Detail> detail_;
   double horizon_s_ = 1;  ///< simulated time after the step
   bool cert_applies_ = false;
+  std::function<bool()> stop_;
 };
 
 }  // namespace vsfc
