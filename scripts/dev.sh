@@ -11,11 +11,13 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build=${VSFC_BUILD_DIR:-$root/build}
 jobs=$(nproc)
 
-# Every dependency is a Debian package; KDL is a test-only oracle.
+# Every dependency is a Debian package; KDL is a test-only oracle, GNU parallel runs the
+# documented sharded-sweep recipe in the tests.
 packages=(
   cmake g++ make
   libeigen3-dev libsundials-dev libnlopt-cxx-dev libcli11-dev libfmt-dev libtomlplusplus-dev
   nlohmann-json3-dev liburdfdom-dev liborocos-kdl-dev libgtest-dev libgmock-dev libbenchmark-dev
+  parallel
 )
 
 install_missing() {

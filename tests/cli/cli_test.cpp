@@ -454,6 +454,64 @@ TEST(Cli, MergeRefusesAnIncompleteShardSetAndAnOutputThatIsAShard) {
   std::filesystem::remove_all(dir);
 }
 
+/// The indented code block that follows the first line of `doc` containing `marker`.
+std::string doc_block(const std::string& doc, const std::string& marker) {
+  std::istringstream in(doc);
+  std::string line, block;
+  bool found = false, inside = false;
+  while (std::getline(in, line)) {
+    if (!found) {
+      found = line.find(marker) != std::string::npos;
+      continue;
+    }
+    if (line.rfind("    ", 0) == 0) {
+      inside = true;
+      block += line.substr(4) + "\n";
+    } else if (inside) {
+      break;
+    }
+  }
+  return block;
+}
+
+TEST(Cli, TheDocumentedGnuParallelRecipeMergesToTheUnshardedRunByteForByte) {
+  if (std::system("command -v parallel > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "GNU parallel is not installed (Debian package 'parallel'; scripts/dev.sh "
+                    "installs it, so CI has it)";
+  const std::string doc = slurp(std::string(VSFC_SOURCE_DIR) + "/docs/verification.md");
+  std::string recipe = doc_block(doc, "GNU parallel on one or several machines");
+  std::string unsharded = doc_block(doc, "the same CSV and report as the unsharded run");
+  ASSERT_NE(recipe.find("parallel -j 8 vsfc verify"), std::string::npos) << recipe;
+  ASSERT_NE(unsharded.find("vsfc verify"), std::string::npos) << unsharded;
+  // The recipe exactly, on a small sweep: 12 samples instead of 10000.
+  for (std::string* s : {&recipe, &unsharded}) {
+    const size_t at = s->find("--samples 10000");
+    ASSERT_NE(at, std::string::npos) << *s;
+    s->replace(at, 15, "--samples 12");
+  }
+  const std::string dir = "/tmp/vsfc_cli_parallel_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir + "/whole");
+  std::filesystem::create_directory_symlink(std::string(VSFC_SOURCE_DIR) + "/cases",
+                                            dir + "/cases");
+  std::filesystem::create_directory_symlink(std::string(VSFC_SOURCE_DIR) + "/cases",
+                                            dir + "/whole/cases");
+  std::ofstream(dir + "/recipe.sh") << recipe;
+  std::ofstream(dir + "/whole/unsharded.sh") << unsharded;
+  const std::string path =
+      "PATH=" + std::filesystem::path(VSFC_BIN).parent_path().string() + ":$PATH HOME=" + dir + " ";
+  const Result p =
+      run("--version > /dev/null; cd " + dir + " && " + path + "bash -e recipe.sh < /dev/null");
+  ASSERT_EQ(p.status, 0) << recipe << p.out;
+  const Result w = run("--version > /dev/null; cd " + dir + "/whole && " + path +
+                       "bash -e unsharded.sh < /dev/null");
+  ASSERT_EQ(w.status, 0) << unsharded << w.out;
+  const std::string merged = slurp(dir + "/samples.csv");
+  EXPECT_EQ(std::count(merged.begin(), merged.end(), '\n'), 4 + 12);
+  EXPECT_EQ(merged, slurp(dir + "/whole/samples.csv"));
+  EXPECT_EQ(slurp(dir + "/report.json"), slurp(dir + "/whole/report.json"));
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Cli, TheShippedTunedCasePassesItsChecks) {
   const Result r = run(std::string("check ") + VSFC_SOURCE_DIR + "/cases/tuned-sign.toml");
   EXPECT_EQ(r.status, 0) << r.out;
