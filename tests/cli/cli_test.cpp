@@ -399,6 +399,15 @@ TEST(Cli, VerifyStoppedBySigintKeepsItsSamplesAndItsResumeIsTheUninterruptedRun)
                            "/out.csv.partial --set controller.surface_gain=[0.04,0.04,0.04]");
   EXPECT_EQ(other.status, 2) << other.out;
   EXPECT_NE(other.out.find("another configuration"), std::string::npos) << other.out;
+  // SIGKILL cannot be caught: the outputs keep their previous content all the same.
+  const pid_t killed =
+      spawn(sweep + " -o " + dir + "/out.csv --report " + dir + "/out.json", dir + "/killed.txt");
+  const Reaper reap_killed{killed};
+  ASSERT_TRUE(wait_for_text(dir + "/killed.txt", "verify: 6/60 samples", 60));
+  ::kill(killed, SIGKILL);
+  EXPECT_EQ(exit_status_of(killed), 1000 + SIGKILL);
+  EXPECT_EQ(slurp(dir + "/out.csv"), slurp(dir + "/whole.csv"));
+  EXPECT_EQ(slurp(dir + "/out.json"), slurp(dir + "/whole.json"));
   std::filesystem::remove_all(dir);
 }
 
