@@ -1,5 +1,6 @@
 // `vsfc verify CASE`, `vsfc merge`, `vsfc check CASE...`.
 #include <fmt/format.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,6 +12,8 @@
 #include "commands.hpp"
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
+#include "vsfc/io/flags.hpp"
+#include "vsfc/io/interrupt.hpp"
 #include "vsfc/io/output.hpp"
 #include "vsfc/io/svg.hpp"
 #include "vsfc/verify/certificate.hpp"
@@ -22,29 +25,12 @@ namespace {
 
 struct VerifyOptions {
   std::string file;
-  long samples = -1;
+  FlagText samples, seed, jobs, shard, search_evals;
   std::string method;
-  long seed = -1;
-  int jobs = 0;
-  std::string shard;
-  std::string csv, report, plot;
+  std::string csv, report, plot, resume;
   bool certify = false;
-  int search_evals = -1;
   std::vector<std::string> sets;
 };
-
-void parse_shard(const std::string& s, long& k, long& n) {
-  const size_t slash = s.find('/');
-  try {
-    if (slash == std::string::npos) throw std::invalid_argument("no slash");
-    k = std::stol(s.substr(0, slash));
-    n = std::stol(s.substr(slash + 1));
-  } catch (const std::exception&) {
-    throw InputError(fmt::format("--shard {}: expected K/N, e.g. 2/8", s));
-  }
-  if (n < 1 || k < 1 || k > n)
-    throw InputError(fmt::format("--shard {}: K must be in 1..N and N >= 1", s));
-}
 
 std::string replay_prefix(const Case& c, const std::vector<std::string>& sets) {
   std::string cmd = "vsfc simulate " + (c.file.empty() ? std::string() : c.file);
@@ -193,30 +179,73 @@ void write_map(const std::string& prefix, const std::string& csv) {
   fmt::print("wrote {}-map.svg\n", prefix);
 }
 
+/// Where an interrupted sweep keeps its completed rows: next to -o (a file), else in the working
+/// directory, named after the configuration (and the shard).
+std::string partial_path(const VerifyOptions& o, const std::string& config, long k, long n) {
+  if (!o.csv.empty()) {
+    struct stat st {};
+    if (::stat(o.csv.c_str(), &st) != 0 || S_ISREG(st.st_mode)) return o.csv + ".partial";
+  }
+  return fmt::format("vsfc-verify-{}{}.partial.csv", config.substr(0, 12),
+                     n > 1 ? fmt::format("-shard-{}-of-{}", k, n) : "");
+}
+
 int run_verify(const VerifyOptions& o) {
   const Case c = o.file.empty() ? load_case_text(kDefaultCaseText, kDefaultCaseName, o.sets)
                                 : load_case(o.file, o.sets);
+  // Every flag obeys the range of the case key it overrides.
   SweepOptions so;
-  so.samples = o.samples > 0 ? o.samples : c.verify.samples;
-  if (o.samples == 0) throw InputError("--samples 0: at least one sample is needed");
+  so.samples = o.samples.given ? flag_integer("--samples", o.samples.text, "verify.samples")
+                               : c.verify.samples;
   so.method = o.method.empty() ? c.verify.method : o.method;
   const std::vector<std::string> methods = {"grid", "lhs", "sobol", "corners", "random"};
   if (std::find(methods.begin(), methods.end(), so.method) == methods.end())
     throw InputError(
         fmt::format("--method {}: allowed grid, lhs, sobol, corners, random", so.method));
-  so.seed = static_cast<uint64_t>(o.seed >= 0 ? o.seed : c.verify.seed);
-  so.jobs = o.jobs;
-  if (!o.shard.empty()) parse_shard(o.shard, so.shard_k, so.shard_n);
+  so.seed = static_cast<uint64_t>(o.seed.given ? flag_integer("--seed", o.seed.text, "verify.seed")
+                                               : c.verify.seed);
+  so.jobs = jobs_flag(o.jobs);
+  if (o.shard.given)
+    parse_shard(o.shard.text, static_cast<long>(case_key_range("verify.samples").max), so.shard_k,
+                so.shard_n);
+  // The search's budget obeys optimize.search_evals, the range of the same search in a re-check.
+  so.search_evals = o.search_evals.given
+                        ? static_cast<int>(flag_integer("--search-evals", o.search_evals.text,
+                                                        "optimize.search_evals"))
+                        : (so.shard_n > 1 ? 0 : 30);
+  if (!o.plot.empty() && o.csv.empty())
+    throw InputError(
+        fmt::format("--plot {}: the map is drawn from the sample CSV; give -o too", o.plot));
+  check_distinct_paths({{"CASE", o.file}, {"--resume", o.resume}},
+                       {{"-o", o.csv},
+                        {"--report", o.report},
+                        {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
   so.csv_path = o.csv;
   so.certify = o.certify;
   so.replay_prefix = replay_prefix(c, o.sets);
+  so.resume_path = o.resume;
+  const std::string config = sweep_config_hash(c, so.method, so.seed, so.samples, so.certify);
+  so.partial_path = partial_path(o, config, so.shard_k, so.shard_n);
   const VerifyBox box = verify_box(c);
+  StopOnSignal signals;
+  so.stop = [] { return StopOnSignal::requested(); };
   SweepReport r = run_sweep(c, so);
-  const int evals = o.search_evals >= 0 ? o.search_evals : (so.shard_n > 1 ? 0 : 30);
-  if (evals > 0 && r.worst) search_worst_case(c, r.worst->values, evals, r);
+  if (r.interrupted) {
+    // Nothing is written as if complete: -o and --report keep their previous content.
+    fmt::print(
+        "vsfc verify: stopped by {}: {} of {} samples done{}; kept in {}\n"
+        "  -o and --report were not written. To finish (it skips the samples in that file and "
+        "gives the CSV and report of an uninterrupted run):\n  {}\n",
+        StopOnSignal::signal_name(), r.completed, r.planned,
+        r.search_interrupted ? " (the worst-case search did not finish)" : "", r.partial_path,
+        invocation_with("--resume", r.partial_path));
+    return StopOnSignal::exit_status();
+  }
+  if (r.resumed > 0)
+    fmt::print("resumed: {} of the {} samples from {}\n", r.resumed, r.planned, o.resume);
   print_report(r, box);
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
-  if (!o.plot.empty() && !o.csv.empty()) write_map(o.plot, o.csv);
+  if (!o.plot.empty()) write_map(o.plot, o.csv);
   // 4: the certificate was asked for and does not apply (the sweep itself passed).
   if (r.samples > 0 && r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
       !r.certificate->applies)
@@ -231,11 +260,12 @@ struct MergeOptions {
 
 struct CheckOptions {
   std::vector<std::string> files;
-  int jobs = 0;
+  FlagText jobs;
   std::vector<std::string> sets;
 };
 
 int run_check(const CheckOptions& o) {
+  const int jobs = jobs_flag(o.jobs);
   bool all = true;
   fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n", "case", "expectation", "limit", "measured",
              "result");
@@ -307,7 +337,7 @@ int run_check(const CheckOptions& o) {
       so.samples = samples;
       so.method = method;
       so.seed = static_cast<uint64_t>(seed);
-      so.jobs = o.jobs;
+      so.jobs = jobs;
       so.progress = false;
       return run_sweep(c, so);
     };
@@ -338,20 +368,29 @@ void setup_verify(CLI::App& app, Runner& run) {
       "Sweep the environment box: the spec, condition (22) under (18), (22'), Filippov "
       "existence, Sarpturk; --certify proves the sampled loop over the box");
   v->add_option("CASE", o->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
-  v->add_option("--samples", o->samples, "Number of samples (default: verify.samples)");
+  add_flag_text(*v, "--samples", o->samples,
+                "Number of samples, 1 to 1e7 (the range of verify.samples; default: "
+                "verify.samples)");
   v->add_option("--method", o->method,
                 "grid | lhs | sobol | corners | random (default: verify.method)");
-  v->add_option("--seed", o->seed, "Seed of lhs and random (default: verify.seed)");
-  v->add_option("--jobs", o->jobs, "Threads (default: all cores)");
-  v->add_option("--shard", o->shard, "K/N: compute only the samples with index % N == K - 1");
-  v->add_option("-o,--samples-csv", o->csv, "Per-sample CSV (streamed)");
+  add_flag_text(*v, "--seed", o->seed,
+                "Seed of lhs, random and sobol, >= 0 (default: verify.seed)");
+  add_flag_text(*v, "--jobs", o->jobs, "Threads, 0 to 1024 (default 0: all cores)");
+  add_flag_text(*v, "--shard", o->shard,
+                "K/N, 1 <= K <= N: compute only the samples with index % N == K - 1");
+  v->add_option("-o,--samples-csv", o->csv,
+                "Per-sample CSV (streamed; written when the sweep is complete)");
   v->add_option("--report", o->report, "Report JSON");
   v->add_option("--plot", o->plot, "PREFIX-map.svg: pass/fail over K_e x D_e (needs -o)");
   v->add_flag("--certify", o->certify,
               "Certify the sampled loop over the box (exit 4 if the case breaks its assumptions)");
-  v->add_option(
-      "--search-evals", o->search_evals,
-      "Simulations of the NLopt worst-case search after the sweep (default 30; 0 with --shard)");
+  add_flag_text(*v, "--search-evals", o->search_evals,
+                "Simulations of the NLopt worst-case search after the sweep, 0 to 100000 "
+                "(default 30; 0 with --shard)");
+  v->add_option("--resume", o->resume,
+                "FILE: the partial file of an interrupted run (SIGINT/SIGTERM stop a sweep with "
+                "exit status 130/143 and name it), or a finished CSV of the same configuration: "
+                "its samples are not run again, the result is the uninterrupted run's");
   add_set_option(*v, o->sets);
   v->callback([&run, o] { run = [o] { return run_verify(*o); }; });
 
@@ -364,6 +403,9 @@ void setup_verify(CLI::App& app, Runner& run) {
   mg->add_option("--report", m->report, "Merged report JSON");
   mg->callback([&run, m] {
     run = [m] {
+      std::vector<NamedPath> in;
+      for (const auto& s : m->shards) in.push_back({"SHARDS", s});
+      check_distinct_paths(in, {{"-o", m->csv}, {"--report", m->report}});
       const SweepReport r = merge_shards(m->shards, m->csv);
       if (!m->report.empty()) write_file_atomic(m->report, report_json(r));
       fmt::print("merged {} shard files: {} samples, {} passed, {} failed\n", m->shards.size(),
@@ -376,7 +418,7 @@ void setup_verify(CLI::App& app, Runner& run) {
   CLI::App* ck =
       app.add_subcommand("check", "Check each case's [expect] section; exit 1 if any fails");
   ck->add_option("CASES", k->files, "Case files")->required();
-  ck->add_option("--jobs", k->jobs, "Threads for sweeps (default: all cores)");
+  add_flag_text(*ck, "--jobs", k->jobs, "Threads for sweeps, 0 to 1024 (default 0: all cores)");
   add_set_option(*ck, k->sets);
   ck->callback([&run, k] { run = [k] { return run_check(*k); }; });
 }

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -277,6 +278,247 @@ TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
   }
   for (const char* suffix : {"-a.csv", "-b.csv", ".toml", "-sim.csv"})
     std::filesystem::remove(base + suffix);
+}
+
+TEST(Cli, EveryNumericFlagObeysTheRangeOfItsKey) {
+  // Each was accepted, or silently replaced by a default, before; --samples 1e12 grew to
+  // 16.7 GB before std::bad_alloc. Exit 2, naming the flag, the value and the allowed range.
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string v = "verify " + fig4 + " ";
+  const std::string opt = "optimize " + fig4 + " ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {v + "--samples -1", "--samples -1: out of range (allowed: whole numbers in [1, 10000000]"},
+      {v + "--samples 1000000000000", "--samples 1000000000000: out of range"},
+      {v + "--samples 12x", "--samples 12x: not a whole number"},
+      {v + "--jobs -1", "--jobs -1: out of range (allowed: whole numbers in [0, 1024] threads)"},
+      {v + "--seed -5",
+       "--seed -5: out of range (allowed: whole numbers in [0, inf), the range "
+       "of verify.seed)"},
+      {v + "--search-evals -1", "--search-evals -1: out of range"},
+      {v + "--shard 1/2/3", "--shard 1/2/3: expected K/N"},
+      {v + "--shard 1/0", "--shard 1/0: expected K/N"},
+      {v + "--shard 0/2", "--shard 0/2: expected K/N"},
+      {v + "--shard 3/2", "--shard 3/2: expected K/N"},
+      {v + "--shard a/b", "--shard a/b: expected K/N"},
+      {v + "--shard 1/2x", "--shard 1/2x: expected K/N"},
+      {v + "--shard 5/5 --samples 4", "N = 5 is more than the 4 samples"},
+      {v + "--plot p", "--plot p: the map is drawn from the sample CSV; give -o too"},
+      {v + "-o /tmp --samples 2", "is a directory"},
+      {"check " + fig4 + " --jobs -1", "--jobs -1: out of range"},
+      {opt + "--max-evals -1",
+       "--max-evals -1: out of range (allowed: whole numbers in [1, "
+       "1000000], the range of optimize.max_evals)"},
+      {opt + "--max-time -1",
+       "--max-time -1: out of range (allowed: [0.0, inf) s, the range of "
+       "optimize.max_time_s)"},
+      {opt + "--max-time nan", "--max-time nan: not allowed"},
+      {opt + "--seed -5", "--seed -5: out of range"},
+      {opt + "--jobs -1", "--jobs -1: out of range"},
+      {opt + "-o " + fig4, "refusing to overwrite an input"},
+  };
+  for (const auto& [args, needle] : cases) {
+    const Result r = run(args);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(needle), std::string::npos) << args << "\n" << r.out;
+  }
+}
+
+/// Starts `vsfc ARGS` with its output in `log`; returns its pid (the shell execs vsfc).
+pid_t spawn(const std::string& args, const std::string& log) {
+  const std::string cmd = "exec " + std::string(VSFC_BIN) + " " + args + " > " + log + " 2>&1";
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
+
+/// Waits until `file` contains `needle` (false after timeout_s).
+bool wait_for_text(const std::string& file, const std::string& needle, double timeout_s) {
+  for (int i = 0; i < static_cast<int>(timeout_s * 50); ++i) {
+    if (slurp(file).find(needle) != std::string::npos) return true;
+    ::usleep(20000);
+  }
+  return false;
+}
+
+int exit_status_of(pid_t pid) {
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 1000 + WTERMSIG(st);
+}
+
+/// Kills the child if a failed assertion leaves it running.
+struct Reaper {
+  pid_t pid;
+  ~Reaper() {
+    if (::waitpid(pid, nullptr, WNOHANG) == 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+TEST(Cli, VerifyStoppedBySigintKeepsItsSamplesAndItsResumeIsTheUninterruptedRun) {
+  const std::string dir = "/tmp/vsfc_cli_sigint_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const std::string sweep = "verify " + fig4 + " --samples 60 --jobs 2 --search-evals 2";
+  const Result whole = run(sweep + " -o " + dir + "/whole.csv --report " + dir + "/whole.json");
+  ASSERT_EQ(whole.status, 0) << whole.out;
+  // A real SIGINT to a running sweep, once some samples are done.
+  std::ofstream(dir + "/out.csv") << "previous\n";
+  const std::string log = dir + "/log.txt";
+  const pid_t pid = spawn(sweep + " -o " + dir + "/out.csv --report " + dir + "/out.json", log);
+  const Reaper reaper{pid};
+  ASSERT_TRUE(wait_for_text(log, "verify: 12/60 samples", 60)) << slurp(log);
+  ::kill(pid, SIGINT);
+  EXPECT_EQ(exit_status_of(pid), 130) << slurp(log);
+  const std::string said = slurp(log);
+  EXPECT_NE(said.find("stopped by SIGINT"), std::string::npos) << said;
+  EXPECT_EQ(slurp(dir + "/out.csv"), "previous\n") << "an interrupted run writes no output";
+  EXPECT_FALSE(std::filesystem::exists(dir + "/out.json"));
+  const std::string partial = slurp(dir + "/out.csv.partial");
+  EXPECT_NE(partial.find("# interrupted: "), std::string::npos) << partial;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
+  // The command it printed finishes the sweep: the uninterrupted run's bytes.
+  const size_t at = said.find("To finish");
+  ASSERT_NE(at, std::string::npos) << said;
+  const size_t from = said.find('\n', at) + 1;
+  const std::string finish = said.substr(from, said.find('\n', from) - from);
+  EXPECT_NE(finish.find("--resume " + dir + "/out.csv.partial"), std::string::npos) << finish;
+  const Result done = run("--version > /dev/null; " + finish.substr(finish.find_first_not_of(' ')));
+  EXPECT_EQ(done.status, 0) << done.out;
+  EXPECT_NE(done.out.find("resumed: "), std::string::npos) << done.out;
+  EXPECT_EQ(slurp(dir + "/out.csv"), slurp(dir + "/whole.csv"));
+  EXPECT_EQ(slurp(dir + "/out.json"), slurp(dir + "/whole.json"));
+  // A resume of another case is refused.
+  const Result other = run(sweep + " -o " + dir + "/x.csv --resume " + dir +
+                           "/out.csv.partial --set controller.surface_gain=[0.04,0.04,0.04]");
+  EXPECT_EQ(other.status, 2) << other.out;
+  EXPECT_NE(other.out.find("another configuration"), std::string::npos) << other.out;
+  // SIGKILL cannot be caught: the outputs keep their previous content all the same.
+  const pid_t killed =
+      spawn(sweep + " -o " + dir + "/out.csv --report " + dir + "/out.json", dir + "/killed.txt");
+  const Reaper reap_killed{killed};
+  ASSERT_TRUE(wait_for_text(dir + "/killed.txt", "verify: 6/60 samples", 60));
+  ::kill(killed, SIGKILL);
+  EXPECT_EQ(exit_status_of(killed), 1000 + SIGKILL);
+  EXPECT_EQ(slurp(dir + "/out.csv"), slurp(dir + "/whole.csv"));
+  EXPECT_EQ(slurp(dir + "/out.json"), slurp(dir + "/whole.json"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, OptimizeStoppedBySigtermKeepsItsHistoryAndMarksItsBestPointUnverified) {
+  const std::string dir = "/tmp/vsfc_cli_sigterm_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string args = std::string("optimize ") + VSFC_SOURCE_DIR +
+                           "/cases/paper-fig4-sign.toml --algorithm crs2 --local none "
+                           "--max-evals 40 --seed 3 --jobs 2 --set optimize.interior_scenarios=0 "
+                           "--set optimize.adaptive_rounds=1 --set optimize.recheck_samples=4 "
+                           "--set optimize.search_evals=0 --set optimize.holdout_samples=4 "
+                           "--set verify.stiffness_N_per_m=[4.5e4,5.5e4] "
+                           "--set verify.damping_N_s_per_m=[45,55] --set optimize.duration_s=2.5";
+  std::ofstream(dir + "/tuned.toml") << "previous\n";
+  const std::string log = dir + "/log.txt";
+  const pid_t pid = spawn(args + " -o " + dir + "/tuned.toml --history " + dir + "/h.csv", log);
+  const Reaper reaper{pid};
+  // Progress every 2 of the 26 evaluations of round 0.
+  ASSERT_TRUE(wait_for_text(log, "optimize: 4/", 120)) << slurp(log);
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(exit_status_of(pid), 143) << slurp(log);
+  const std::string said = slurp(log);
+  EXPECT_NE(said.find("stopped by SIGTERM"), std::string::npos) << said;
+  EXPECT_EQ(slurp(dir + "/tuned.toml"), "previous\n") << "never a tuned case as if verified";
+  const std::string h = slurp(dir + "/h.csv");
+  EXPECT_NE(h.find("# interrupted: stopped by SIGTERM after"), std::string::npos) << h;
+  EXPECT_GE(std::count(h.begin(), h.end(), '\n'), 3 + 4) << h;
+  const std::string point = slurp(dir + "/tuned.interrupted.toml");
+  EXPECT_EQ(point.rfind("# INTERRUPTED vsfc optimize run", 0), 0u) << point;
+  EXPECT_NE(point.find("NOT hold-out-verified"), std::string::npos) << point;
+  const Result show = run("case show " + dir + "/tuned.interrupted.toml");
+  EXPECT_EQ(show.status, 0) << show.out;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, MergeRefusesAnIncompleteShardSetAndAnOutputThatIsAShard) {
+  const std::string dir = "/tmp/vsfc_cli_merge_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  for (int k = 1; k <= 3; ++k)
+    ASSERT_EQ(run("verify " + fig4 + " --samples 6 --shard " + std::to_string(k) + "/3 -o " + dir +
+                  "/s" + std::to_string(k) + ".csv")
+                  .status,
+              0);
+  const Result two = run("merge " + dir + "/s1.csv " + dir + "/s2.csv -o " + dir + "/m.csv");
+  EXPECT_EQ(two.status, 2) << two.out;
+  EXPECT_NE(two.out.find("missing shard 3/3"), std::string::npos) << two.out;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/m.csv"));
+  const Result self =
+      run("merge " + dir + "/s1.csv " + dir + "/s2.csv " + dir + "/s3.csv -o " + dir + "/s1.csv");
+  EXPECT_EQ(self.status, 2) << self.out;
+  EXPECT_NE(self.out.find("refusing to overwrite an input"), std::string::npos) << self.out;
+  std::filesystem::remove_all(dir);
+}
+
+/// The indented code block that follows the first line of `doc` containing `marker`.
+std::string doc_block(const std::string& doc, const std::string& marker) {
+  std::istringstream in(doc);
+  std::string line, block;
+  bool found = false, inside = false;
+  while (std::getline(in, line)) {
+    if (!found) {
+      found = line.find(marker) != std::string::npos;
+      continue;
+    }
+    if (line.rfind("    ", 0) == 0) {
+      inside = true;
+      block += line.substr(4) + "\n";
+    } else if (inside) {
+      break;
+    }
+  }
+  return block;
+}
+
+TEST(Cli, TheDocumentedGnuParallelRecipeMergesToTheUnshardedRunByteForByte) {
+  if (std::system("command -v parallel > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "GNU parallel is not installed (Debian package 'parallel'; scripts/dev.sh "
+                    "installs it, so CI has it)";
+  const std::string doc = slurp(std::string(VSFC_SOURCE_DIR) + "/docs/verification.md");
+  std::string recipe = doc_block(doc, "GNU parallel on one or several machines");
+  std::string unsharded = doc_block(doc, "the same CSV and report as the unsharded run");
+  ASSERT_NE(recipe.find("parallel -j 8 vsfc verify"), std::string::npos) << recipe;
+  ASSERT_NE(unsharded.find("vsfc verify"), std::string::npos) << unsharded;
+  // The recipe exactly, on a small sweep: 12 samples instead of 10000.
+  for (std::string* s : {&recipe, &unsharded}) {
+    const size_t at = s->find("--samples 10000");
+    ASSERT_NE(at, std::string::npos) << *s;
+    s->replace(at, 15, "--samples 12");
+  }
+  const std::string dir = "/tmp/vsfc_cli_parallel_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir + "/whole");
+  std::filesystem::create_directory_symlink(std::string(VSFC_SOURCE_DIR) + "/cases",
+                                            dir + "/cases");
+  std::filesystem::create_directory_symlink(std::string(VSFC_SOURCE_DIR) + "/cases",
+                                            dir + "/whole/cases");
+  std::ofstream(dir + "/recipe.sh") << recipe;
+  std::ofstream(dir + "/whole/unsharded.sh") << unsharded;
+  const std::string path =
+      "PATH=" + std::filesystem::path(VSFC_BIN).parent_path().string() + ":$PATH HOME=" + dir + " ";
+  const Result p =
+      run("--version > /dev/null; cd " + dir + " && " + path + "bash -e recipe.sh < /dev/null");
+  ASSERT_EQ(p.status, 0) << recipe << p.out;
+  const Result w = run("--version > /dev/null; cd " + dir + "/whole && " + path +
+                       "bash -e unsharded.sh < /dev/null");
+  ASSERT_EQ(w.status, 0) << unsharded << w.out;
+  const std::string merged = slurp(dir + "/samples.csv");
+  EXPECT_EQ(std::count(merged.begin(), merged.end(), '\n'), 4 + 12);
+  EXPECT_EQ(merged, slurp(dir + "/whole/samples.csv"));
+  EXPECT_EQ(slurp(dir + "/report.json"), slurp(dir + "/whole/report.json"));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, TheShippedTunedCasePassesItsChecks) {
