@@ -507,11 +507,17 @@ int run_optimize(const OptimizeOptions& o) {
   const int jobs_given = jobs_flag(o.jobs);
   const int jobs =
       jobs_given > 0 ? jobs_given : static_cast<int>(std::thread::hardware_concurrency());
-  check_distinct_paths({{"CASE", o.file}},
-                       {{"-o", o.out},
-                        {"--history", o.history},
-                        {"--plot", o.plot.empty() ? "" : o.plot + "-convergence.svg"},
-                        {"--plot", o.plot.empty() ? "" : o.plot + "-transients.svg"}});
+  check_distinct_paths(
+      {{"CASE", o.file}, {"robot.urdf", c.robot.urdf}},
+      {{"-o", o.out},
+       {"-o (interrupted)",
+        o.out.empty()
+            ? ""
+            : std::filesystem::path(o.out).replace_extension(".interrupted.toml").string()},
+       {"--history", o.history},
+       {"--plot", o.plot.empty() ? "" : o.plot + "-convergence.svg"},
+       {"--plot", o.plot.empty() ? "" : o.plot + "-transients.svg"},
+       {"--plot", o.plot.empty() ? "" : o.plot + "-tradeoff.svg"}});
   const OptimizeConfig& oc = c.optimize;
   if (c.optimize.variable.empty())
     throw InputError(fmt::format("{}: [optimize] has no [[optimize.variable]] (key, min, max)",

@@ -216,7 +216,7 @@ int run_verify(const VerifyOptions& o) {
   if (!o.plot.empty() && o.csv.empty())
     throw InputError(
         fmt::format("--plot {}: the map is drawn from the sample CSV; give -o too", o.plot));
-  check_distinct_paths({{"CASE", o.file}, {"--resume", o.resume}},
+  check_distinct_paths({{"CASE", o.file}, {"--resume", o.resume}, {"robot.urdf", c.robot.urdf}},
                        {{"-o", o.csv},
                         {"--report", o.report},
                         {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
