@@ -52,9 +52,8 @@ ControllerParams controller_params(const Case& c) {
     throw InputError(fmt::format(
         "{}: controller.force_period_s = {} s is {} times controller.position_period_s = {} s "
         "({}); allowed: a whole number from 1 to {}",
-        c.where("controller.force_period_s"), format_number(k.force_period_s),
-        format_number(ratio), format_number(k.position_period_s),
-        c.where("controller.position_period_s"), kMaxDivider));
+        c.where("controller.force_period_s"), format_number(k.force_period_s), format_number(ratio),
+        format_number(k.position_period_s), c.where("controller.position_period_s"), kMaxDivider));
   p.divider = static_cast<int>(std::lround(ratio));
   if (k.law == "sign") p.law = ControllerParams::Law::kSign;
   if (k.law == "cont") p.law = ControllerParams::Law::kCont;

@@ -236,7 +236,8 @@ void Reader::finish() const {
     const std::string hint =
         best.empty() ? "" : fmt::format("; did you mean '{}'?", path(best.c_str()));
     const std::string loc = where(node, path(key.c_str()));
-    throw InputError(fmt::format("{}: unknown key '{}'{}", loc, clip_text(path(key.c_str()), 80), hint));
+    throw InputError(
+        fmt::format("{}: unknown key '{}'{}", loc, clip_text(path(key.c_str()), 80), hint));
   }
 }
 
