@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 
 #include "commands.hpp"
@@ -74,6 +75,9 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("vsfc ") + vsfc::kVersion);
   app.require_subcommand(1);
   vsfc::cli::set_invocation(argc, argv);
+  // A reader that goes away (a FIFO, a pipe) is a write error with a message and status 3, not
+  // a silent death by SIGPIPE.
+  std::signal(SIGPIPE, SIG_IGN);
   vsfc::cli::Runner run;
   vsfc::cli::setup_model(app, run);
   vsfc::cli::setup_case(app, run);

@@ -1,5 +1,6 @@
 #include "vsfc/io/output.hpp"
 
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -32,27 +33,79 @@ std::string follow_links(const std::string& path) {
 
 }  // namespace
 
+namespace {
+
+/// Paths under /dev and /proc (/dev/stdout, /dev/fd/N, /proc/self/fd/N) name a stream the caller
+/// opened: they are written in place even when the stream is a regular file, which renaming
+/// would detach from the caller.
+bool names_a_stream(const std::string& path) {
+  std::error_code ec;
+  const std::string abs = fs::absolute(path, ec).lexically_normal().string();
+  return abs.rfind("/dev/", 0) == 0 || abs.rfind("/proc/", 0) == 0;
+}
+
+/// The descriptor a path such as /dev/stdout, /dev/fd/3 or /proc/self/fd/3 names, or -1.
+int named_descriptor(const std::string& path) {
+  const std::string abs = fs::absolute(path).lexically_normal().string();
+  if (abs == "/dev/stdout") return 1;
+  if (abs == "/dev/stderr") return 2;
+  for (const char* prefix : {"/dev/fd/", "/proc/self/fd/"}) {
+    const std::string pre(prefix);
+    if (abs.rfind(pre, 0) == 0 && abs.size() > pre.size() &&
+        abs.find_first_not_of("0123456789", pre.size()) == std::string::npos &&
+        abs.size() < pre.size() + 9)
+      return std::stoi(abs.substr(pre.size()));
+  }
+  return -1;
+}
+
+/// Creates `tmp` exclusively: an existing file or a symbolic link planted at that name (by
+/// another local user, in a shared folder) is never followed or truncated.
+std::FILE* create_exclusive(const std::string& tmp, mode_t mode) {
+  ::unlink(tmp.c_str());  // a stale temporary of a killed run (unlink never follows a link)
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, mode);
+  if (fd < 0) return nullptr;
+  std::FILE* f = ::fdopen(fd, "wb");
+  if (!f) ::close(fd);
+  return f;
+}
+
+}  // namespace
+
 OutputFile::OutputFile(const std::string& path, std::string what, Temp temp)
     : path_(path), what_(std::move(what)) {
   if (path.empty()) throw InputError(fmt::format("{}: empty output path", what_));
-  target_ = follow_links(path);
   struct stat st {};
+  const bool stream = names_a_stream(path);
+  target_ = stream ? path : follow_links(path);
   const bool exists = ::stat(target_.c_str(), &st) == 0;
   if (exists && S_ISDIR(st.st_mode))
     throw InputError(fmt::format("{} {}: is a directory (expected a file name)", what_, path));
-  in_place_ = exists && !S_ISREG(st.st_mode);
+  in_place_ = stream || (exists && !S_ISREG(st.st_mode));
   if (in_place_) {
     writing_ = target_;
+    // Our own stdout or another open descriptor is written through a duplicate, which shares
+    // its offset: reopening it would truncate what was printed there already.
+    const int fd = named_descriptor(path);
+    if (fd >= 0) {
+      std::fflush(stdout);
+      std::fflush(stderr);
+      const int dup = ::fcntl(fd, F_DUPFD_CLOEXEC, 3);
+      f_ = dup >= 0 ? ::fdopen(dup, "wb") : nullptr;
+      if (!f_ && dup >= 0) ::close(dup);
+    } else {
+      f_ = std::fopen(writing_.c_str(), "wb");
+    }
   } else {
     writing_ = temp == Temp::Partial ? target_ + ".partial"
                                      : fmt::format("{}.tmp.{}", target_, ::getpid());
     keep_on_abort_ = temp == Temp::Partial;
+    // A replaced file keeps its permissions; a new one gets the umask's.
+    f_ = create_exclusive(writing_, exists ? (st.st_mode & 07777) : 0666);
   }
-  f_ = std::fopen(writing_.c_str(), "wb");
   if (!f_)
     throw RuntimeFailure(
-        fmt::format("{} {}: cannot write ({})", what_, path, std::strerror(errno)));
-  // A replaced file keeps its permissions.
+        fmt::format("{} {}: cannot write {} ({})", what_, path, writing_, std::strerror(errno)));
   if (exists && !in_place_) (void)::fchmod(::fileno(f_), st.st_mode & 07777);
 }
 
@@ -133,6 +186,20 @@ bool same(const Identity& a, const Identity& b) {
 
 }  // namespace
 
+void check_output_path(const NamedPath& p) {
+  // Before any work: a directory or a missing folder would otherwise fail after a long run,
+  // with the outputs before it already written.
+  if (names_a_stream(p.path)) return;
+  const fs::path target = follow_links(p.path);
+  std::error_code ec;
+  if (fs::is_directory(target, ec))
+    throw InputError(fmt::format("{} {}: is a directory (expected a file name)", p.flag, p.path));
+  const fs::path dir = fs::absolute(target, ec).parent_path();
+  if (!fs::is_directory(dir, ec))
+    throw InputError(
+        fmt::format("{} {}: the folder {} does not exist", p.flag, p.path, dir.string()));
+}
+
 void check_distinct_paths(const std::vector<NamedPath>& inputs,
                           const std::vector<NamedPath>& outputs) {
   std::vector<std::pair<const NamedPath*, Identity>> in, out;
@@ -140,6 +207,7 @@ void check_distinct_paths(const std::vector<NamedPath>& inputs,
     if (!p.path.empty()) in.emplace_back(&p, identify(p.path));
   for (const auto& p : outputs) {
     if (p.path.empty()) continue;
+    check_output_path(p);
     Identity id = identify(p.path);
     if (id.exists && !id.regular) continue;  // /dev/null may be named twice
     for (const auto& [q, qid] : in)

@@ -202,6 +202,58 @@ TEST_F(OutputFiles, AFifoReaderGetsTheContent) {
   EXPECT_TRUE(fs::is_fifo(p("fifo")));
 }
 
+TEST_F(OutputFiles, APlantedLinkAtTheTemporaryNameIsNeverFollowed) {
+  // Another local user may guess PATH.tmp.PID or PATH.partial in a shared folder.
+  std::ofstream(p("victim.txt")) << "precious";
+  fs::create_symlink(p("victim.txt"), p("out.csv") + fmt::format(".tmp.{}", ::getpid()));
+  fs::create_symlink(p("victim.txt"), p("log.csv") + ".partial");
+  write_file_atomic(p("out.csv"), "rows");
+  {
+    OutputFile log(p("log.csv"), "--log", OutputFile::Temp::Partial);
+    log.write("row");
+    log.commit();
+  }
+  EXPECT_EQ(test::read_file(p("victim.txt")), "precious");
+  EXPECT_FALSE(fs::is_symlink(fs::symlink_status(p("out.csv"))));
+  EXPECT_EQ(test::read_file(p("out.csv")), "rows");
+  EXPECT_EQ(test::read_file(p("log.csv")), "row");
+}
+
+TEST_F(OutputFiles, AnOpenDescriptorIsWrittenThroughNotReopened) {
+  // /dev/stdout redirected to a file is a regular file: renaming over it would lose the text,
+  // reopening it would truncate what was printed before. Written through a duplicate instead.
+  int fds[2];
+  ASSERT_EQ(::pipe(fds), 0);
+  write_file_atomic(fmt::format("/dev/fd/{}", fds[1]), "through the descriptor");
+  ::close(fds[1]);
+  char buf[64] = {};
+  EXPECT_EQ(::read(fds[0], buf, sizeof buf - 1), 22);
+  EXPECT_STREQ(buf, "through the descriptor");
+  ::close(fds[0]);
+  const int fd = ::open(p("redirected.txt").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::write(fd, "report\n", 7), 7);
+  write_file_atomic(fmt::format("/proc/self/fd/{}", fd), "csv\n");
+  ::close(fd);
+  EXPECT_EQ(test::read_file(p("redirected.txt")), "report\ncsv\n");
+}
+
+TEST_F(OutputFiles, OutputsAreCheckedBeforeAnyWork) {
+  auto refused = [&](const std::string& path, const std::string& needle) {
+    try {
+      check_output_path({"--summary", path});
+      ADD_FAILURE() << path;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--summary " + path + ": " + needle), std::string::npos)
+          << e.what();
+    }
+  };
+  refused(dir_.string(), "is a directory");
+  refused(p("nodir/x.json"), "the folder");
+  check_output_path({"--summary", p("fine.json")});
+  check_output_path({"-o", "/dev/stdout"});
+}
+
 TEST_F(OutputFiles, DirectoryIsRefused) {
   try {
     write_file_atomic(dir_.string(), "x");

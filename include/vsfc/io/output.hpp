@@ -3,8 +3,10 @@
 // sibling and renamed over its target on commit, so a failure or a kill never leaves a
 // half-written file and the previous content survives. A symbolic link is followed: its target is
 // replaced, the link is kept. Anything that is not a regular file (a character device such as
-// /dev/null or /dev/full, a FIFO, a socket) is written in place and never replaced. A directory
-// is refused (exit 2).
+// /dev/null or /dev/full, a FIFO, a socket) and any path under /dev or /proc (/dev/stdout, which
+// may be a redirected regular file) is written in place and never replaced. A directory is
+// refused (exit 2). Temporaries are created with O_EXCL | O_NOFOLLOW: a link planted at their
+// name is never followed.
 #include <cstdio>
 #include <string>
 #include <string_view>
@@ -60,7 +62,12 @@ struct NamedPath {
 /// Refuses (InputError, exit 2) an output that is the same file as an input or as another output
 /// of the same command (after following links; "." and ".." resolved). Non-regular outputs
 /// (/dev/null) may repeat.
+/// Also checks each output up front (check_output_path).
 void check_distinct_paths(const std::vector<NamedPath>& inputs,
                           const std::vector<NamedPath>& outputs);
+
+/// Refuses (InputError, exit 2) an output that is a directory or lies in a folder that does not
+/// exist, naming the flag: checked before any work, not after a long run.
+void check_output_path(const NamedPath& p);
 
 }  // namespace vsfc
