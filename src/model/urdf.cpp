@@ -5,6 +5,7 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -85,6 +86,27 @@ struct MassAcc {
 /// urdfdom drops an element whose number it cannot read (mass="nan" makes a link massless) and
 /// reads "1e400" as inf, so the XML is checked first: every attribute of the elements that carry
 /// numbers must be a list of finite numbers, with the element's line in the message.
+/// A decimal number as urdfdom reads it: digits, one point, an exponent; no hex, inf or nan.
+bool decimal(const std::string& w) {
+  size_t i = 0;
+  if (i < w.size() && (w[i] == '+' || w[i] == '-')) ++i;
+  size_t digits = 0;
+  while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i, ++digits;
+  if (i < w.size() && w[i] == '.') {
+    ++i;
+    while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i, ++digits;
+  }
+  if (digits == 0) return false;
+  if (i < w.size() && (w[i] == 'e' || w[i] == 'E')) {
+    ++i;
+    if (i < w.size() && (w[i] == '+' || w[i] == '-')) ++i;
+    size_t e = 0;
+    while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i, ++e;
+    if (e == 0) return false;
+  }
+  return i == w.size();
+}
+
 bool carries_numbers(const std::string& tag) {
   for (const char* t : {"mass", "inertia", "origin", "axis", "limit", "dynamics",
                         "safety_controller", "calibration", "mimic"})
@@ -107,13 +129,26 @@ void check_urdf_numbers(const std::string& path, const std::string& xml) {
       for (const TiXmlAttribute* a = e->FirstAttribute(); a; a = a->Next()) {
         if (tag == "mimic" && a->NameTStr() == "joint") continue;
         if (tag == "calibration" && a->NameTStr() == "name") continue;
+        // Vectors (xyz, rpy) are space-separated; every other attribute is one number with no
+        // space around it (urdfdom refuses "17.4 " and drops the element).
+        const bool vector = a->NameTStr() == "xyz" || a->NameTStr() == "rpy";
+        if (!vector && (a->ValueStr().empty() ||
+                        std::isspace(static_cast<unsigned char>(a->ValueStr().front())) ||
+                        std::isspace(static_cast<unsigned char>(a->ValueStr().back()))))
+          throw InputError(fmt::format("{}:{}: {}: <{} {}=\"{}\">: expected one number", path,
+                                       e->Row(), owner, tag, a->Name(),
+                                       clip_text(a->ValueStr(), 60)));
         std::istringstream in(a->ValueStr());
         std::string word;
         int count = 0;
         while (in >> word) {
           char* end = nullptr;
           const double v = std::strtod(word.c_str(), &end);
-          if (end == word.c_str() || *end != '\0' || !std::isfinite(v))
+          if (!vector && count > 0)
+            throw InputError(fmt::format("{}:{}: {}: <{} {}=\"{}\">: expected one number", path,
+                                         e->Row(), owner, tag, a->Name(),
+                                         clip_text(a->ValueStr(), 60)));
+          if (end == word.c_str() || *end != '\0' || !std::isfinite(v) || !decimal(word))
             throw InputError(fmt::format("{}:{}: {}: <{} {}=\"{}\">: '{}' is not a finite number",
                                          path, e->Row(), owner, tag, a->Name(),
                                          a->ValueStr().substr(0, 60), word.substr(0, 40)));
@@ -146,6 +181,23 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
   if (!model)
     throw InputError(fmt::format("{}: malformed URDF (urdfdom could not parse it)", path));
 
+  // What the parser returns is checked against the XML: a link whose <inertial> urdfdom dropped
+  // would silently become massless.
+  {
+    TiXmlDocument doc;
+    doc.Parse(xml.c_str());
+    for (const TiXmlElement* l = doc.RootElement() ? doc.RootElement()->FirstChildElement("link")
+                                                   : nullptr;
+         l; l = l->NextSiblingElement("link")) {
+      const char* name = l->Attribute("name");
+      if (!name || !l->FirstChildElement("inertial")) continue;
+      const urdf::LinkConstSharedPtr parsed = model->getLink(name);
+      if (!parsed || !parsed->inertial)
+        throw InputError(fmt::format(
+            "{}:{}: link '{}': urdfdom could not read its <inertial> (it would be massless)", path,
+            l->Row(), name));
+    }
+  }
   const urdf::LinkConstSharedPtr root = model->getRoot();
   const std::string base = base_link.empty() ? root->name : base_link;
   if (!model->getLink(base))

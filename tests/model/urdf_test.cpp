@@ -146,7 +146,8 @@ TEST_F(UrdfFile, NonFiniteNumbersAreRefusedNotDropped) {
     arm.replace(arm.find("value=\"") + 7, 8, value);
     return write(link("base") + arm + joint("pivot", "revolute", "base", "arm"));
   };
-  for (const char* v : {"nan", "1e400", "-inf", "1kg", ""}) {
+  // Also what urdfdom refuses but strtod would read: a space, hex floats, two numbers.
+  for (const char* v : {"nan", "1e400", "-inf", "1kg", "", "1.00000 ", "0x1.1p4", "1.0000 0"}) {
     SCOPED_TRACE(v);
     expect_error(bad_mass(v), "base", "arm", "link 'arm'");
   }
