@@ -61,9 +61,11 @@ ControllerParams controller_params(const Case& c) {
   if (k.law == "super_twisting") p.law = ControllerParams::Law::kSuperTwisting;
   p.force_axis = {false, false, false};
   for (char ch : k.force_axes) {
-    if (ch < 'x' || ch > 'z')
-      throw InputError(fmt::format("{}: controller.force_axes = \"{}\" may only contain x, y, z",
-                                   c.where("controller.force_axes"), k.force_axes));
+    // A repeated letter is a typo, not an axis twice ("xxz" meant "xyz"?).
+    if (ch < 'x' || ch > 'z' || p.force_axis[static_cast<size_t>(ch - 'x')])
+      throw InputError(fmt::format(
+          "{}: controller.force_axes = \"{}\" (allowed: the letters x, y, z, each at most once)",
+          c.where("controller.force_axes"), clip_text(k.force_axes)));
     p.force_axis[static_cast<size_t>(ch - 'x')] = true;
   }
   p.Kp = Vec6(k.Kp_1_per_s2.data());

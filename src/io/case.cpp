@@ -58,12 +58,15 @@ void apply_set(toml::table& root, const std::string& assignment, schema::Provena
     long index = 0;
     if (const size_t lb = name.find('['); lb != std::string::npos) {
       const size_t rb = name.find(']', lb);
-      try {
-        index = std::stol(name.substr(lb + 1, rb - lb - 1));
-      } catch (const std::exception&) {
-        throw InputError(
-            fmt::format("--set {}: bad index in '{}'", clip_text(key, 80), clip_text(name)));
-      }
+      // Digits only, from 1, and the bracket closed at the end of the segment.
+      const std::string digits =
+          rb == std::string::npos ? std::string() : name.substr(lb + 1, rb - lb - 1);
+      if (rb != name.size() - 1 || digits.empty() || digits.size() > 6 ||
+          digits.find_first_not_of("0123456789") != std::string::npos ||
+          (index = std::stol(digits)) < 1)
+        throw InputError(fmt::format(
+            "--set {}: bad index in '{}' (allowed: a whole number from 1, e.g. robot.joint[2])",
+            clip_text(key, 80), clip_text(name)));
       name = name.substr(0, lb);
     }
     if (name.empty())

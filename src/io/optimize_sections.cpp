@@ -64,7 +64,10 @@ void OptimizeConfig::visit(V& v) {
   rd.help = "scramble seed of the re-check's Sobol points";
   rd.max = kInf;
   se.help = "simulations of the NLopt worst-case search in each re-check";
-  hs.help = "Sobol points of the final hold-out sweep (never a scenario)";
+  hs.help =
+      "Sobol points of the final hold-out sweep (never a scenario); at least 1: a tuned case is "
+      "written only if its hold-out passes";
+  hs.min = 1;
   hd.help = "scramble seed of the hold-out (differs from the re-check's)";
   hd.max = kInf;
   v.integer("adaptive_rounds", adaptive_rounds, r);

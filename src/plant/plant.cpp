@@ -275,12 +275,25 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
   const Eigen::Vector3d F_c = force_N * n_W_;  // environment on the tool
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   if (compliant_) offset = (F_c + m_tool_ * model_->gravity()) / k_s_;
-  VecN q = q_guess;
-  if (!inverse_kinematics(*model_, *data_, x_tool - offset, R_K_, q))
+  // The penetration f / K_e (and the sensor's deflection) place the start pose: name them when
+  // they, not the surface point, put it out of reach.
+  const Eigen::Vector3d goal = x_tool - offset;
+  const double shift = (goal - p_e_).norm();
+  if (!goal.allFinite() || shift > 10.0)
     throw InputError(fmt::format(
-        "{}: the start pose (tool at [{:.4f}, {:.4f}, {:.4f}] m, z into the surface) is not "
-        "reachable from simulate.q_guess_rad",
-        case_.where("environment.surface_point_m"), x_tool.x(), x_tool.y(), x_tool.z()));
+        "{}: the contact equilibrium of reference.initial_N z = {} N is {} m from the surface "
+        "point (penetration f / K_e = {} m with environment.stiffness_N_per_m = {} N/m{}); "
+        "allowed: a start pose within reach",
+        case_.where("reference.initial_N"), format_number(force_N), format_number(shift),
+        format_number(pen), format_number(env.stiffness_N_per_m),
+        compliant_ ? fmt::format(", sensor deflection {} m", format_number(offset.norm())) : ""));
+  VecN q = q_guess;
+  if (!inverse_kinematics(*model_, *data_, goal, R_K_, q))
+    throw InputError(fmt::format(
+        "{}: the start pose (tool at [{:.6g}, {:.6g}, {:.6g}] m, z into the surface; penetration "
+        "{} m) is not reachable from simulate.q_guess_rad",
+        case_.where("environment.surface_point_m"), x_tool.x(), x_tool.y(), x_tool.z(),
+        format_number(pen)));
   const double manip =
       std::abs(Eigen::Matrix<double, 6, 6>(jacobian(*model_, *data_, q)).determinant());
   if (manip < case_.controller.dls_manipulability)

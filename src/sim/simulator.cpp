@@ -72,7 +72,8 @@ int jac_cb(sunrealtype, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vecto
 
 std::string state_text(const double* y, int n) {
   std::string s;
-  for (int i = 0; i < n; ++i) s += fmt::format("{}{:.6g}", i ? ", " : "", y[i]);
+  for (int i = 0; i < n; ++i)
+    s += fmt::format("{}{}", i ? ", " : "", std::isnan(y[i]) ? "nan" : fmt::format("{:.6g}", y[i]));
   return s;
 }
 
@@ -199,6 +200,11 @@ long simulated_ticks(const Case& c, double TP, long out_every) {
         c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(r),
         format_number(TP), kMaxTicks));
   const long K = std::lround(r);
+  if (K < 1)
+    throw InputError(fmt::format(
+        "{}: simulate.duration_s = {} s is shorter than one position period ({} s); allowed: at "
+        "least one period",
+        c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(TP)));
   if (K / std::max(1L, out_every) + 1 > kMaxRows)
     throw InputError(fmt::format(
         "{}: simulate.duration_s = {} s would record {} trajectory rows (one every {} s); allowed "

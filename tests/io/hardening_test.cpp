@@ -74,6 +74,20 @@ TEST(Hardening, DerivedCountsAreRangeCheckedWhereDerived) {
           << e.what();
     }
   }
+  // A run shorter than one position period, an axis named twice, an index that is not 1, 2, ...
+  expect_error({"simulate.duration_s=1e-6"}, "shorter than one position period");
+  expect_error({"controller.force_axes=\"xxz\""}, "each at most once");
+  for (const char* set : {"robot.joint[1e0].mass_kg=1", "robot.joint[0].mass_kg=1",
+                          "robot.joint[+1].mass_kg=1", "robot.joint[ 1].mass_kg=1"}) {
+    try {
+      load_case(std::string(VSFC_SOURCE_DIR) + "/cases/planar-2r-dh.toml", {set});
+      ADD_FAILURE() << set;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("bad index"), std::string::npos) << e.what();
+    }
+  }
+  // The start pose's error names the force and the stiffness that place it out of reach.
+  expect_error({"reference.initial_N=[0,0,1e308]"}, "penetration f / K_e");
   // Legal values still work: whole multiples, zero delay.
   EXPECT_EQ(sim_error({"simulate.output_period_s=0.0106", "measurement.delay_s=0.0106"}), "");
 }
