@@ -218,6 +218,7 @@ int run_verify(const VerifyOptions& o) {
         fmt::format("--plot {}: the map is drawn from the sample CSV; give -o too", o.plot));
   check_distinct_paths({{"CASE", o.file}, {"--resume", o.resume}, {"robot.urdf", c.robot.urdf}},
                        {{"-o", o.csv},
+                        {"-o (kept if interrupted)", o.csv.empty() ? "" : o.csv + ".partial"},
                         {"--report", o.report},
                         {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
   so.csv_path = o.csv;

@@ -466,7 +466,13 @@ SampleResult parse_row(const std::vector<std::string>& f, int dims) {
   };
   auto b = [&](const char* col) { return field_bool(f.at(k++), col); };
   r.index = field_integer(f.at(k++), "index");
-  for (int j = 0; j < dims; ++j) r.values.push_back(d("(box value)"));
+  for (int j = 0; j < dims; ++j) {
+    // A box value is a point of the environment box: finite, or the row was edited.
+    r.values.push_back(d("(box value)"));
+    if (!std::isfinite(r.values.back()))
+      throw std::invalid_argument(
+          fmt::format("box value {} = '{}' is not a finite number", j + 1, f.at(k - 1)));
+  }
   r.noise_seed = field_integer(f.at(k++), "noise_seed");
   r.pass = b("pass");
   for (auto& c : r.conditions) {
