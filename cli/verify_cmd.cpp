@@ -216,11 +216,13 @@ int run_verify(const VerifyOptions& o) {
   if (!o.plot.empty() && o.csv.empty())
     throw InputError(
         fmt::format("--plot {}: the map is drawn from the sample CSV; give -o too", o.plot));
-  check_distinct_paths({{"CASE", o.file}, {"--resume", o.resume}, {"robot.urdf", c.robot.urdf}},
-                       {{"-o", o.csv},
-                        {"-o (kept if interrupted)", o.csv.empty() ? "" : o.csv + ".partial"},
-                        {"--report", o.report},
-                        {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
+  check_distinct_paths(
+      {{"CASE", o.file}, {"--resume", o.resume}, {"robot.urdf", c.robot.urdf}},
+      {{"-o", o.csv},
+       // A resume reads and rewrites its own partial file.
+       {"-o (kept if interrupted)", o.csv.empty() || !o.resume.empty() ? "" : o.csv + ".partial"},
+       {"--report", o.report},
+       {"--plot", o.plot.empty() ? "" : o.plot + "-map.svg"}});
   so.csv_path = o.csv;
   so.certify = o.certify;
   so.replay_prefix = replay_prefix(c, o.sets);
