@@ -99,10 +99,6 @@ int run_plant(PlantCli& p) {
         "--delay-us {} --jitter-us {}: both >= 0 and together at most half the position period "
         "({:.0f} us)",
         f.delay_us, f.jitter_us, 0.5e6 * c.controller.position_period_s));
-  if (!p.o.quiet)
-    fmt::print(stderr, "vsfc plant: {} listening on {} ({} pacing, T_P = {:.4g} ms)\n",
-               c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, p.o.listen, p.pace,
-               1e3 * c.controller.position_period_s);
   const PeerReport r = run_peer(c, p.o);
   fmt::print(
       "vsfc plant: {}; {} ticks ({} of the plant); wake latency p50 {}, p99 {}, max {}; {} "

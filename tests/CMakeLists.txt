@@ -30,7 +30,7 @@ target_link_libraries(test_sim PRIVATE nlohmann_json::nlohmann_json fmt::fmt Thr
 vsfc_test(test_verify verify/verify_test.cpp verify/oracle_test.cpp
   verify/certificate_test.cpp)
 target_link_libraries(test_verify PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
-vsfc_test_target(test_cli cli/cli_test.cpp)
+vsfc_test_target(test_cli cli/cli_test.cpp cli/run_cli_test.cpp)
 # Some CLI tests run a loopback robot in real time: run them alone.
 gtest_discover_tests(test_cli DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)
 add_dependencies(test_cli vsfc)

@@ -418,7 +418,11 @@ class Peer {
 }  // namespace
 
 PeerReport run_peer(const Case& c, const PeerOptions& o) {
-  Peer p(c, o);
+  Peer p(c, o);  // parses --listen and binds: "listening" is only said once it is true
+  if (!o.quiet)
+    fmt::print(stderr, "vsfc plant: {} listening on {} ({} pacing, T_P = {:.4g} ms)\n",
+               c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, o.listen,
+               o.realtime ? "realtime" : "max", 1e3 * c.controller.position_period_s);
   const std::string rt = apply_realtime(o.rt, static_cast<int>(c.run.rt_priority));
   PeerReport r = p.run();
   r.rt_obtained = rt;

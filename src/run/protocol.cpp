@@ -343,12 +343,18 @@ UdpSocket::~UdpSocket() {
 void UdpSocket::bind(const std::string& host, int port) {
   fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd_ < 0) throw RuntimeFailure(fmt::format("socket: {}", std::strerror(errno)));
-  const int one = 1;
-  ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  // No SO_REUSEADDR: with it a second socket could bind a port in use and share (or steal) its
+  // datagrams; a port in use must be refused here, not found out as "no HELLO arrived".
   const sockaddr_in a = make_addr(host, port);
-  if (::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0)
-    throw RuntimeFailure(
-        fmt::format("cannot bind udp://{}:{}: {}", host, port, std::strerror(errno)));
+  if (::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
+    const int e = errno;
+    if (e == EADDRINUSE)
+      throw RuntimeFailure(fmt::format(
+          "cannot bind udp://{}:{}: address in use (another vsfc plant or another program has "
+          "this port; stop it or choose another port)",
+          host, port));
+    throw RuntimeFailure(fmt::format("cannot bind udp://{}:{}: {}", host, port, std::strerror(e)));
+  }
 }
 
 void UdpSocket::set_peer(const std::string& host, int port) {

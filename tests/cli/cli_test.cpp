@@ -14,22 +14,13 @@
 #include <string>
 #include <vector>
 
+#include "cli_util.hpp"
+
 namespace {
 
-struct Result {
-  int status;
-  std::string out;  // stdout and stderr together
-};
-
-Result run(const std::string& args) {
-  const std::string cmd = std::string(VSFC_BIN) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using vsfc::test::Result;
+using vsfc::test::run;
+using vsfc::test::slurp;
 
 const std::string kQn = "0,0.7853981633974483,3.141592653589793,0,0.7853981633974483,0";
 
@@ -224,11 +215,6 @@ TEST(Cli, SimulateBadInputExitsTwo) {
   const std::string out = "/tmp/vsfc_cli_bad_" + std::to_string(::getpid()) + ".csv";
   EXPECT_EQ(run("simulate -o " + out + " --set environment.stiffness_N_per_m=-1").status, 2);
   EXPECT_FALSE(std::filesystem::exists(out));
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
 TEST(Cli, OptimizeBadInputExitsTwoNamingTheKey) {

@@ -157,7 +157,8 @@ class UdpSocket {
   ~UdpSocket();
   UdpSocket(const UdpSocket&) = delete;
   UdpSocket& operator=(const UdpSocket&) = delete;
-  /// Binds host:port (port 0: any); throws RuntimeFailure with errno's text.
+  /// Binds host:port (port 0: any); throws RuntimeFailure with errno's text ("address in use"
+  /// for a port another socket has: the port is never shared).
   void bind(const std::string& host, int port);
   void set_peer(const std::string& host, int port);
   /// Sends to the peer (or, after receive_from, to the last sender when no peer is set).
