@@ -121,15 +121,20 @@ class Peer {
 
   void send(Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
 
-  // Reads every pending packet (waiting up to timeout_ns for the first).
+  // Reads the pending packets (waiting up to timeout_ns for the first; at most kMaxDrain).
   void receive(int64_t timeout_ns) {
     uint8_t buf[proto::kMaxPacket];
-    bool first = true;
-    for (;;) {
-      const long n = sock_.receive(buf, sizeof buf, first ? timeout_ns : 0, true);
-      first = false;
+    for (int i = 0; i < proto::kMaxDrain; ++i) {
+      proto::Endpoint from;
+      const long n = sock_.receive(buf, sizeof buf, i == 0 ? timeout_ns : 0, &from);
       if (n < 0) return;
       if (stopped_answering() && phase_ != Phase::kWaitHello) continue;
+      // Once a HELLO was accepted only its sender is heard: anything else, valid or not, could
+      // otherwise re-target the replies or act in the session.
+      if (sock_.has_peer() && !(from == sock_.peer())) {
+        ++rx_.foreign;
+        continue;
+      }
       Packet p;
       const proto::ParseError e = proto::decode(buf, static_cast<size_t>(n), p);
       if (e == proto::ParseError::kCrc) {
@@ -141,7 +146,7 @@ class Peer {
         continue;
       }
       if (p.h.type == Type::kHello) {
-        on_hello(p);
+        on_hello(p, from);
         continue;
       }
       if (phase_ == Phase::kWaitHello || p.h.session != session_) {
@@ -154,16 +159,27 @@ class Peer {
     }
   }
 
-  void on_hello(const Packet& p) {
+  // The sender of the first accepted HELLO is the host of the session; a refused one is answered
+  // (so its sender can say why) but never remembered. A repeated HELLO of the host (its ACK was
+  // lost) gets the same answer while monitoring; after ENABLE a HELLO is not of this session.
+  void on_hello(const Packet& p, const proto::Endpoint& from) {
+    if (phase_ != Phase::kWaitHello && phase_ != Phase::kMonitoring) {
+      ++rx_.wrong_session;
+      return;
+    }
     Packet a;
     a.h.type = Type::kHelloAck;
     a.hello_ack.config_hash = hash_;
     a.hello_ack.accepted = p.hello.config_hash == hash_ && p.hello.joints == proto::kJoints;
-    if (a.hello_ack.accepted && phase_ == Phase::kWaitHello) phase_ = Phase::kMonitoring;
-    send(a);
+    if (a.hello_ack.accepted && phase_ == Phase::kWaitHello) {
+      phase_ = Phase::kMonitoring;
+      sock_.set_peer(from);
+    }
+    sock_.send_packet(a, session_, tx_seq_, rx_, &from);
     if (!o_.quiet)
-      fmt::print(stderr, "vsfc plant: HELLO {} (configuration hash {:016x}, ours {:016x})\n",
-                 a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.config_hash, hash_);
+      fmt::print(
+          stderr, "vsfc plant: HELLO from {} {} (configuration hash {:016x}, ours {:016x})\n",
+          from.text(), a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.config_hash, hash_);
   }
 
   void handle(const Packet& p) {
@@ -293,6 +309,17 @@ class Peer {
       const size_t m = proto::encode(w, buf);
       sock_.send(buf, m);
     }
+    if (faults && plant_time() >= f_.spoof_at_s && !spoofed_) {
+      spoofed_ = true;
+      proto::UdpSocket other;
+      other.bind("127.0.0.1", 0);
+      Packet w = p;
+      w.h.seq = tx_seq_ + 1;  // the seq the next real STATE will carry
+      w.state.ft_seq = ft_seq_ + 1;
+      w.state.wrench = {0, 0, 1000, 0, 0, 0};
+      const size_t m = proto::encode(w, buf);
+      other.send_to(sock_.peer(), buf, m);
+    }
     if (faults && chance(f_.garbage)) {
       const size_t m = 1 + static_cast<size_t>(uni_(rng_) * 300);
       for (size_t i = 0; i < m; ++i) buf[i] = static_cast<uint8_t>(rng_());
@@ -409,7 +436,7 @@ class Peer {
   long silent_ticks_ = 0;
   long plant_tick_ = 0, monitor_tick_ = 0, cmd_tick_ = 0, hold_since_ = 0, max_ticks_ = 0;
   std::optional<proto::Command> cmd_;
-  bool answered_ = false, contact_lost_ = false, spiked_ = false;
+  bool answered_ = false, contact_lost_ = false, spiked_ = false, spoofed_ = false;
   VecN q_hold_, tau_applied_;
   std::array<double, 6> wrench_{};
   std::string end_reason_;

@@ -267,8 +267,9 @@ bool LinkCounters::accept(uint32_t seq) {
 std::string LinkCounters::text() const {
   return fmt::format(
       "{} received, {} sent, {} lost (gaps), {} duplicates, {} reordered, {} CRC failures, "
-      "{} malformed, {} wrong session, {} expired",
-      received, sent, gaps, duplicates, reordered, crc_failures, malformed, wrong_session, expired);
+      "{} malformed, {} wrong session, {} expired, {} from other sources",
+      received, sent, gaps, duplicates, reordered, crc_failures, malformed, wrong_session, expired,
+      foreign);
 }
 
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
@@ -294,14 +295,26 @@ void sleep_until(uint64_t t_ns) {
   }
 }
 
-void UdpSocket::send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c) {
+void UdpSocket::send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c,
+                            const Endpoint* to) {
   p.h.session = session;
   p.h.seq = ++seq;
   p.h.send_time_ns = now_ns();
   uint8_t buf[kMaxPacket];
   const size_t n = encode(p, buf);
-  send(buf, n);
+  if (to)
+    send_to(*to, buf, n);
+  else
+    send(buf, n);
   ++c.sent;
+}
+
+std::string Endpoint::text() const {
+  in_addr a{};
+  a.s_addr = addr;
+  char host[INET_ADDRSTRLEN] = "?";
+  inet_ntop(AF_INET, &a, host, sizeof host);
+  return fmt::format("{}:{}", host, ntohs(port));
 }
 
 void parse_udp_url(const std::string& url, std::string& host, int& port) {
@@ -359,32 +372,46 @@ void UdpSocket::bind(const std::string& host, int port) {
 
 void UdpSocket::set_peer(const std::string& host, int port) {
   const sockaddr_in a = make_addr(host, port);
-  std::memcpy(peer_.data(), &a, sizeof a);
+  set_peer(Endpoint{a.sin_addr.s_addr, a.sin_port});
+}
+
+void UdpSocket::set_peer(const Endpoint& e) {
+  peer_ = e;
   peer_set_ = true;
 }
 
-bool UdpSocket::send(const uint8_t* data, size_t len) {
-  if (!peer_set_) return false;
-  return ::sendto(fd_, data, len, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(peer_.data()),
-                  sizeof(sockaddr_in)) == static_cast<ssize_t>(len);
+Endpoint UdpSocket::local() const {
+  sockaddr_in a{};
+  socklen_t l = sizeof a;
+  if (::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &l) != 0) return {};
+  return {a.sin_addr.s_addr, a.sin_port};
 }
 
-long UdpSocket::receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender) {
+bool UdpSocket::send(const uint8_t* data, size_t len) {
+  return peer_set_ && send_to(peer_, data, len);
+}
+
+bool UdpSocket::send_to(const Endpoint& to, const uint8_t* data, size_t len) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = to.addr;
+  a.sin_port = to.port;
+  return ::sendto(fd_, data, len, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&a), sizeof a) ==
+         static_cast<ssize_t>(len);
+}
+
+long UdpSocket::receive(uint8_t* buf, size_t cap, int64_t timeout_ns, Endpoint* from) {
   if (timeout_ns > 0) {
     pollfd p{fd_, POLLIN, 0};
     timespec ts{static_cast<time_t>(timeout_ns / 1000000000),
                 static_cast<long>(timeout_ns % 1000000000)};
     if (::ppoll(&p, 1, &ts, nullptr) <= 0) return -1;
   }
-  sockaddr_in from{};
-  socklen_t fl = sizeof from;
-  const ssize_t r =
-      ::recvfrom(fd_, buf, cap, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &fl);
+  sockaddr_in a{};
+  socklen_t fl = sizeof a;
+  const ssize_t r = ::recvfrom(fd_, buf, cap, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&a), &fl);
   if (r < 0) return -1;
-  if (remember_sender) {
-    std::memcpy(peer_.data(), &from, sizeof from);
-    peer_set_ = true;
-  }
+  if (from) *from = Endpoint{a.sin_addr.s_addr, a.sin_port};
   return static_cast<long>(r);
 }
 

@@ -152,8 +152,13 @@ class UdpPort : public RobotPort {
         return;
       }
     }
-    throw RuntimeFailure(
-        fmt::format("{}: no answer to HELLO within 2 s (is the peer running?)", url_));
+    throw RuntimeFailure(fmt::format(
+        "{}: no answer to HELLO within 2 s (is the peer running?){}", url_,
+        rx_.foreign == 0 ? ""
+                         : fmt::format("; {} datagrams came from other addresses than {}, which "
+                                       "are ignored: a bridge must answer from the address it "
+                                       "listens on",
+                                       rx_.foreign, sock_.peer().text())));
   }
   bool read(RobotState& s, int64_t timeout_ns) override {
     // Drain the socket and keep the newest state (stale ones are dropped, never queued).
@@ -161,17 +166,20 @@ class UdpPort : public RobotPort {
     bool got = false;
     const uint64_t t_end =
         proto::now_ns() + static_cast<uint64_t>(std::max<int64_t>(0, timeout_ns));
+    int drained = 0;
     for (;;) {
       const uint64_t now = proto::now_ns();
       const int64_t wait = got ? 0 : static_cast<int64_t>(t_end > now ? t_end - now : 0);
       if (!got && wait <= 0) return false;
-      const long n = sock_.receive(buf, sizeof buf, wait);
+      if (got && ++drained > proto::kMaxDrain) return true;  // a flood: go on with the newest
+      proto::Endpoint from;
+      const long n = sock_.receive(buf, sizeof buf, wait, &from);
       if (n < 0) {
         if (got) return true;
         continue;
       }
       proto::Packet p;
-      if (!parse(buf, static_cast<size_t>(n), p)) continue;
+      if (!parse(buf, static_cast<size_t>(n), from, p)) continue;
       if (p.h.type == proto::Type::kFault) {
         fault_ = true;
         continue;
@@ -236,7 +244,11 @@ class UdpPort : public RobotPort {
 
  private:
   void send(proto::Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
-  bool parse(const uint8_t* buf, size_t n, proto::Packet& p, bool any_session = false) {
+  bool parse(const uint8_t* buf, size_t n, const proto::Endpoint& from, proto::Packet& p,
+             bool any_session = false) {
+    // Only the bridge's address is heard: a local process sending from another port can neither
+    // forge a state nor answer a HELLO.
+    if (!(from == sock_.peer())) return ++rx_.foreign, false;
     const proto::ParseError e = proto::decode(buf, n, p);
     if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
     if (e != proto::ParseError::kOk) return ++rx_.malformed, false;
@@ -250,9 +262,11 @@ class UdpPort : public RobotPort {
     for (;;) {
       const uint64_t now = proto::now_ns();
       if (now >= t_end) return false;
-      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now));
+      proto::Endpoint from;
+      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now), &from);
       if (n < 0) continue;
-      if (parse(buf, static_cast<size_t>(n), out, any_session) && out.h.type == t) return true;
+      if (parse(buf, static_cast<size_t>(n), from, out, any_session) && out.h.type == t)
+        return true;
     }
   }
 

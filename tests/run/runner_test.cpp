@@ -12,6 +12,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <thread>
 
 #include "vsfc/io/case.hpp"
@@ -47,8 +49,36 @@ struct Outcome {
   std::string log_path;
 };
 
-Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = false) {
-  const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+// A local process other than the host and the bridge: it acts once, from the run's cycle hook,
+// at a given cycle (so the action lands in the middle of the session, deterministically).
+struct Intruder {
+  int port = 0;         // the plant's
+  long at_cycle = 100;  // when it acts
+  std::function<void(proto::UdpSocket&, int port)> act;
+  long cycle = 0;
+  std::unique_ptr<proto::UdpSocket> sock;
+};
+Intruder* g_intruder = nullptr;
+void intruder_leave() {
+  if (g_intruder && g_intruder->cycle++ == g_intruder->at_cycle) {
+    g_intruder->sock = std::make_unique<proto::UdpSocket>();
+    g_intruder->sock->bind("127.0.0.1", 0);
+    g_intruder->act(*g_intruder->sock, g_intruder->port);
+  }
+}
+
+// The number before `what` in a LinkCounters text ("..., 3 from other sources, ...").
+long counter(const std::string& link, const std::string& what) {
+  const size_t at = link.find(" " + what);
+  if (at == std::string::npos) return -1;
+  const size_t start = link.rfind(", ", at);
+  return std::stol(link.substr(start == std::string::npos ? 0 : start + 2));
+}
+
+Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = false,
+                         Intruder* intruder = nullptr) {
+  const int port = next_port();
+  const std::string url = "udp://127.0.0.1:" + std::to_string(port);
   PeerOptions po;
   po.listen = url;
   po.realtime = realtime;
@@ -65,7 +95,14 @@ Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime 
   out.log_path = "/tmp/vsfc_run_test_" + std::to_string(::getpid()) + "_" +
                  std::to_string(next_port()) + ".csv";
   ro.log = out.log_path;
+  if (intruder) {
+    intruder->port = port;
+    g_intruder = intruder;
+    set_run_cycle_hooks(nullptr, intruder_leave);
+  }
   out.run = run_robot(c, ro);
+  set_run_cycle_hooks(nullptr, nullptr);
+  g_intruder = nullptr;
   peer.join();
   out.log = read_trajectory_csv(out.log_path);
   return out;
@@ -211,6 +248,78 @@ TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
     const size_t start = o.run.link.rfind(", ", at);
     EXPECT_NE(o.run.link.substr(start + 2, at - start - 2), "0") << what << ": " << o.run.link;
   }
+  cleanup(o);
+}
+
+// One 5-byte datagram from any local socket used to become the plant's peer (its sender was
+// remembered before the packet was decoded): the replies went there and the run ended link_lost.
+TEST(Runner, GarbageFromAnotherSocketDoesNotRetargetThePlant) {
+  Intruder in;
+  in.act = [](proto::UdpSocket& s, int port) {
+    s.set_peer("127.0.0.1", port);
+    const uint8_t junk[5] = {1, 2, 3, 4, 5};
+    s.send(junk, sizeof junk);
+  };
+  const Outcome o = run_against_peer(short_case(), {}, false, &in);
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.peer.link, "from other sources"), 1) << o.peer.link;
+  EXPECT_FALSE(o.peer.watchdog);
+  cleanup(o);
+}
+
+// A valid HELLO (the right configuration hash) from another port in the middle of a session is
+// not answered and changes nothing: the host of the session is the sender of the first one.
+TEST(Runner, HelloFromAnotherPortDuringASessionIsIgnored) {
+  const Case c = short_case();
+  Intruder in;
+  bool answered = true;
+  in.act = [&](proto::UdpSocket& s, int port) {
+    s.set_peer("127.0.0.1", port);
+    proto::Packet h;
+    h.h.type = proto::Type::kHello;
+    h.hello.config_hash = case_config_hash(c);
+    h.hello.position_period_ns = 1766667;
+    proto::LinkCounters lc;
+    uint32_t seq = 0;
+    s.send_packet(h, 0, seq, lc);
+    uint8_t buf[proto::kMaxPacket];
+    answered = s.receive(buf, sizeof buf, 20000000) >= 0;
+  };
+  const Outcome o = run_against_peer(c, {}, false, &in);
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_FALSE(answered);
+  EXPECT_EQ(counter(o.peer.link, "from other sources"), 1) << o.peer.link;
+  cleanup(o);
+}
+
+// The runner's side: a STATE of the session (the next seq, a 1 kN wrench) forged by a local
+// process that learned the session is dropped because it comes from another port.
+TEST(Runner, StateForgedFromAnotherPortIsDropped) {
+  PeerFaults f;
+  f.spoof_at_s = 0.5;
+  const Outcome o = run_against_peer(short_case(), f);
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.run.link, "from other sources"), 1) << o.run.link;
+  EXPECT_EQ(counter(o.run.link, "duplicates"), 0) << o.run.link;
+  for (const auto& r : o.log) ASSERT_LT(r.f_meas.cwiseAbs().maxCoeff(), 100.0) << r.t;
+  cleanup(o);
+}
+
+// A flood of garbage from another socket is counted and dropped; the plant goes on with its
+// ticks (each receive reads at most kMaxDrain datagrams). A flood fills the plant's socket
+// buffer, so a command may be lost with it: in real time that is a late command (held), and the
+// tolerant timeout lets the run complete.
+TEST(Runner, FloodFromAnotherSocketIsCountedAndDropped) {
+  Intruder in;
+  in.act = [](proto::UdpSocket& s, int port) {
+    s.set_peer("127.0.0.1", port);
+    uint8_t junk[64] = {};
+    for (int i = 0; i < 2000; ++i) s.send(junk, sizeof junk);
+  };
+  const Outcome o = run_against_peer(tolerant_case(), {}, /*realtime=*/true, &in);
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_GT(counter(o.peer.link, "from other sources"), 0) << o.peer.link;
+  EXPECT_FALSE(o.peer.watchdog);
   cleanup(o);
 }
 

@@ -26,6 +26,9 @@ struct PeerFaults {
   double spike_N = 0;
   double lose_contact_at_s = kInf;  ///< the surface moves 20 mm away
   double stop_at_s = kInf;          ///< the peer stops answering (sends nothing, reads nothing)
+  /// A local process that learned the session forges one STATE (the next seq, a 1 kN wrench)
+  /// and sends it to the host from another port.
+  double spoof_at_s = kInf;
   uint64_t seed = 1;
 };
 

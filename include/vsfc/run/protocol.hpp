@@ -129,6 +129,7 @@ struct LinkCounters {
   long duplicates = 0;  ///< the same seq again
   long reordered = 0;   ///< older than the newest seen (dropped: stale)
   long crc_failures = 0, malformed = 0, wrong_session = 0;
+  long foreign = 0;  ///< from an address other than the session's peer (dropped unread)
   long expired = 0;  ///< commands that arrived too late or answered an old state
   uint32_t last_seq = 0;
   bool any = false;
@@ -150,7 +151,16 @@ void sleep_until(uint64_t t_ns);
 /// host:port of udp://HOST:PORT; throws InputError naming the text.
 void parse_udp_url(const std::string& url, std::string& host, int& port);
 
-/// A UDP socket (IPv4), bound to a local address, sending to one peer.
+/// An IPv4 UDP endpoint as the kernel reports it (address and port in network byte order).
+struct Endpoint {
+  uint32_t addr = 0;
+  uint16_t port = 0;
+  bool operator==(const Endpoint&) const = default;
+  std::string text() const;  ///< "127.0.0.1:47000"
+};
+
+/// A UDP socket (IPv4), bound to a local address, sending to one peer. It never adopts a sender
+/// as its peer by itself: who may be answered is the protocol's decision (a valid HELLO).
 class UdpSocket {
  public:
   UdpSocket() = default;
@@ -161,19 +171,30 @@ class UdpSocket {
   /// for a port another socket has: the port is never shared).
   void bind(const std::string& host, int port);
   void set_peer(const std::string& host, int port);
-  /// Sends to the peer (or, after receive_from, to the last sender when no peer is set).
-  bool send(const uint8_t* data, size_t len);
-  /// Waits up to timeout_ns (0: poll) for one datagram; returns its size, or -1.
-  long receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender = false);
+  void set_peer(const Endpoint& e);
+  const Endpoint& peer() const { return peer_; }
   bool has_peer() const { return peer_set_; }
+  /// The bound address (after bind with port 0: the port the kernel chose).
+  Endpoint local() const;
+  /// Sends to the peer; false without a peer or when the kernel refuses.
+  bool send(const uint8_t* data, size_t len);
+  bool send_to(const Endpoint& to, const uint8_t* data, size_t len);
+  /// Waits up to timeout_ns (0: poll) for one datagram; returns its size and, in *from, its
+  /// sender; -1 when none came.
+  long receive(uint8_t* buf, size_t cap, int64_t timeout_ns, Endpoint* from = nullptr);
   /// Stamps p with the session, the next sequence number (++seq) and the time, encodes it and
-  /// sends it; counts it in c.sent.
-  void send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c);
+  /// sends it to the peer (or to *to); counts it in c.sent.
+  void send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c,
+                   const Endpoint* to = nullptr);
 
  private:
   int fd_ = -1;
   bool peer_set_ = false;
-  std::array<uint8_t, 16> peer_{};  // sockaddr_in
+  Endpoint peer_;
 };
+
+/// Datagrams one receive call of either side reads at most before it goes back to its tick: a
+/// flood from a local process delays a cycle by a bounded amount instead of holding it forever.
+constexpr int kMaxDrain = 64;
 
 }  // namespace vsfc::proto
