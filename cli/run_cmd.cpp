@@ -202,6 +202,9 @@ void setup_run(CLI::App& app, Runner& run) {
   pl->add_option("--spike-N", f.spike_N, "N");
   pl->add_option("--lose-contact-at", f.lose_contact_at_s, "s: the surface moves 20 mm away");
   pl->add_option("--stop-at", f.stop_at_s, "s: the peer stops answering");
+  pl->add_option("--seq-jump-at", f.seq_jump_at_s,
+                 "s: one extra copy of a STATE with its sequence number 1e6 ahead");
+  pl->add_option("--tick-jump-at", f.tick_jump_at_s, "s: one STATE whose tick is 1e6 ahead");
   pl->add_option("--spoof-at", f.spoof_at_s,
                  "s: another local port sends the host one forged STATE of the session");
   pl->add_option("--seed", f.seed, "seed of the random faults (1)");

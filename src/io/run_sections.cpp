@@ -15,8 +15,8 @@ void RunConfig::visit(V& v) {
     s.help = help;
     v.number(key, x, s);
   };
-  auto ticks = [&](const char* key, long& x, long lo, const char* help) {
-    v.integer(key, x, Num{.unit = "", .min = static_cast<double>(lo), .max = 1e9, .help = help});
+  auto ticks = [&](const char* key, long& x, long lo, const char* help, double hi = 1e9) {
+    v.integer(key, x, Num{.unit = "", .min = static_cast<double>(lo), .max = hi, .help = help});
   };
   num("force_limit_N", force_limit_N, "N", "trip: |f| on any task axis above this");
   v.list("workspace_half_size_m", workspace_half_size_m,
@@ -36,10 +36,11 @@ void RunConfig::visit(V& v) {
   num("tracking_error_max_m", tracking_error_max_m, "m", "trip: |X_r - X| on a task axis");
   ticks("stale_sensor_periods", stale_sensor_periods, 1,
         "trip: force periods without a new force sample");
+  // At most 1000: a session must not survive a gap longer than proto::kMaxSeqJump (1024).
   ticks("state_timeout_ticks", state_timeout_ticks, 1,
-        "runner: position ticks without a STATE before it stops (link lost)");
+        "runner: position ticks without a STATE before it stops (link lost)", 1000);
   ticks("command_valid_ticks", command_valid_ticks, 1,
-        "COMMAND expiry: ticks after which the bridge holds on its own");
+        "COMMAND expiry: ticks after which the bridge holds on its own", 1000);
   ticks("hold_ticks", hold_ticks, 1, "bridge: ticks of holding before it disables");
   v.number("unload_s", unload_s,
            Num{.unit = "s", .min = 0, .help = "stop sequence: force reference ramp to zero"});

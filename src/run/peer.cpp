@@ -63,7 +63,12 @@ class Peer {
         next = proto::now_ns();
         continue;
       }
-      if (o_.realtime) {
+      // Lock-step (--pace max) applies to enabled ticks, which wait for their answer; monitoring
+      // has no answer to wait for and is paced at T_P, or it would flood the host.
+      if (phase_ == Phase::kMonitoring &&
+          proto::now_ns() - t_hello_ > static_cast<uint64_t>(o_.wait_hello_s * 1e9))
+        return finish(fmt::format("no ENABLE within {} s of the HELLO", o_.wait_hello_s));
+      if (o_.realtime || phase_ == Phase::kMonitoring) {
         const uint64_t now = proto::now_ns();
         if (now > next + TP_ns_) {  // late by more than a period: skip the slots, never burst
           const uint64_t missed = (now - next) / TP_ns_;
@@ -71,7 +76,9 @@ class Peer {
           next += missed * TP_ns_;
         }
         proto::sleep_until(next);
-        wake_.add(static_cast<int64_t>(proto::now_ns() - next));
+        if (o_.realtime) wake_.add(static_cast<int64_t>(proto::now_ns() - next));
+      } else {
+        next = proto::now_ns();
       }
       const uint64_t tick_start = o_.realtime ? next : proto::now_ns();
       next += TP_ns_;
@@ -174,6 +181,7 @@ class Peer {
     if (a.hello_ack.accepted && phase_ == Phase::kWaitHello) {
       phase_ = Phase::kMonitoring;
       sock_.set_peer(from);
+      t_hello_ = proto::now_ns();
     }
     sock_.send_packet(a, session_, tx_seq_, rx_, &from);
     if (!o_.quiet)
@@ -197,7 +205,9 @@ class Peer {
       }
       case Type::kCommand:
         if (phase_ != Phase::kEnabled) break;
-        if (p.command.reply_to + 8 < last_state_seq_) {  // answers a state long gone
+        // Answers a state long gone, or one not sent yet (modulo 2^32, as every seq).
+        if (const auto age = static_cast<int32_t>(last_state_seq_ - p.command.reply_to);
+            age < 0 || age > 8) {
           ++rx_.expired;
           break;
         }
@@ -292,6 +302,10 @@ class Peer {
     if (faults && (f_.delay_us > 0 || f_.jitter_us > 0))
       proto::sleep_until(proto::now_ns() +
                          static_cast<uint64_t>(1e3 * (f_.delay_us + f_.jitter_us * uni_(rng_))));
+    if (faults && plant_time() >= f_.tick_jump_at_s && !tick_jumped_) {
+      tick_jumped_ = true;
+      p.state.tick += 1000000;
+    }
     p.h.session = session_;
     p.h.seq = ++tx_seq_;
     p.h.send_time_ns = proto::now_ns();
@@ -306,6 +320,13 @@ class Peer {
     if (faults && chance(f_.wrong_session)) {
       Packet w = p;
       w.h.session = session_ ^ 0xA5A5A5A5u;
+      const size_t m = proto::encode(w, buf);
+      sock_.send(buf, m);
+    }
+    if (faults && plant_time() >= f_.seq_jump_at_s && !jumped_) {
+      jumped_ = true;
+      Packet w = p;
+      w.h.seq = tx_seq_ + 1000000;
       const size_t m = proto::encode(w, buf);
       sock_.send(buf, m);
     }
@@ -431,12 +452,14 @@ class Peer {
   Phase phase_ = Phase::kWaitHello;
   double TP_ = 0;
   uint64_t TP_ns_ = 0, hash_ = 0, enable_tick_ = 0, peer_tick_ = 0, last_state_ns_ = 0;
+  uint64_t t_hello_ = 0;
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0, ft_seq_ = 0, rtt_ns_ = 0;
   uint32_t status_ = 0, cmd_seq_ = 0;
   long silent_ticks_ = 0;
   long plant_tick_ = 0, monitor_tick_ = 0, cmd_tick_ = 0, hold_since_ = 0, max_ticks_ = 0;
   std::optional<proto::Command> cmd_;
-  bool answered_ = false, contact_lost_ = false, spiked_ = false, spoofed_ = false;
+  bool answered_ = false, contact_lost_ = false, spiked_ = false, spoofed_ = false, jumped_ = false,
+       tick_jumped_ = false;
   VecN q_hold_, tau_applied_;
   std::array<double, 6> wrench_{};
   std::string end_reason_;

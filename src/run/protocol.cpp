@@ -259,6 +259,10 @@ bool LinkCounters::accept(uint32_t seq) {
     if (gaps > 0) --gaps;  // it was counted as a gap when a newer one arrived first
     return false;
   }
+  if (seq - last_seq > kMaxSeqJump) {
+    ++jumps;
+    return false;
+  }
   gaps += static_cast<long>(seq - last_seq - 1);
   last_seq = seq;
   return true;
@@ -267,9 +271,9 @@ bool LinkCounters::accept(uint32_t seq) {
 std::string LinkCounters::text() const {
   return fmt::format(
       "{} received, {} sent, {} lost (gaps), {} duplicates, {} reordered, {} CRC failures, "
-      "{} malformed, {} wrong session, {} expired, {} from other sources",
+      "{} malformed, {} wrong session, {} expired, {} from other sources, {} jumps",
       received, sent, gaps, duplicates, reordered, crc_failures, malformed, wrong_session, expired,
-      foreign);
+      foreign, jumps);
 }
 
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,

@@ -186,6 +186,14 @@ class UdpPort : public RobotPort {
       }
       if (p.h.type != proto::Type::kState) continue;
       if (enabled_ && (p.state.status & proto::kMonitoring)) continue;  // queued before ENABLE
+      // The tick is the loop's clock: it must advance, and by no more than a sequence number may.
+      if (have_tick_ &&
+          (p.state.tick <= last_tick_ || p.state.tick - last_tick_ > proto::kMaxSeqJump)) {
+        ++rx_.jumps;
+        continue;
+      }
+      have_tick_ = true;
+      last_tick_ = p.state.tick;
       s.tick = p.state.tick;
       s.seq = p.h.seq;
       s.status = p.state.status | (fault_ ? proto::kPeerFault : 0u);
@@ -278,7 +286,8 @@ class UdpPort : public RobotPort {
   proto::UdpSocket sock_;
   proto::LinkCounters rx_;
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;
-  bool enabled_ = false, fault_ = false;
+  uint64_t last_tick_ = 0;
+  bool enabled_ = false, fault_ = false, have_tick_ = false;
 };
 
 }  // namespace
@@ -671,6 +680,10 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   const int64_t timeout_ns = static_cast<int64_t>(rc.state_timeout_ticks * TP * 1e9);
   long monitored = 0;
   const long monitor_ticks = std::max(1L, std::lround(o.monitor_s / TP));
+  // Monitoring waits longer for a state than the loop does (the bridge may still be starting its
+  // stream), but no longer than kMaxSeqJump allows a gap to be.
+  const int64_t monitor_wait_ns = std::max<int64_t>(
+      timeout_ns, std::min<int64_t>(200000000, static_cast<int64_t>(500 * TP * 1e9)));
   const long cal_ticks = std::lround(rc.calibrate_s / TP);
   const bool can_calibrate = c.simulate.start == "approach" && !replay;
   Vec3 sum = Vec3::Zero(), sum2 = Vec3::Zero(), bias = Vec3::Zero();
@@ -679,7 +692,8 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   uint32_t last_ft = 0;
   const long total_monitor = monitor_ticks + (can_calibrate ? cal_ticks : 0);
   for (long k = 0; k < total_monitor && !replay; ++k) {
-    if (!port->read(s, std::max<int64_t>(timeout_ns, 200000000))) {
+    if (!port->read(s, monitor_wait_ns)) {
+      port->stop(static_cast<uint32_t>(Trip::kLinkLost));  // the bridge must not wait for ENABLE
       rep.trip = Trip::kLinkLost;
       rep.reason = fmt::format("no STATE while monitoring ({} received)", monitored);
       rep.link = port->link_text();

@@ -112,6 +112,25 @@ TEST(Protocol, CountersSeeGapsDuplicatesAndReordering) {
   EXPECT_TRUE(c.accept(0xFFFFFFF0u) == false);  // far behind: stale
 }
 
+TEST(Protocol, CountersDropAJumpBeyondTheWindowWithoutAdoptingIt) {
+  LinkCounters c;
+  EXPECT_TRUE(c.accept(5));
+  EXPECT_FALSE(c.accept(5 + 1000000));  // a jump: dropped, not adopted
+  EXPECT_EQ(c.jumps, 1);
+  EXPECT_TRUE(c.accept(6));  // the stream goes on
+  EXPECT_EQ(c.gaps, 0);
+  EXPECT_EQ(c.reordered, 0);
+  EXPECT_TRUE(c.accept(6 + kMaxSeqJump));  // the largest accepted jump
+  EXPECT_EQ(c.gaps, static_cast<long>(kMaxSeqJump) - 1);
+  EXPECT_FALSE(c.accept(6 + 2 * kMaxSeqJump + 1));
+  EXPECT_EQ(c.jumps, 2);
+  LinkCounters w;  // across the wrap of 2^32
+  EXPECT_TRUE(w.accept(0xFFFFFFFEu));
+  EXPECT_TRUE(w.accept(3));
+  EXPECT_EQ(w.gaps, 4);
+  EXPECT_FALSE(w.accept(3 + 0x80000000u));
+}
+
 TEST(Protocol, ConfigHashSeesEveryField) {
   double tau[6] = {97, 186, 89, 24, 20, 21}, qd[6] = {8, 10, 10, 5, 5, 5};
   const uint64_t h = config_hash(6, 1766667, 6, tau, qd);

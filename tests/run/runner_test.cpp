@@ -323,6 +323,38 @@ TEST(Runner, FloodFromAnotherSocketIsCountedAndDropped) {
   cleanup(o);
 }
 
+// One CRC-valid STATE of the session with its seq 1e6 ahead used to be adopted: every later
+// state was "reordered" and the run ended link_lost. It is counted as a jump and dropped.
+TEST(Runner, ASequenceJumpFromThePlantIsCountedAndDropped) {
+  PeerFaults f;
+  f.seq_jump_at_s = 0.5;
+  const Outcome o = run_against_peer(short_case(), f);
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.run.link, "jumps"), 1) << o.run.link;
+  EXPECT_EQ(counter(o.run.link, "reordered"), 0) << o.run.link;
+  cleanup(o);
+}
+
+// The tick is the loop's clock: one STATE whose tick jumps 1e6 ahead used to put a 1767 s jump
+// into the log's time and a million missed ticks into the report. It is dropped: a lost state,
+// so the peer runs in real time (lock-step, a lost state is a lost link).
+TEST(Runner, ATickJumpIsDroppedLikeALostState) {
+  PeerFaults f;
+  f.tick_jump_at_s = 0.5;
+  const Outcome o = run_against_peer(tolerant_case(), f, /*realtime=*/true);
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.run.link, "jumps"), 1) << o.run.link;
+  // Skipped states (that one, and any the runner drained past when late) are a few ticks, far
+  // from a million.
+  EXPECT_LT(o.run.missed_slots, static_cast<long>(proto::kMaxSeqJump));
+  const double TP = 0.0106 / 6;
+  for (size_t i = 1; i < o.log.size(); ++i) {
+    ASSERT_GT(o.log[i].t, o.log[i - 1].t) << i;
+    ASSERT_LT(o.log[i].t - o.log[i - 1].t, proto::kMaxSeqJump * TP) << i;
+  }
+  cleanup(o);
+}
+
 TEST(Runner, ForceSpikeTripsWithinOneCycle) {
   PeerFaults f;
   f.spike_at_s = 0.6;

@@ -29,14 +29,17 @@ struct PeerFaults {
   /// A local process that learned the session forges one STATE (the next seq, a 1 kN wrench)
   /// and sends it to the host from another port.
   double spoof_at_s = kInf;
+  double seq_jump_at_s = kInf;   ///< one extra copy of a STATE with its seq 1e6 ahead (CRC valid)
+  double tick_jump_at_s = kInf;  ///< one STATE whose tick is 1e6 ahead (its seq is right)
   uint64_t seed = 1;
 };
 
 struct PeerOptions {
   std::string listen = "udp://127.0.0.1:47000";
-  bool realtime = true;      ///< paced by its clock at T_P; false: as fast as the host answers
-  double wait_hello_s = 30;  ///< give up when no HELLO arrives within this (s)
-  double max_s = 0;          ///< stop after this plant time (s); 0: simulate.duration_s + 10 s
+  bool realtime = true;  ///< paced by its clock at T_P; false: as fast as the host answers
+  double wait_hello_s =
+      30;            ///< give up when no HELLO arrives within this, or no ENABLE after it (s)
+  double max_s = 0;  ///< stop after this plant time (s); 0: simulate.duration_s + 10 s
   PeerFaults faults;
   bool quiet = false;
   std::string rt = "off";  ///< enforce | warn | off, as vsfc run --rt

@@ -122,6 +122,12 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out);
 /// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320); crc32("123456789") = 0xCBF43926.
 uint32_t crc32(const uint8_t* data, size_t len);
 
+/// The largest forward jump of a sequence number (or of a STATE's tick) a receiver accepts. A
+/// larger one is counted and dropped, never adopted: adopting it would make every later packet
+/// look old. It exceeds every gap a session can survive: the timeouts are at most 1000 ticks
+/// (run.state_timeout_ticks, run.command_valid_ticks) and monitoring waits at most 500 ticks.
+constexpr uint32_t kMaxSeqJump = 1024;
+
 /// Counters both ends keep about what they receive.
 struct LinkCounters {
   long received = 0, sent = 0;
@@ -130,10 +136,12 @@ struct LinkCounters {
   long reordered = 0;   ///< older than the newest seen (dropped: stale)
   long crc_failures = 0, malformed = 0, wrong_session = 0;
   long foreign = 0;  ///< from an address other than the session's peer (dropped unread)
+  long jumps = 0;    ///< seq (or STATE tick) more than kMaxSeqJump ahead, or a tick not advancing
   long expired = 0;  ///< commands that arrived too late or answered an old state
   uint32_t last_seq = 0;
   bool any = false;
-  /// Counts seq; returns false for a duplicate or an older packet (to be dropped).
+  /// Counts seq; returns false for a duplicate, an older packet or a jump beyond kMaxSeqJump
+  /// (to be dropped).
   bool accept(uint32_t seq);
   std::string text() const;
 };

@@ -1,0 +1,192 @@
+// The bridge side of protocol v1 (vsfc plant) against a host written from docs/protocol.md, for
+// what vsfc run never sends: sequence jumps, commands out of the arm's limits or not finite.
+// The plant runs lock-step in a thread (each tick waits for the answer to its state), so every
+// exchange is deterministic whatever the machine's load.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <thread>
+
+#include "vsfc/io/case.hpp"
+#include "vsfc/io/errors.hpp"
+#include "vsfc/run/peer.hpp"
+#include "vsfc/run/protocol.hpp"
+#include "vsfc/run/runner.hpp"
+
+namespace vsfc {
+namespace {
+
+using proto::Packet;
+using proto::Type;
+
+int next_port() {
+  static int k = 0;
+  return 20050 + (static_cast<int>(::getpid()) * 7 + 100 * k++) % 40000;
+}
+
+Case bridge_case() {
+  return load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",
+                   {"simulate.duration_s=1", "reference.segment[1].start_s=0.3"});
+}
+
+// The number before `what` in a LinkCounters text ("..., 3 jumps").
+long counter(const std::string& link, const std::string& what) {
+  const size_t at = link.find(" " + what);
+  if (at == std::string::npos) return -1;
+  const size_t start = link.rfind(", ", at);
+  return std::stol(link.substr(start == std::string::npos ? 0 : start + 2));
+}
+
+/// A host that speaks the protocol as documented: HELLO, ENABLE, one COMMAND per STATE, STOP.
+class FakeHost {
+ public:
+  FakeHost(const Case& c, int port) : c_(c) {
+    sock_.bind("127.0.0.1", 0);
+    sock_.set_peer("127.0.0.1", port);
+  }
+  void send(Packet& p) { sock_.send_packet(p, session_, seq_, tx_); }
+  /// Sends p with the given sequence number, leaving the host's own count unchanged.
+  void send_with_seq(Packet p, uint32_t seq) {
+    p.h.session = session_;
+    p.h.seq = seq;
+    uint8_t buf[proto::kMaxPacket];
+    sock_.send(buf, proto::encode(p, buf));
+  }
+  uint32_t seq() const { return seq_; }
+  /// The next packet of type t (others are skipped; FAULTs are kept in faults).
+  bool next(Type t, Packet& out, double timeout_s = 2) {
+    uint8_t buf[proto::kMaxPacket];
+    const uint64_t t_end = proto::now_ns() + static_cast<uint64_t>(timeout_s * 1e9);
+    while (proto::now_ns() < t_end) {
+      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - proto::now_ns()));
+      if (n < 0 || proto::decode(buf, static_cast<size_t>(n), out) != proto::ParseError::kOk)
+        continue;
+      if (out.h.type == Type::kFault) ++faults;
+      if (out.h.type == Type::kState && enabled_ && (out.state.status & proto::kMonitoring))
+        continue;  // queued before ENABLE
+      if (out.h.type == t) return true;
+    }
+    return false;
+  }
+  void connect() {
+    Packet h;
+    h.h.type = Type::kHello;
+    h.hello.config_hash = case_config_hash(c_);
+    h.hello.position_period_ns = 1766667;
+    send(h);
+    Packet a;
+    ASSERT_TRUE(next(Type::kHelloAck, a));
+    ASSERT_TRUE(a.hello_ack.accepted);
+    session_ = a.h.session;
+    Packet e;
+    e.h.type = Type::kEnable;
+    send(e);
+    ASSERT_TRUE(next(Type::kEnableAck, a));
+    enabled_ = true;
+  }
+  /// A valid command answering st: hold the measured position through the bridge's own loop.
+  static Packet hold_at(const Packet& st) {
+    Packet c;
+    c.h.type = Type::kCommand;
+    c.command.reply_to = st.h.seq;
+    c.command.mode = proto::Mode::kPosition;
+    c.command.valid_for_ticks = 10;
+    c.command.q_d = st.state.q;
+    return c;
+  }
+  /// Waits for the next STATE and answers it (with `answer` when given); false on no state.
+  bool exchange(Packet* state = nullptr, Packet* answer = nullptr) {
+    Packet st;
+    if (!next(Type::kState, st)) return false;
+    if (state) *state = st;
+    Packet c = hold_at(st);
+    if (answer) {
+      answer->command.reply_to = st.h.seq;
+      c = *answer;
+    }
+    send(c);
+    return true;
+  }
+  void stop() {
+    Packet s;
+    s.h.type = Type::kStop;
+    send(s);
+    Packet a;
+    next(Type::kStopAck, a);
+  }
+  long faults = 0;
+
+ private:
+  const Case& c_;
+  proto::UdpSocket sock_;
+  proto::LinkCounters tx_;
+  uint32_t session_ = 0, seq_ = 0;
+  bool enabled_ = false;
+};
+
+struct Peer {
+  explicit Peer(const Case& c) : port(next_port()) {
+    o.listen = "udp://127.0.0.1:" + std::to_string(port);
+    o.realtime = false;
+    o.quiet = true;
+    o.wait_hello_s = 5;
+    thread = std::thread([this, &c] {
+      try {
+        rep = run_peer(c, o);
+      } catch (const std::exception& e) {
+        error = e.what();
+      }
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ~Peer() {
+    if (thread.joinable()) thread.join();
+  }
+  void join() { thread.join(); }
+  int port;
+  PeerOptions o;
+  PeerReport rep;
+  std::string error;
+  std::thread thread;
+};
+
+// One CRC-valid COMMAND of the session with its seq 1e6 ahead used to be adopted: every later
+// command was "reordered", none was applied and the bridge's watchdog disabled the arm.
+TEST(Bridge, ASequenceJumpFromTheHostIsCountedAndDropped) {
+  const Case c = bridge_case();
+  Peer peer(c);
+  FakeHost h(c, peer.port);
+  h.connect();
+  Packet st;
+  for (int i = 0; i < 50; ++i) ASSERT_TRUE(h.exchange(&st));
+  h.send_with_seq(FakeHost::hold_at(st), h.seq() + 1000000);
+  for (int i = 0; i < 50; ++i) ASSERT_TRUE(h.exchange(&st));
+  EXPECT_EQ(st.state.status & (proto::kHolding | proto::kWatchdog), 0u) << st.state.status;
+  h.stop();
+  peer.join();
+  EXPECT_TRUE(peer.error.empty()) << peer.error;
+  EXPECT_FALSE(peer.rep.watchdog) << peer.rep.end;
+  EXPECT_EQ(counter(peer.rep.link, "jumps"), 1) << peer.rep.link;
+}
+
+// A command answering a state the bridge has not sent yet is not applied (counted as expired).
+TEST(Bridge, ACommandForAStateNotSentYetIsExpired) {
+  const Case c = bridge_case();
+  Peer peer(c);
+  FakeHost h(c, peer.port);
+  h.connect();
+  Packet st;
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(h.exchange(&st));
+  Packet early = FakeHost::hold_at(st);
+  early.command.reply_to = st.h.seq + 100;
+  h.send(early);
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(h.exchange(&st));
+  h.stop();
+  peer.join();
+  EXPECT_EQ(counter(peer.rep.link, "expired"), 1) << peer.rep.link;
+  EXPECT_FALSE(peer.rep.watchdog) << peer.rep.end;
+}
+
+}  // namespace
+}  // namespace vsfc
