@@ -89,6 +89,9 @@ int run_plant(PlantCli& p) {
   if (p.pace != "realtime" && p.pace != "max")
     throw InputError(fmt::format("--pace {}: allowed: realtime, max", p.pace));
   p.o.realtime = p.pace == "realtime";
+  const std::string& nf = p.o.faults.nan_in;
+  if (nf != "wrench" && nf != "q" && nf != "qd" && nf != "tau_applied")
+    throw InputError(fmt::format("--nan-in {}: allowed: wrench, q, qd, tau_applied", nf));
   const PeerFaults& f = p.o.faults;
   for (double v : {f.loss, f.duplicate, f.corrupt, f.wrong_session, f.garbage})
     if (!(v >= 0 && v <= 1))
@@ -106,7 +109,7 @@ int run_plant(PlantCli& p) {
       r.end, r.ticks, r.plant_ticks, us(r.wake_p50_ns), us(r.wake_p99_ns), us(r.wake_max_ns),
       r.late_commands, r.missed_slots, r.rt_obtained, r.link);
   if (r.end == "no HELLO arrived") return kExitRuntime;
-  return r.watchdog ? kExitRuntime : kExitOk;
+  return r.watchdog || r.fault ? kExitRuntime : kExitOk;
 }
 
 struct AnalyzeCli {
@@ -196,7 +199,8 @@ void setup_run(CLI::App& app, Runner& run) {
   pl->add_option("--wrong-session", f.wrong_session, "probability of an extra foreign STATE");
   pl->add_option("--garbage", f.garbage, "probability of an extra packet of random bytes");
   pl->add_option("--freeze-sensor-at", f.freeze_sensor_at_s, "s: the wrench stops changing");
-  pl->add_option("--nan-at", f.nan_at_s, "s: the wrench becomes NaN");
+  pl->add_option("--nan-at", f.nan_at_s, "s: a field of the STATE becomes NaN (--nan-in)");
+  pl->add_option("--nan-in", f.nan_in, "wrench (default) | q | qd | tau_applied");
   pl->add_option("--saturate-at", f.saturate_at_s, "s: the sensor reads its range");
   pl->add_option("--spike-at", f.spike_at_s, "s: one force sample gets --spike-N added");
   pl->add_option("--spike-N", f.spike_N, "N");

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <ctime>
@@ -211,6 +212,10 @@ class Peer {
           ++rx_.expired;
           break;
         }
+        if (const std::string bad = command_problem(p.command); !bad.empty()) {
+          reject(bad);  // never applied, not even for one tick
+          break;
+        }
         cmd_ = p.command;
         cmd_seq_ = p.h.seq;
         cmd_tick_ = plant_tick_;
@@ -234,6 +239,64 @@ class Peer {
     }
   }
 
+  // What is wrong with a command, in words; empty when it may be applied. Every f64 field must
+  // be finite (also those its mode does not use), torques within the arm's tau_max, rate
+  // set-points within its qd_max, and its expiry within the agreed watchdog.
+  std::string command_problem(const proto::Command& cmd) {
+    Packet p;
+    p.h.type = Type::kCommand;
+    p.command = cmd;
+    int i = 0;
+    double v = 0;
+    if (const char* f = proto::first_non_finite(p, i, v))
+      return fmt::format("{}[{}] = {} is not finite", f, i, format_number(v));
+    const auto& joints = sp_.plant().model().description().joints;
+    for (size_t j = 0; j < joints.size() && j < cmd.tau.size(); ++j) {
+      if (cmd.mode == proto::Mode::kTorque && std::abs(cmd.tau[j]) > drive_limit(j))
+        return fmt::format("tau[{}] = {} N m beyond the arm's limit {} N m", j,
+                           format_number(cmd.tau[j]), format_number(drive_limit(j)));
+      if (cmd.mode != proto::Mode::kPosition) continue;
+      if (std::abs(cmd.qd_d[j]) > joints[j].qd_max_rad_s)
+        return fmt::format("qd_d[{}] = {} rad/s beyond the arm's limit {} rad/s", j,
+                           format_number(cmd.qd_d[j]), format_number(joints[j].qd_max_rad_s));
+      // A set-point the joint controller can reach without a whole turn (its torque saturates
+      // at tau_max; the joint range is the arm's own protection, as on a real controller).
+      const double q = sp_.y()[j];
+      if (std::abs(cmd.q_d[j] - q) > M_PI)
+        return fmt::format("q_d[{}] = {} rad more than half a turn from q = {} rad", j,
+                           format_number(cmd.q_d[j]), format_number(q));
+    }
+    if (cmd.valid_for_ticks < 1 || cmd.valid_for_ticks > c_.run.command_valid_ticks)
+      return fmt::format("valid_for_ticks = {} outside the agreed 1..{}", cmd.valid_for_ticks,
+                         c_.run.command_valid_ticks);
+    return {};
+  }
+
+  // The drives' torque limit of joint j: the arm's tau_max, or the plant's default without one.
+  double drive_limit(size_t j) {
+    const double t = sp_.plant().model().description().joints[j].tau_max_N_m;
+    return std::isfinite(t) ? t : kPlantDriveLimitDefault_N_m;
+  }
+
+  // A bad command: FAULT to the host, hold the measured position, then disable.
+  void reject(const std::string& why) {
+    rep_.fault = true;
+    status_ |= proto::kPeerFault;
+    end_reason_ = fmt::format(
+        "rejected a COMMAND at t = {:.4f} s ({}): FAULT sent, held {} ticks, then disabled",
+        plant_time(), why, c_.run.hold_ticks);
+    if (!o_.quiet) fmt::print(stderr, "vsfc plant: {}\n", end_reason_);
+    send_fault(proto::FaultReason::kBadCommand);
+    enter_hold(false);
+  }
+
+  void send_fault(proto::FaultReason r) {
+    Packet f;
+    f.h.type = Type::kFault;
+    f.stop.reason = static_cast<uint32_t>(r);
+    send(f);
+  }
+
   void enter_hold(bool watchdog) {
     phase_ = Phase::kHolding;
     hold_since_ = plant_tick_;
@@ -248,11 +311,13 @@ class Peer {
           "watchdog: no valid command for {} ticks at t = {:.4f} s; held {} ticks, then disabled",
           c_.run.command_valid_ticks, plant_time(), c_.run.hold_ticks);
       if (!o_.quiet) fmt::print(stderr, "vsfc plant: {}\n", end_reason_);
+      send_fault(proto::FaultReason::kWatchdog);
     }
   }
 
-  // The bridge's own joint controller: computed torque to q_target with zero velocity.
-  const VecN& hold_torque(const VecN& q_target, const VecN* qd_target) {
+  // The bridge's own joint controller: computed torque to q_target with zero velocity. The drives
+  // saturate at the arm's tau_max, as real ones do.
+  VecN hold_torque(const VecN& q_target, const VecN* qd_target) {
     const double* y = sp_.y();
     const RobotModel& m = sp_.plant().model();
     const int n = m.dof();
@@ -261,7 +326,12 @@ class Peer {
     for (int i = 0; i < n; ++i)
       a[i] = c_.run.hold_kp_1_per_s2 * (q_target[i] - q[i]) -
              c_.run.hold_kv_1_per_s * (qd[i] - (qd_target ? (*qd_target)[i] : 0.0));
-    return rnea(m, hold_data_, q, qd, a);
+    VecN tau = rnea(m, hold_data_, q, qd, a);
+    for (int i = 0; i < n; ++i) {
+      const double lim = drive_limit(static_cast<size_t>(i));
+      tau[i] = std::clamp(tau[i], -lim, lim);
+    }
+    return tau;
   }
 
   proto::State monitor_state() {
@@ -365,7 +435,7 @@ class Peer {
     if (in.force_sample && !frozen) {
       ++ft_seq_;
       for (int i = 0; i < 3; ++i) wrench_[static_cast<size_t>(i)] = in.force_S[i];
-      if (t >= f_.nan_at_s) wrench_.fill(std::nan(""));
+      if (t >= f_.nan_at_s && f_.nan_in == "wrench") wrench_.fill(std::nan(""));
       if (t >= f_.saturate_at_s) {
         wrench_[2] = c_.measurement.range_N;
         sat = true;
@@ -376,6 +446,11 @@ class Peer {
       }
     }
     s.wrench = wrench_;
+    if (t >= f_.nan_at_s) {  // a broken bridge: the field is NaN in the STATE only
+      if (f_.nan_in == "q") s.q[0] = std::nan("");
+      if (f_.nan_in == "qd") s.qd[0] = std::nan("");
+      if (f_.nan_in == "tau_applied") s.tau_applied[0] = std::nan("");
+    }
     s.ft_seq = ft_seq_;
     s.status = (phase_ == Phase::kEnabled ? proto::kEnabled : proto::kHolding) | status_ |
                (sat ? proto::kFtSaturated : 0u);
@@ -429,8 +504,6 @@ class Peer {
         return true;
       }
     }
-    for (int i = 0; i < n; ++i)
-      if (!std::isfinite(tau_applied_[i])) tau_applied_[i] = 0.0;  // never integrate NaN
     sp_.apply(tau_applied_);
     sp_.advance(plant_tick_);
     ++plant_tick_;

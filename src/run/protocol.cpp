@@ -10,6 +10,7 @@
 
 #include <bit>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <ctime>
 
@@ -226,6 +227,29 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
       break;
   }
   return ParseError::kOk;
+}
+
+const char* first_non_finite(const Packet& p, int& index, double& value) {
+  auto check = [&](const std::array<double, 6>& a) {
+    for (size_t i = 0; i < a.size(); ++i)
+      if (!std::isfinite(a[i])) {
+        index = static_cast<int>(i);
+        value = a[i];
+        return true;
+      }
+    return false;
+  };
+  if (p.h.type == Type::kState) {
+    if (check(p.state.q)) return "q";
+    if (check(p.state.qd)) return "qd";
+    if (check(p.state.tau_applied)) return "tau_applied";
+    if (check(p.state.wrench)) return "wrench";
+  } else if (p.h.type == Type::kCommand) {
+    if (check(p.command.tau)) return "tau";
+    if (check(p.command.q_d)) return "q_d";
+    if (check(p.command.qd_d)) return "qd_d";
+  }
+  return nullptr;
 }
 
 uint32_t crc32(const uint8_t* data, size_t len) {

@@ -182,6 +182,7 @@ class UdpPort : public RobotPort {
       if (!parse(buf, static_cast<size_t>(n), from, p)) continue;
       if (p.h.type == proto::Type::kFault) {
         fault_ = true;
+        fault_reason_ = p.stop.reason;
         continue;
       }
       if (p.h.type != proto::Type::kState) continue;
@@ -197,6 +198,8 @@ class UdpPort : public RobotPort {
       s.tick = p.state.tick;
       s.seq = p.h.seq;
       s.status = p.state.status | (fault_ ? proto::kPeerFault : 0u);
+      s.fault_reason = fault_reason_;
+      s.non_finite_field = proto::first_non_finite(p, s.non_finite_index, s.non_finite_value);
       s.ft_seq = p.state.ft_seq;
       s.rtt_ns = p.state.rtt_ns;
       s.q = VecN(proto::kJoints);
@@ -287,6 +290,7 @@ class UdpPort : public RobotPort {
   proto::LinkCounters rx_;
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;
   uint64_t last_tick_ = 0;
+  uint32_t fault_reason_ = 0;
   bool enabled_ = false, fault_ = false, have_tick_ = false;
 };
 
@@ -699,6 +703,18 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       rep.link = port->link_text();
       return rep;
     }
+    if (s.non_finite_field || !s.q.allFinite() || !s.qd.allFinite()) {
+      port->stop(static_cast<uint32_t>(Trip::kNonFinite));
+      rep.trip = Trip::kNonFinite;
+      rep.reason =
+          s.non_finite_field
+              ? fmt::format("NaN or Inf in the robot's STATE while monitoring: {}[{}] = {}",
+                            s.non_finite_field, s.non_finite_index,
+                            format_number(s.non_finite_value))
+              : "NaN or Inf in the robot state while monitoring";
+      rep.link = port->link_text();
+      return rep;
+    }
     ++monitored;
     if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
         static_cast<SimPort*>(port.get())->realtime())
@@ -829,10 +845,14 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     for (long m = 0; m < std::min(missed, rc.state_timeout_ticks); ++m) controller.step(in);
     // Checks on what the robot reports, in the documented order.
     Trip t = Trip::kNone;
-    const bool finite = in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite();
+    const bool finite =
+        in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite() && !s.non_finite_field;
     if (!finite) {
       t = Trip::kNonFinite;
-      why = "NaN or Inf in the robot state (q, q' or the wrench)";
+      why = s.non_finite_field
+                ? fmt::format("NaN or Inf in the robot's STATE: {}[{}] = {}", s.non_finite_field,
+                              s.non_finite_index, format_number(s.non_finite_value))
+                : "NaN or Inf in the robot state (q, q' or the wrench)";
     } else if (since_sample > stale_ticks) {
       t = Trip::kStaleSensor;
       why = fmt::format("no new force sample for {} position ticks (run.stale_sensor_periods = {})",
@@ -844,7 +864,13 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     } else if (s.status &
                (proto::kHolding | proto::kDisabled | proto::kWatchdog | proto::kPeerFault)) {
       t = Trip::kPeerFault;
-      why = fmt::format("the robot holds or disabled itself (status {:#x})", s.status);
+      why = fmt::format("the robot holds or disabled itself (status {:#x}){}", s.status,
+                        s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kWatchdog)
+                            ? ": its watchdog tripped (FAULT 1)"
+                        : s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kBadCommand)
+                            ? ": it rejected a command (FAULT 2)"
+                        : s.fault_reason != 0 ? fmt::format(": FAULT {}", s.fault_reason)
+                                              : std::string());
     }
     const VecN& tau = finite ? controller.step(in) : cmd.tau;
     const ControllerSnapshot& snap = controller.snapshot();

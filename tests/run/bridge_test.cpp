@@ -6,7 +6,10 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <thread>
+#include <vector>
 
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/errors.hpp"
@@ -186,6 +189,79 @@ TEST(Bridge, ACommandForAStateNotSentYetIsExpired) {
   peer.join();
   EXPECT_EQ(counter(peer.rep.link, "expired"), 1) << peer.rep.link;
   EXPECT_FALSE(peer.rep.watchdog) << peer.rep.end;
+}
+
+// A COMMAND with a torque of 1e308 made the plant's integrator fail (exit 3, no FAULT, no hold);
+// NaN was silently replaced by zero. Every command that is not finite in any field, or beyond
+// the arm's limits, is rejected: FAULT to the host, the arm holds, then disables.
+TEST(Bridge, ABadCommandIsRejectedWithAFaultAndTheArmHolds) {
+  const Case c = bridge_case();
+  const auto& joints = robot_description(c).joints;
+  struct Bad {
+    const char* what;
+    std::function<void(proto::Command&)> spoil;
+    const char* named;  // in the plant's reason
+  };
+  const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
+  const std::vector<Bad> bad = {
+      {"torque 1e308", [](proto::Command& m) { m.mode = proto::Mode::kTorque, m.tau[0] = 1e308; },
+       "tau[0] = 1e+308"},
+      {"torque NaN", [&](proto::Command& m) { m.mode = proto::Mode::kTorque, m.tau[1] = nan; },
+       "tau[1] = nan"},
+      {"torque just beyond the drives' limit",
+       [&](proto::Command& m) {
+         m.mode = proto::Mode::kTorque;
+         const double lim = std::isfinite(joints[2].tau_max_N_m) ? joints[2].tau_max_N_m
+                                                                 : kPlantDriveLimitDefault_N_m;
+         m.tau[2] = -std::nextafter(lim, inf);
+       },
+       "beyond the arm's limit"},
+      {"torque beyond a stated tau_max", nullptr, "tau[1] = 91 N m"},
+      {"position set-point NaN", [&](proto::Command& m) { m.q_d[3] = nan; }, "q_d[3] = nan"},
+      {"rate set-point beyond qd_max",
+       [&](proto::Command& m) { m.qd_d[4] = 2 * joints[4].qd_max_rad_s; }, "qd_d[4]"},
+      {"position set-point a turn away", [&](proto::Command& m) { m.q_d[0] += 2 * M_PI; },
+       "half a turn"},
+      {"an unused field infinite", [&](proto::Command& m) { m.tau[5] = -inf; }, "tau[5] = -inf"},
+      {"an expiry beyond the agreed watchdog", [&](proto::Command& m) { m.valid_for_ticks = 1000; },
+       "valid_for_ticks = 1000"},
+  };
+  // An arm that states its limits (a case other than the paper's, whose PUMA states none).
+  const Case limited = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",
+                                 {"simulate.duration_s=1", "reference.segment[1].start_s=0.3",
+                                  "robot.tau_max_N_m=[90, 90, 90, 10, 10, 10]"});
+  for (const Bad& b : bad) {
+    SCOPED_TRACE(b.what);
+    const bool stated = !b.spoil;
+    const Case& cc = stated ? limited : c;
+    Peer peer(cc);
+    FakeHost h(cc, peer.port);
+    h.connect();
+    Packet st;
+    for (int i = 0; i < 20; ++i) ASSERT_TRUE(h.exchange(&st));
+    Packet cmd = FakeHost::hold_at(st);
+    if (stated) {
+      cmd.command.mode = proto::Mode::kTorque;
+      cmd.command.tau[1] = 91;
+    } else {
+      b.spoil(cmd.command);
+    }
+    ASSERT_TRUE(h.exchange(&st, &cmd));
+    // The answer: a FAULT, and from the next state on the bridge holds with PEER_FAULT set.
+    if (!h.next(Type::kState, st)) {
+      peer.join();
+      FAIL() << "no state after the bad command; the plant: " << peer.error << peer.rep.end;
+    }
+    EXPECT_EQ(h.faults, 1);
+    EXPECT_NE(st.state.status & proto::kHolding, 0u) << st.state.status;
+    EXPECT_NE(st.state.status & proto::kPeerFault, 0u) << st.state.status;
+    h.stop();
+    peer.join();
+    EXPECT_TRUE(peer.error.empty()) << peer.error;  // the plant did not fail
+    EXPECT_TRUE(peer.rep.fault);
+    EXPECT_NE(peer.rep.end.find("rejected a COMMAND"), std::string::npos) << peer.rep.end;
+    EXPECT_NE(peer.rep.end.find(b.named), std::string::npos) << peer.rep.end;
+  }
 }
 
 }  // namespace

@@ -393,6 +393,20 @@ TEST(Runner, NanFrozenAndSaturatedSensorsTrip) {
   }
 }
 
+// A NaN in any field of a STATE trips non_finite and the reason names the field; tau_applied,
+// which the loop does not use, used to pass unseen.
+TEST(Runner, NanInAnyStateFieldTripsNamingIt) {
+  for (const char* field : {"q", "qd", "tau_applied", "wrench"}) {
+    PeerFaults f;
+    f.nan_at_s = 0.5;
+    f.nan_in = field;
+    const Outcome o = run_against_peer(short_case(), f);
+    EXPECT_EQ(o.run.trip, Trip::kNonFinite) << field << ": " << o.run.reason;
+    EXPECT_NE(o.run.reason.find(std::string(field) + "["), std::string::npos) << o.run.reason;
+    cleanup(o);
+  }
+}
+
 TEST(Runner, LossOfContactTripsTheWorkspaceBox) {
   PeerFaults f;
   f.lose_contact_at_s = 0.4;

@@ -9,6 +9,11 @@
 
 namespace vsfc {
 
+/// The torque the plant's drives can give on a joint whose robot.tau_max_N_m is infinite (the
+/// built-in PUMAs state none): a bridge must know its drives' limits to refuse a command beyond
+/// them; two orders above any PUMA joint's peak torque.
+constexpr double kPlantDriveLimitDefault_N_m = 1e4;
+
 /// Faults the peer injects. Times are plant time since ENABLE (s); "never" is +inf.
 struct PeerFaults {
   double loss = 0;           ///< probability of dropping each STATE sent and COMMAND received
@@ -20,7 +25,8 @@ struct PeerFaults {
   double wrong_session = 0;            ///< probability of an extra STATE of another session
   double garbage = 0;                  ///< probability of an extra packet of random bytes
   double freeze_sensor_at_s = kInf;    ///< the wrench and its sample counter stop changing
-  double nan_at_s = kInf;              ///< the wrench becomes NaN
+  double nan_at_s = kInf;              ///< a field of the STATE becomes NaN ...
+  std::string nan_in = "wrench";       ///< ... this one: wrench, q, qd or tau_applied
   double saturate_at_s = kInf;         ///< the sensor reads its range (measurement.range_N)
   double spike_at_s = kInf;            ///< one sample gets spike_N added on every force axis
   double spike_N = 0;
@@ -48,6 +54,7 @@ struct PeerOptions {
 struct PeerReport {
   std::string end;  ///< why it ended, in words
   bool watchdog = false;
+  bool fault = false;  ///< it rejected a command (FAULT sent, held, disabled)
   long ticks = 0, plant_ticks = 0;
   std::string link;  ///< LinkCounters::text()
   int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;

@@ -40,6 +40,12 @@ enum Status : uint32_t {
   kPeerFault = 1u << 6,    ///< the bridge has a fault of its own
 };
 
+/// FAULT reasons: why the bridge stopped on its own.
+enum class FaultReason : uint32_t {
+  kWatchdog = 1,    ///< no valid command for valid_for_ticks ticks
+  kBadCommand = 2,  ///< a command not finite or beyond the arm's limits (rejected, not applied)
+};
+
 /// COMMAND modes.
 enum class Mode : uint16_t {
   kHold = 0,      ///< hold the current position (bridge's own joint controller)
@@ -118,6 +124,11 @@ size_t payload_size(Type t);
 size_t encode(const Packet& p, uint8_t* buf);
 /// Decodes and checks magic, version, type, length and CRC; never reads past len.
 ParseError decode(const uint8_t* buf, size_t len, Packet& out);
+
+/// The first f64 field of p's payload that is NaN or infinite ("wrench", index 3), or nullptr
+/// when all are finite. Every field counts, also one the packet's mode does not use: a sender
+/// that puts NaN anywhere is broken. Allocation-free (the host calls it in its loop).
+const char* first_non_finite(const Packet& p, int& index, double& value);
 
 /// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320); crc32("123456789") = 0xCBF43926.
 uint32_t crc32(const uint8_t* data, size_t len);

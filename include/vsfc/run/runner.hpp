@@ -30,6 +30,12 @@ struct RobotState {
   VecN q, qd;                      ///< rad, rad/s
   std::array<double, 6> wrench{};  ///< sensor frame, N and N m, as delivered
   uint64_t rx_ns = 0;              ///< host CLOCK_MONOTONIC at receipt
+  /// The first field of the STATE that is NaN or Inf (its protocol name, e.g. "tau_applied"),
+  /// also one the loop does not use; nullptr when every field is finite.
+  const char* non_finite_field = nullptr;
+  int non_finite_index = 0;
+  double non_finite_value = 0;
+  uint32_t fault_reason = 0;  ///< the bridge's FAULT reason (proto::FaultReason), 0: none
 };
 
 struct RobotCommand {
