@@ -206,6 +206,8 @@ void setup_run(CLI::App& app, Runner& run) {
   pl->add_option("--spike-N", f.spike_N, "N");
   pl->add_option("--lose-contact-at", f.lose_contact_at_s, "s: the surface moves 20 mm away");
   pl->add_option("--stop-at", f.stop_at_s, "s: the peer stops answering");
+  pl->add_option("--drop-commands-at", f.drop_commands_at_s,
+                 "s: every COMMAND is lost from here on (the peer's watchdog trips)");
   pl->add_option("--seq-jump-at", f.seq_jump_at_s,
                  "s: one extra copy of a STATE with its sequence number 1e6 ahead");
   pl->add_option("--tick-jump-at", f.tick_jump_at_s, "s: one STATE whose tick is 1e6 ahead");

@@ -161,7 +161,10 @@ class Peer {
         ++rx_.wrong_session;
         continue;
       }
-      if (phase_ != Phase::kMonitoring && (chance(f_.loss) || burst())) continue;  // link faults
+      if (phase_ != Phase::kMonitoring &&
+          (chance(f_.loss) || burst() ||
+           (p.h.type == Type::kCommand && plant_time() >= f_.drop_commands_at_s)))
+        continue;  // link faults
       if (!rx_.accept(p.h.seq)) continue;
       handle(p);
     }

@@ -410,6 +410,7 @@ class ReplayPort : public RobotPort {
         throw InputError(
             fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
     for (size_t r = 0; r < t.rows.size(); ++r) {
+      if (t.get(r, "phase", 0) == 3) continue;  // link lost: no state arrived in that cycle
       const TrajectoryRow row = row_of(t, r);
       RobotState st;
       st.tick = static_cast<uint64_t>(t.get(r, "robot_tick"));
@@ -488,7 +489,7 @@ struct Record {
   double wake_us = 0, compute_us = 0, rtt_us = 0;
   long missed = 0;
   int trip = 0;
-  int phase = 0;  ///< 0 running, 1 unloading, 2 holding
+  int phase = 0;  ///< 0 running, 1 unloading, 2 holding, 3 link lost (repeats the last state)
 };
 
 std::string record_header() {
@@ -531,11 +532,13 @@ class LogWriter {
     head_.store(h + 1, std::memory_order_release);
   }
   long dropped() const { return dropped_; }
-  /// Drains everything, syncs and renames. Idempotent.
-  void finish() {
+  /// Drains everything, appends the trailer (a '#' line: how the run ended), syncs and renames.
+  /// Idempotent.
+  void finish(const std::string& trailer = "") {
     if (!f_) return;
     done_ = true;
     if (thread_.joinable()) thread_.join();
+    if (!trailer.empty()) std::fputs(trailer.c_str(), f_);
     const bool ok = std::fflush(f_) == 0 && ::fsync(::fileno(f_)) == 0;
     std::fclose(f_);
     f_ = nullptr;
@@ -679,6 +682,32 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     return Vec3(-(fk.T_tool.linear().transpose() * (m_tool * nominal.gravity())));
   };
 
+  // What every end of the run leaves: the STOP, the log's trailer and, after a trip, the fault
+  // dump (the last cycles and the same trailer), so each stop reason is written down twice.
+  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
+  std::vector<Record> last(dump_n);
+  size_t last_count = 0;
+  auto end_log = [&](Trip t, const std::string& trailer) {
+    log.finish(trailer);
+    rep.log_dropped = log.dropped();
+    if (t == Trip::kNone || o.log.empty()) return;
+    std::string dump = header + record_header() + "\n";
+    const size_t n = std::min(last_count, dump_n);
+    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
+    rep.fault_dump = o.log + ".fault.csv";
+    write_file_atomic(rep.fault_dump, dump + trailer);
+  };
+  // A stop before ENABLE: nothing moved; the bridge is told (it must not wait for ENABLE).
+  auto stop_before_enable = [&](Trip t, std::string why) {
+    port->stop(static_cast<uint32_t>(t));
+    rep.trip = t;
+    rep.reason = std::move(why);
+    rep.link = port->link_text();
+    end_log(t, fmt::format("# end: {} ({}) while monitoring, never enabled: {}\n", trip_name(t),
+                           static_cast<int>(t), rep.reason));
+    return rep;
+  };
+
   // Monitoring: the link, then the bias calibration (still, out of contact).
   RobotState s;
   const int64_t timeout_ns = static_cast<int64_t>(rc.state_timeout_ticks * TP * 1e9);
@@ -696,25 +725,18 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   uint32_t last_ft = 0;
   const long total_monitor = monitor_ticks + (can_calibrate ? cal_ticks : 0);
   for (long k = 0; k < total_monitor && !replay; ++k) {
-    if (!port->read(s, monitor_wait_ns)) {
-      port->stop(static_cast<uint32_t>(Trip::kLinkLost));  // the bridge must not wait for ENABLE
-      rep.trip = Trip::kLinkLost;
-      rep.reason = fmt::format("no STATE while monitoring ({} received)", monitored);
-      rep.link = port->link_text();
-      return rep;
-    }
-    if (s.non_finite_field || !s.q.allFinite() || !s.qd.allFinite()) {
-      port->stop(static_cast<uint32_t>(Trip::kNonFinite));
-      rep.trip = Trip::kNonFinite;
-      rep.reason =
+    if (!port->read(s, monitor_wait_ns))
+      return stop_before_enable(
+          Trip::kLinkLost, fmt::format("no STATE for {:.1f} ms while monitoring ({} received)",
+                                       static_cast<double>(monitor_wait_ns) * 1e-6, monitored));
+    if (s.non_finite_field || !s.q.allFinite() || !s.qd.allFinite())
+      return stop_before_enable(
+          Trip::kNonFinite,
           s.non_finite_field
               ? fmt::format("NaN or Inf in the robot's STATE while monitoring: {}[{}] = {}",
                             s.non_finite_field, s.non_finite_index,
                             format_number(s.non_finite_value))
-              : "NaN or Inf in the robot state while monitoring";
-      rep.link = port->link_text();
-      return rep;
-    }
+              : "NaN or Inf in the robot state while monitoring");
     ++monitored;
     if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
         static_cast<SimPort*>(port.get())->realtime())
@@ -727,14 +749,18 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     }
     last_ft = s.ft_seq;
   }
+  auto refuse = [&](const std::string& why) {
+    port->stop(0);
+    end_log(Trip::kNone, fmt::format("# end: refused before ENABLE: {}\n", why));
+    throw RuntimeFailure(why);
+  };
   if (can_calibrate) {
-    if (samples < 2)
-      throw RuntimeFailure("bias calibration: fewer than 2 force samples while monitoring");
+    if (samples < 2) refuse("bias calibration: fewer than 2 force samples while monitoring");
     bias = sum / static_cast<double>(samples);
     const Vec3 sd =
         (sum2 / static_cast<double>(samples) - bias.cwiseProduct(bias)).cwiseMax(0).cwiseSqrt();
-    if (sd.maxCoeff() > rc.calibrate_noise_max_N || max_rate > rc.calibrate_still_rad_s)
-      throw RuntimeFailure(fmt::format(
+    if (!(sd.maxCoeff() <= rc.calibrate_noise_max_N && max_rate <= rc.calibrate_still_rad_s))
+      refuse(fmt::format(
           "bias calibration refused: force standard deviation [{:.4g}, {:.4g}, {:.4g}] N (at most "
           "run.calibrate_noise_max_N = {} N), largest joint rate {:.3g} rad/s (at most "
           "run.calibrate_still_rad_s = {} rad/s): the arm must be still and out of contact",
@@ -757,7 +783,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     rep.completed = true;
     rep.reason = fmt::format("dry run: {} states monitored, never enabled", monitored);
     rep.link = port->link_text();
-    log.finish();
+    end_log(Trip::kNone, "# end: " + rep.reason + "\n");
     return rep;
   }
 
@@ -767,9 +793,6 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   wake.reserve(static_cast<size_t>(K + 16));
   compute.reserve(static_cast<size_t>(K + 16));
   rtt.reserve(static_cast<size_t>(K + 16));
-  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
-  std::vector<Record> last(dump_n);
-  size_t last_count = 0;
   Record rec;
   RobotCommand cmd;
   cmd.tau = VecN::Zero(6);
@@ -790,6 +813,37 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   Trip trip = Trip::kNone;
   std::string why;
   long k = 0;
+  // One cycle's log record (and its copy in the fault ring). Time is the robot's clock.
+  auto log_cycle = [&](const RobotState& st, const Vec3& p_tool, const VecN& tau_row, uint64_t tick,
+                       double wake_us, double compute_us, long missed, int phase) {
+    const ControllerSnapshot& snap = controller.snapshot();
+    TrajectoryRow& r = rec.row;
+    r.t = static_cast<double>(tick - tick_first) * TP;
+    r.q = st.q, r.qd = st.qd, r.tau = tau_row;
+    r.p_tool = p_tool;
+    r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
+    set_force_loop_columns(r, snap);
+    r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
+    r.contact = snap.f_m.z() > params.contact_threshold;
+    r.saturated = (st.status & proto::kFtSaturated) != 0;
+    r.dls = snap.dls;
+    r.tau_saturated = snap.saturated_joints;
+    rec.cycle = k;
+    rec.robot_tick = tick;
+    rec.state_seq = st.seq;
+    rec.ft_seq = st.ft_seq;
+    rec.status = st.status;
+    rec.wrench = {st.wrench[0], st.wrench[1], st.wrench[2]};
+    rec.wake_us = wake_us;
+    rec.compute_us = compute_us;
+    rec.rtt_us = static_cast<double>(st.rtt_ns) * 1e-3;
+    rec.missed = missed;
+    rec.trip = static_cast<int>(trip);
+    rec.phase = phase;
+    log.push(rec);
+    last[last_count++ % dump_n] = rec;
+    ++rep.cycles;
+  };
   for (;; ++k) {
     if (g_enter) g_enter();
     if (sleep) {
@@ -804,16 +858,41 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     const uint64_t sched = next;
     next += TP_ns;
     if (!port->read(s, timeout_ns)) {
+      if (replay) {  // the end of the recording
+        if (g_leave) g_leave();
+        break;
+      }
+      const double silence_ms =
+          k > 0 ? static_cast<double>(proto::now_ns() - rx_prev) * 1e-6 : timeout_ns * 1e-6;
+      const std::string lost = fmt::format(
+          "no STATE for {} ticks ({:.1f} ms; {:.1f} ms since the last one) after robot "
+          "tick {}",
+          rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, silence_ms,
+          k > 0 ? prev_tick : s.tick);
+      if (trip == Trip::kNone) {
+        trip = Trip::kLinkLost;
+        rep.reason = why = lost;
+        rep.t_end_s = k > 0 ? static_cast<double>(prev_tick - tick_first) * TP : 0;
+      } else {
+        rep.reason += "; then, during the stop sequence, " + lost;
+      }
+      // The trace of the loss: a row (phase 3) at the tick where the timeout expired, repeating
+      // the last state (the link gave nothing newer), commanding nothing.
+      if (k == 0) {
+        tick_first = s.tick;
+        prev_tick = s.tick;
+        in.q = s.q, in.qd = s.qd, in.force_sample = true;
+        in.force_S = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]) - bias - tool_load_S(s.q);
+        controller.reset(in);
+      }
+      forward_kinematics(nominal, fk, s.q);
+      log_cycle(s, Vec3(fk.T_tool.translation()), VecN(VecN::Zero(6)),
+                prev_tick + static_cast<uint64_t>(rc.state_timeout_ticks), silence_ms * 1e3, 0,
+                rc.state_timeout_ticks - 1, 3);
       if (g_leave) g_leave();
-      if (replay) break;  // the end of the recording
-      trip = Trip::kLinkLost;
-      rep.t_end_s = static_cast<double>(prev_tick - tick_first) * TP;
-      why = fmt::format("no STATE for {} ticks ({:.1f} ms) after robot tick {}",
-                        rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, prev_tick);
       break;
     }
     const uint64_t t_rx = proto::now_ns();
-    // Wake latency: against this loop's schedule, or against the robot's tick grid.
     // Wake latency: against this loop's schedule; robot-clocked, the period jitter (the time
     // since the previous state against the robot ticks between them).
     const int64_t lat = sleep ? static_cast<int64_t>(t_rx - sched)
@@ -975,33 +1054,12 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       compute.add(comp);
       if (s.rtt_ns > 0) rtt.add(s.rtt_ns);
     }
-    // The log record.
-    TrajectoryRow& r = rec.row;
-    r.t = static_cast<double>(s.tick - tick_first) * TP;  // the robot's clock
-    r.q = s.q, r.qd = s.qd, r.tau = cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau;
-    r.p_tool = p_tool;
-    r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
-    set_force_loop_columns(r, snap);
-    r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
-    r.contact = snap.f_m.z() > params.contact_threshold;
-    r.saturated = (s.status & proto::kFtSaturated) != 0;
-    r.dls = snap.dls;
-    r.tau_saturated = snap.saturated_joints;
-    rec.cycle = k;
-    rec.robot_tick = s.tick;
-    rec.state_seq = s.seq;
-    rec.ft_seq = s.ft_seq;
-    rec.status = s.status;
-    rec.wrench = {s.wrench[0], s.wrench[1], s.wrench[2]};
-    rec.wake_us = static_cast<double>(lat) * 1e-3;
-    rec.compute_us = static_cast<double>(comp) * 1e-3;
-    rec.rtt_us = static_cast<double>(s.rtt_ns) * 1e-3;
-    rec.missed = std::max(0L, missed);
-    rec.trip = static_cast<int>(trip);
-    rec.phase = trip == Trip::kNone ? 0 : unload_left != 0 ? 1 : 2;
-    log.push(rec);
-    last[last_count++ % dump_n] = rec;
-    ++rep.cycles;
+    log_cycle(s, p_tool, cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau, s.tick,
+              static_cast<double>(lat) * 1e-3, static_cast<double>(comp) * 1e-3,
+              std::max(0L, missed),
+              trip == Trip::kNone ? 0
+              : unload_left != 0  ? 1
+                                  : 2);
     if (g_leave) g_leave();
     if (trip != Trip::kNone) {
       if (unload_left > 0 && --unload_left > 0) continue;
@@ -1029,16 +1087,11 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   rep.rtt_max_ns = rtt.max();
   rep.link = port->link_text();
   if (replay) rep.replay_max_diff = replay->max_diff();
-  log.finish();
-  rep.log_dropped = log.dropped();
-  if (trip != Trip::kNone && !o.log.empty()) {
-    // The last cycles before and during the stop, as evidence next to the log.
-    std::string dump = header + record_header() + "\n";
-    const size_t n = std::min(last_count, dump_n);
-    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
-    rep.fault_dump = o.log + ".fault.csv";
-    write_file_atomic(rep.fault_dump, dump);
-  }
+  end_log(trip,
+          trip == Trip::kNone
+              ? fmt::format("# end: completed, {} cycles, t = {:.4f} s\n", rep.cycles, rep.t_end_s)
+              : fmt::format("# end: {} ({}) at t = {:.4f} s: {}\n", trip_name(trip),
+                            static_cast<int>(trip), rep.t_end_s, rep.reason));
   return rep;
 }
 

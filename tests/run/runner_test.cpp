@@ -6,14 +6,19 @@
 // answer into a different run.
 #include "vsfc/run/runner.hpp"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <memory>
+#include <sstream>
 #include <thread>
 
 #include "vsfc/io/case.hpp"
@@ -113,13 +118,57 @@ void cleanup(const Outcome& o) {
   std::filesystem::remove(o.log_path + ".fault.csv");
 }
 
-// The log holds every cycle from the first up to the stop: consecutive position ticks.
+// A CSV as text: its '#' lines, its column names and its rows (for the runner's own columns,
+// which read_trajectory_csv does not return).
+struct Csv {
+  std::vector<std::string> comments, names;
+  std::vector<std::vector<double>> rows;
+  double at(size_t row, const std::string& name) const {
+    const auto it = std::find(names.begin(), names.end(), name);
+    return it == names.end() ? std::nan("") : rows[row][static_cast<size_t>(it - names.begin())];
+  }
+};
+Csv read_csv(const std::string& path) {
+  Csv c;
+  std::ifstream in(path);
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) continue;
+    if (line[0] == '#') {
+      c.comments.push_back(line);
+      continue;
+    }
+    std::vector<std::string> f;
+    std::istringstream ls(line);
+    for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+    if (c.names.empty()) {
+      c.names = f;
+      continue;
+    }
+    std::vector<double> v;
+    for (const auto& x : f) v.push_back(std::strtod(x.c_str(), nullptr));
+    c.rows.push_back(v);
+  }
+  return c;
+}
+
+// The log holds every cycle from the first up to the stop: consecutive position ticks (the
+// peer runs lock-step, so no state is skipped), and after a link loss one row (phase 3) at the
+// tick where the state timeout expired.
 void expect_complete_log(const Outcome& o) {
   ASSERT_FALSE(o.log.empty());
   EXPECT_EQ(static_cast<long>(o.log.size()), o.run.cycles);
+  const Csv csv = read_csv(o.log_path);
+  ASSERT_EQ(csv.rows.size(), o.log.size());
   const double TP = 0.0106 / 6;
-  for (size_t i = 1; i < o.log.size(); ++i)
-    ASSERT_NEAR(o.log[i].t - o.log[i - 1].t, TP, 1e-9) << "row " << i;
+  for (size_t i = 1; i < o.log.size(); ++i) {
+    const bool lost = csv.at(i, "phase") == 3;
+    ASSERT_EQ(lost, i + 1 == o.log.size() && o.run.trip == Trip::kLinkLost) << "row " << i;
+    ASSERT_EQ(csv.at(i, "missed_ticks"),
+              lost ? csv.at(i, "robot_tick") - csv.at(i - 1, "robot_tick") - 1 : 0)
+        << "row " << i;
+    ASSERT_NEAR(o.log[i].t - o.log[i - 1].t, TP * (1 + csv.at(i, "missed_ticks")), 1e-9)
+        << "row " << i;
+  }
 }
 
 TEST(Runner, LoopbackRunReproducesSimulateExactly) {
@@ -199,9 +248,11 @@ TEST(Runner, PeerThatStopsAnsweringIsDetectedWithinThreeTicks) {
   const Outcome o = run_against_peer(short_case(), f);
   EXPECT_EQ(o.run.trip, Trip::kLinkLost) << o.run.reason;
   EXPECT_NE(o.run.reason.find("no STATE for 3 ticks"), std::string::npos) << o.run.reason;
-  // The last state was the one before 0.5 s; the runner gives up 3 ticks (5.3 ms) later.
-  ASSERT_FALSE(o.log.empty());
-  EXPECT_NEAR(o.log.back().t, 0.5, 2 * 0.0106 / 6);
+  // The last state was the one before 0.5 s; the runner gives up 3 ticks (5.3 ms) later, and
+  // the log's last row (phase 3, trip 10) says so.
+  ASSERT_GE(o.log.size(), 2u);
+  EXPECT_NEAR(o.log[o.log.size() - 2].t, 0.5, 2 * 0.0106 / 6);
+  EXPECT_NEAR(o.log.back().t - o.log[o.log.size() - 2].t, 3 * 0.0106 / 6, 1e-9);
   expect_complete_log(o);
   cleanup(o);
 }
@@ -421,6 +472,108 @@ TEST(Runner, LossOfContactTripsTheWorkspaceBox) {
   EXPECT_GT(o.run.t_end_s, 0.4);
   expect_complete_log(o);
   cleanup(o);
+}
+
+// Every stop reason is written down twice: in the log's trip column (from the cycle that trips
+// to the last) and in the fault dump, both ending with the same "# end:" line. link_lost used
+// to leave no trace in either. A stop while monitoring has no cycle: its trace is that line.
+TEST(Runner, EveryStopReasonIsInTheLogAndTheFaultDump) {
+  struct Provoke {
+    Trip trip;
+    std::string robot;  // "udp" (against the plant) or "sim:max"
+    std::vector<std::string> sets;
+    PeerFaults faults;
+    bool realtime = false;
+    bool operator_stop = false;
+    bool replay = false;
+  };
+  PeerFaults nan, frozen, sat, spike, silent, deaf, mute;
+  nan.nan_at_s = frozen.freeze_sensor_at_s = sat.saturate_at_s = spike.spike_at_s = 0.5;
+  spike.spike_N = 100;
+  silent.stop_at_s = 0.5;
+  deaf.drop_commands_at_s = 0.5;
+  mute.stop_at_s = 0;  // answers the HELLO, then nothing
+  const std::vector<Provoke> all = {
+      {Trip::kNonFinite, "udp", {}, nan},
+      {Trip::kStaleSensor, "udp", {}, frozen},
+      {Trip::kSensorSaturated, "udp", {}, sat},
+      {Trip::kForceLimit, "udp", {}, spike},
+      {Trip::kWorkspace, "sim:max", {"run.workspace_half_size_m=[1e-7, 1e-7, 1e-7]"}, {}},
+      {Trip::kJointLimit, "sim:max", {"run.check_joint_limits=true"}, {}},
+      {Trip::kJointVelocity,
+       "sim:max",
+       {"robot.qd_max_rad_s=[1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]"},
+       {}},
+      {Trip::kTorqueLimit, "sim:max", {"robot.tau_max_N_m=[1, 1, 1, 1, 1, 1]"}, {}},
+      {Trip::kTrackingError, "sim:max", {"run.tracking_error_max_m=1e-12"}, {}},
+      {Trip::kLinkLost, "udp", {}, silent},
+      // The peer's watchdog: real time (lock-step, a lost command is a lost link), tolerant.
+      {Trip::kPeerFault, "udp", {"run.state_timeout_ticks=30"}, deaf, true},
+      {Trip::kOperator, "sim:max", {}, {}, false, true},
+      {Trip::kReplayMismatch, "sim:max", {}, {}, false, false, true},
+      {Trip::kLinkLost, "udp", {}, mute},  // while monitoring
+  };
+  for (const Provoke& p : all) {
+    SCOPED_TRACE(trip_name(p.trip));
+    std::vector<std::string> sets = {"simulate.duration_s=1.2", "reference.segment[1].start_s=0.3"};
+    sets.insert(sets.end(), p.sets.begin(), p.sets.end());
+    const Case c = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", sets);
+    Outcome o;
+    if (p.robot == "udp") {
+      o = run_against_peer(c, p.faults, p.realtime);
+    } else {
+      RunOptions ro;
+      ro.robot = p.robot;
+      ro.rt = "off";
+      ro.log = o.log_path = "/tmp/vsfc_stop_" + std::to_string(::getpid()) + ".csv";
+      if (p.operator_stop)
+        set_run_cycle_hooks(nullptr, [] {
+          static long n = 0;
+          if (++n == 100) std::raise(SIGINT);
+        });
+      if (p.replay) {  // a recording of the case, replayed with other gains
+        run_robot(c, ro);
+        std::filesystem::rename(ro.log, ro.log + ".rec");
+        ro.robot = "replay:" + ro.log + ".rec";
+        std::vector<std::string> other = sets;
+        other.push_back("controller.integrator_gain_m_per_N_s=[2e-4, 2e-4, 2e-4]");
+        o.run = run_robot(load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", other), ro);
+        std::filesystem::remove(ro.log + ".rec");
+      } else {
+        o.run = run_robot(c, ro);
+      }
+      set_run_cycle_hooks(nullptr, nullptr);
+    }
+    EXPECT_EQ(o.run.trip, p.trip) << trip_name(o.run.trip) << ": " << o.run.reason;
+    const std::string end =
+        fmt::format("# end: {} ({})", trip_name(p.trip), static_cast<int>(p.trip));
+    for (const std::string& path : {o.log_path, o.log_path + ".fault.csv"}) {
+      SCOPED_TRACE(path);
+      const Csv csv = read_csv(path);
+      ASSERT_FALSE(csv.comments.empty());
+      EXPECT_EQ(csv.comments.back().rfind(end, 0), 0u) << csv.comments.back();
+      if (p.faults.stop_at_s == 0) {  // never enabled: no cycle
+        EXPECT_TRUE(csv.rows.empty());
+        EXPECT_NE(csv.comments.back().find("never enabled"), std::string::npos);
+        continue;
+      }
+      ASSERT_FALSE(csv.rows.empty());
+      // From the first row that trips to the last, the trip column holds the code.
+      size_t first = csv.rows.size();
+      for (size_t i = 0; i < csv.rows.size(); ++i)
+        if (csv.at(i, "trip") != 0) {
+          first = i;
+          break;
+        }
+      ASSERT_LT(first, csv.rows.size());
+      for (size_t i = first; i < csv.rows.size(); ++i)
+        ASSERT_EQ(csv.at(i, "trip"), static_cast<int>(p.trip)) << "row " << i;
+      if (p.trip == Trip::kLinkLost) {
+        EXPECT_EQ(csv.at(csv.rows.size() - 1, "phase"), 3);
+      }
+    }
+    cleanup(o);
+  }
 }
 
 TEST(Runner, BiasIsCalibratedStillAndOutOfContactOrRefused) {

@@ -30,8 +30,9 @@ struct PeerFaults {
   double saturate_at_s = kInf;         ///< the sensor reads its range (measurement.range_N)
   double spike_at_s = kInf;            ///< one sample gets spike_N added on every force axis
   double spike_N = 0;
-  double lose_contact_at_s = kInf;  ///< the surface moves 20 mm away
-  double stop_at_s = kInf;          ///< the peer stops answering (sends nothing, reads nothing)
+  double lose_contact_at_s = kInf;   ///< the surface moves 20 mm away
+  double stop_at_s = kInf;           ///< the peer stops answering (sends nothing, reads nothing)
+  double drop_commands_at_s = kInf;  ///< every COMMAND is lost from here on (its watchdog trips)
   /// A local process that learned the session forges one STATE (the next seq, a 1 kN wrench)
   /// and sends it to the host from another port.
   double spoof_at_s = kInf;
