@@ -70,6 +70,7 @@ int run_run(RunCli& r) {
   if (r.o.robot.rfind("replay:", 0) == 0)
     fmt::print("  replay: largest |tau - tau_logged| = {:.3g} N m (tolerance {:.3g} N m)\n",
                rep.replay_max_diff, r.o.replay_tolerance);
+  for (const auto& w : rep.warnings) fmt::print(stderr, "vsfc run: warning: {}\n", w);
   if (!r.o.log.empty()) fmt::print("  wrote {}\n", r.o.log);
   if (!rep.fault_dump.empty()) fmt::print("  wrote {} (the last cycles)\n", rep.fault_dump);
   if (rep.completed) return kExitOk;
@@ -130,12 +131,24 @@ int run_analyze(const AnalyzeCli& a) {
     }
   }
   const Case c = load(file, a.sets);
+  TrajectoryLog log = read_trajectory_log(a.log);
+  for (const auto& w : log.warnings) fmt::print(stderr, "vsfc analyze: warning: {}\n", w);
+  // The closed loop is the running phase; the stop sequence (unloading, holding, a link-lost
+  // row) is the loop's, not the controller's, and is left out.
   SimulationResult traj;
-  traj.rows = read_trajectory_csv(a.log);
+  size_t stop_rows = 0;
+  for (size_t i = 0; i < log.rows.size(); ++i)
+    if (log.phase.empty() || log.phase[i] == 0)
+      traj.rows.push_back(std::move(log.rows[i]));
+    else
+      ++stop_rows;
   const SampleResult r = analyze_trajectory(c, traj.rows);
   const Summary& m = r.metrics;
   fmt::print("vsfc analyze: {} against {}\n", a.log,
              file.empty() ? "(embedded paper Fig. 4 case)" : file);
+  if (stop_rows > 0)
+    fmt::print("  {} rows of the run, {} of its stop sequence (not analysed)\n", traj.rows.size(),
+               stop_rows);
   fmt::print("  settling time        {}\n",
              m.settling_time_s ? fmt::format("{:.3f} s", *m.settling_time_s) : "does not settle");
   fmt::print("  overshoot            {:.2f} %\n", m.overshoot_pct);

@@ -14,7 +14,9 @@
 #include <cstring>
 #include <ctime>
 #include <fstream>
+#include <iterator>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <thread>
 
@@ -327,16 +329,31 @@ struct LogTable {
   bool has(const std::string& name) const { return col.count(name) > 0; }
 };
 
-LogTable read_table(const std::string& path) {
-  std::ifstream in(path);
+// A row is complete only when its newline is there: a process killed while writing its log
+// leaves a torn last row, which is dropped with a warning (everything before it is intact).
+LogTable read_table(const std::string& path, std::vector<std::string>* warnings = nullptr) {
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(fmt::format("{}: cannot open the log", path));
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   LogTable t;
-  std::string line;
   bool header = false;
   long lineno = 0;
-  while (std::getline(in, line)) {
+  for (size_t pos = 0; pos < text.size();) {
+    const size_t nl = text.find('\n', pos);
+    const bool torn = nl == std::string::npos;
+    const std::string line = text.substr(pos, torn ? std::string::npos : nl - pos);
+    pos = torn ? text.size() : nl + 1;
     ++lineno;
-    if (line.empty()) continue;
+    if (line.empty() || line == "\r") continue;
+    if (torn && header) {
+      const std::string w = fmt::format(
+          "{}:{}: the last row is torn (no end of line: the run was killed while writing it); "
+          "it is ignored, the {} rows before it are read",
+          path, lineno, t.rows.size());
+      if (!warnings) throw InputError(w);
+      warnings->push_back(w);
+      break;
+    }
     if (line[0] == '#') {
       t.comments.push_back(line);
       continue;
@@ -404,7 +421,7 @@ class ReplayPort : public RobotPort {
  public:
   /// Reads the whole log up front, so a cycle only copies one recorded state.
   explicit ReplayPort(const std::string& path) : path_(path) {
-    const LogTable t = read_table(path);
+    const LogTable t = read_table(path, &warnings_);
     for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
       if (!t.has(k))
         throw InputError(
@@ -440,8 +457,10 @@ class ReplayPort : public RobotPort {
   bool robot_clocked() const override { return false; }
   std::string name() const override { return "replay:" + path_; }
   double max_diff() const { return max_diff_; }
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
  private:
+  std::vector<std::string> warnings_;
   std::string path_;
   std::vector<RobotState> states_;
   std::vector<VecN> taus_;
@@ -452,12 +471,19 @@ class ReplayPort : public RobotPort {
 
 }  // namespace
 
+TrajectoryLog read_trajectory_log(const std::string& path) {
+  TrajectoryLog out;
+  const LogTable t = read_table(path, &out.warnings);
+  out.rows.reserve(t.rows.size());
+  for (size_t r = 0; r < t.rows.size(); ++r) {
+    out.rows.push_back(row_of(t, r));
+    if (t.has("phase")) out.phase.push_back(static_cast<int>(t.get(r, "phase")));
+  }
+  return out;
+}
+
 std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path) {
-  const LogTable t = read_table(path);
-  std::vector<TrajectoryRow> rows;
-  rows.reserve(t.rows.size());
-  for (size_t r = 0; r < t.rows.size(); ++r) rows.push_back(row_of(t, r));
-  return rows;
+  return read_trajectory_log(path).rows;
 }
 
 std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c) {
@@ -506,23 +532,26 @@ void append_record(std::string& out, const Record& r) {
 }
 
 /// The log: the loop pushes records into a preallocated single-producer single-consumer ring;
-/// a writer thread of normal priority formats them, writes them to LOG.tmp, flushes and syncs
-/// every 200 ms, and renames the file into place at the end.
+/// a writer thread of normal priority formats them and appends them to LOG.partial (an
+/// OutputFile, Temp::Partial), handing every batch to the kernel at once (a killed process loses
+/// no row it formatted) and fsyncing every 200 ms (a crash of the machine loses at most that).
+/// A normal end renames LOG.partial to LOG; any other end leaves it, and LOG keeps the previous
+/// run.
 class LogWriter {
  public:
   LogWriter(const std::string& path, const std::string& header_comment, size_t capacity)
-      : path_(path), ring_(capacity) {
+      : ring_(capacity) {
     if (path.empty()) return;
-    tmp_ = fmt::format("{}.tmp.{}", path, ::getpid());
-    f_ = std::fopen(tmp_.c_str(), "wb");
-    if (!f_) throw RuntimeFailure(fmt::format("{}: cannot write the log", path));
-    fmt::print(f_, "{}{}\n", header_comment, record_header());
+    out_ = std::make_unique<OutputFile>(path, "--log", OutputFile::Temp::Partial);
+    out_->write(header_comment + record_header() + "\n");
+    if (!out_->sync()) throw RuntimeFailure(fmt::format("--log {}: cannot write", path));
     thread_ = std::thread([this] { drain(); });
   }
-  ~LogWriter() { finish(); }
+  /// Without finish() (an exception): the rows written so far stay in LOG.partial.
+  ~LogWriter() { stop_thread(); }
   /// Real-time side: never blocks, never allocates; a full ring drops and counts.
   void push(const Record& r) {
-    if (!f_) return;
+    if (!out_) return;
     const size_t h = head_.load(std::memory_order_relaxed);
     if (h - tail_.load(std::memory_order_acquire) >= ring_.size()) {
       ++dropped_;
@@ -532,25 +561,28 @@ class LogWriter {
     head_.store(h + 1, std::memory_order_release);
   }
   long dropped() const { return dropped_; }
-  /// Drains everything, appends the trailer (a '#' line: how the run ended), syncs and renames.
-  /// Idempotent.
+  /// Drains everything, appends the trailer (a '#' line: how the run ended), syncs and renames
+  /// LOG.partial to LOG. Idempotent.
   void finish(const std::string& trailer = "") {
-    if (!f_) return;
-    done_ = true;
-    if (thread_.joinable()) thread_.join();
-    if (!trailer.empty()) std::fputs(trailer.c_str(), f_);
-    const bool ok = std::fflush(f_) == 0 && ::fsync(::fileno(f_)) == 0;
-    std::fclose(f_);
-    f_ = nullptr;
-    if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
-      std::remove(tmp_.c_str());
-      throw RuntimeFailure(fmt::format("{}: writing the log failed", path_));
-    }
+    if (!out_ || finished_) return;
+    stop_thread();
+    finished_ = true;
+    if (failed_)
+      throw RuntimeFailure(fmt::format("--log {}: writing the log failed", out_->target()));
+    out_->write(trailer);
+    out_->commit();
   }
+  /// Where the rows are being written (LOG.partial, or LOG itself for a device or a FIFO).
+  std::string writing_path() const { return out_ ? out_->writing_path() : ""; }
 
  private:
+  void stop_thread() {
+    done_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
   void drain() {
     std::string buf;
+    std::FILE* f = out_->stream();
     auto last_sync = std::chrono::steady_clock::now();
     for (;;) {
       const size_t h = head_.load(std::memory_order_acquire);
@@ -561,11 +593,12 @@ class LogWriter {
         ++t;
         tail_.store(t, std::memory_order_release);
       }
-      if (!buf.empty()) std::fwrite(buf.data(), 1, buf.size(), f_);
+      if (!buf.empty() &&
+          (std::fwrite(buf.data(), 1, buf.size(), f) != buf.size() || std::fflush(f) != 0))
+        failed_ = true;
       const auto now = std::chrono::steady_clock::now();
       if (now - last_sync > std::chrono::milliseconds(200)) {
-        std::fflush(f_);
-        ::fsync(::fileno(f_));  // what is on disk survives a crash of the process
+        if (!out_->sync()) failed_ = true;  // what is on disk survives a crash of the machine
         last_sync = now;
       }
       if (done_ && tail_.load() == head_.load()) return;
@@ -573,11 +606,11 @@ class LogWriter {
     }
   }
 
-  std::string path_, tmp_;
-  std::FILE* f_ = nullptr;
+  std::unique_ptr<OutputFile> out_;
   std::vector<Record> ring_;
   std::atomic<size_t> head_{0}, tail_{0};
-  std::atomic<bool> done_{false};
+  std::atomic<bool> done_{false}, failed_{false};
+  bool finished_ = false;
   long dropped_ = 0;
   std::thread thread_;
 };
@@ -1086,7 +1119,10 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   rep.rtt_p50_ns = rtt.percentile(50), rep.rtt_p99_ns = rtt.percentile(99);
   rep.rtt_max_ns = rtt.max();
   rep.link = port->link_text();
-  if (replay) rep.replay_max_diff = replay->max_diff();
+  if (replay) {
+    rep.replay_max_diff = replay->max_diff();
+    for (const auto& w : replay->warnings()) rep.warnings.push_back(w);
+  }
   end_log(trip,
           trip == Trip::kNone
               ? fmt::format("# end: completed, {} cycles, t = {:.4f} s\n", rep.cycles, rep.t_end_s)

@@ -1,5 +1,6 @@
 // The vsfc binary as a user runs it: JSON keys, published numbers, exit statuses and messages.
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -303,27 +304,40 @@ TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
   std::filesystem::remove(peer_out);
 }
 
+// The peer killed once the run has logged a while. (On a loaded machine the 3-tick state timeout
+// may trip on a scheduling stall first: the same stop, logged the same way.)
 TEST(Cli, KilledPeerStopsTheRunWithinThreeTicks) {
   const std::string port = std::to_string(51000 + ::getpid() % 9000);
   const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
   const std::string log = "/tmp/vsfc_cli_kill_" + port + ".csv";
-  const std::string pidfile = "/tmp/vsfc_cli_kill_" + port + ".pid";
-  std::system((std::string(VSFC_BIN) + " plant " + fig4 + " --listen udp://127.0.0.1:" + port +
-               " -q > /dev/null 2>&1 & echo $! > " + pidfile)
-                  .c_str());
-  ::usleep(200000);
-  // Kill the peer 0.8 s into the run.
-  std::system(("(sleep 0.8; kill -9 $(cat " + pidfile + ")) &").c_str());
-  const Result r =
-      run("run " + fig4 + " --robot udp://127.0.0.1:" + port + " --log " + log + " --rt off");
-  EXPECT_EQ(r.status, 3) << r.out;  // link lost
-  EXPECT_NE(r.out.find("link_lost"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("no STATE for 3 ticks"), std::string::npos) << r.out;
-  // The log is complete up to the fault and the last cycles are dumped next to it.
+  const std::string peer_out = log + ".peer.txt", run_out = log + ".run.txt";
+  const pid_t peer = vsfc::test::spawn_vsfc(
+      {"plant", fig4, "--listen", "udp://127.0.0.1:" + port, "--wait-hello", "10"}, peer_out);
+  ASSERT_TRUE(vsfc::test::wait_for_text(peer_out, "listening", 10)) << slurp(peer_out);
+  const pid_t runner = vsfc::test::spawn_vsfc(
+      {"run", fig4, "--robot", "udp://127.0.0.1:" + port, "--log", log, "--rt", "off"}, run_out);
+  for (int i = 0; i < 2000; ++i) {
+    const std::string t = slurp(log + ".partial");
+    if (std::count(t.begin(), t.end(), '\n') > 300 ||
+        slurp(run_out).find("STOPPED") != std::string::npos)
+      break;
+    ::usleep(10000);
+  }
+  ::kill(peer, SIGKILL);
+  vsfc::test::reap(peer, 10);
+  const int status = vsfc::test::reap(runner, 30);
+  const std::string out = slurp(run_out);
+  EXPECT_EQ(status, 3) << out;  // link lost
+  EXPECT_NE(out.find("link_lost"), std::string::npos) << out;
+  EXPECT_NE(out.find("no STATE for 3 ticks"), std::string::npos) << out;
+  // The log is complete up to the fault, ends with the link-lost row (phase 3, trip 10) and the
+  // "# end:" line, and the last cycles are dumped next to it.
   const std::string text = slurp(log);
-  EXPECT_GT(std::count(text.begin(), text.end(), '\n'), 300);
+  EXPECT_NE(text.find(",3,10\n# end: link_lost (10)"), std::string::npos)
+      << text.substr(text.size() - 400);
   EXPECT_TRUE(std::filesystem::exists(log + ".fault.csv"));
-  for (const std::string& f : {log, log + ".fault.csv", pidfile}) std::filesystem::remove(f);
+  for (const std::string& f : {log, log + ".fault.csv", peer_out, run_out})
+    std::filesystem::remove(f);
 }
 
 TEST(Cli, CtrlCTakesTheStopSequenceAndDryRunNeverEnables) {

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "cli_util.hpp"
@@ -40,6 +41,66 @@ TEST(RunCli, ASecondPlantOnAPortInUseFailsAtBind) {
   ::kill(first, SIGTERM);
   reap(first, 10);
   std::filesystem::remove(out);
+}
+
+long data_rows(const std::string& text) {
+  long n = 0;
+  for (size_t pos = 0; pos < text.size();) {
+    const size_t nl = text.find('\n', pos);
+    if (nl == std::string::npos) break;
+    if (text[pos] != '#') ++n;
+    pos = nl + 1;
+  }
+  return n > 0 ? n - 1 : 0;  // the column header
+}
+
+// A SIGKILLed run used to leave its log only in LOG.tmp.PID, with a torn last row that analyze
+// rejected. Now every row written is in LOG.partial, LOG keeps the previous run, and analyze
+// reads the partial log (a torn last row with a warning).
+TEST(RunCli, AKilledRunLeavesItsRowsInLogPartial) {
+  const std::string log = tmp("killed.csv"), out = tmp("killed.txt");
+  { std::ofstream(log) << "previous run\n"; }
+  const pid_t pid = spawn_vsfc({"run", kFig4, "--robot", "sim", "--rt", "off", "--log", log}, out);
+  // Kill it in the middle of the run, once it has written a few hundred rows (it takes 5 s).
+  bool enough = false;
+  for (int i = 0; i < 3000 && !enough; ++i) {
+    enough = data_rows(slurp(log + ".partial")) > 400;
+    if (!enough) ::usleep(10000);
+  }
+  ASSERT_TRUE(enough) << slurp(out);
+  ::kill(pid, SIGKILL);
+  EXPECT_EQ(reap(pid, 10), -1);
+  EXPECT_EQ(slurp(log), "previous run\n");
+  const std::string partial = slurp(log + ".partial");
+  EXPECT_GT(data_rows(partial), 400);
+  for (const auto& e : std::filesystem::directory_iterator("/tmp"))
+    EXPECT_EQ(e.path().string().rfind(log + ".tmp", 0), std::string::npos) << e.path();
+  const Result a = run("analyze " + log + ".partial");
+  EXPECT_TRUE(a.status == 0 || a.status == 1) << a.out;
+  EXPECT_NE(a.out.find("settling time"), std::string::npos) << a.out;
+  // A row torn in the middle (the kill can land while a row is being written).
+  const size_t last_nl = partial.rfind('\n', partial.size() - 2);
+  ASSERT_NE(last_nl, std::string::npos);
+  const std::string torn = partial.substr(0, last_nl + 1 + (partial.size() - last_nl) / 2);
+  { std::ofstream(log + ".torn") << torn; }
+  const Result t = run("analyze " + log + ".torn");
+  EXPECT_TRUE(t.status == 0 || t.status == 1) << t.out;
+  EXPECT_NE(t.out.find("warning"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find("torn"), std::string::npos) << t.out;
+  for (const std::string& f : {log, log + ".partial", log + ".torn", out})
+    std::filesystem::remove(f);
+}
+
+// A normal end renames LOG.partial to LOG.
+TEST(RunCli, ANormalEndRenamesThePartialLog) {
+  const std::string log = tmp("normal.csv");
+  const Result r = run("run " + kFig4 + " --robot sim:max --rt off --log " + log +
+                       " --set simulate.duration_s=0.5");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(log + ".partial"));
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find("# end: completed"), std::string::npos);
+  std::filesystem::remove(log);
 }
 
 }  // namespace

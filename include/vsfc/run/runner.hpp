@@ -112,6 +112,7 @@ struct RunReport {
   std::string link;
   std::string fault_dump;  ///< path of LOG.fault.csv when written
   double replay_max_diff = 0;
+  std::vector<std::string> warnings;  ///< e.g. a torn last row of the replayed log
 };
 
 /// Runs the case on the robot. Exit-status mapping: completed 0, trip 1, link lost / peer fault
@@ -127,7 +128,19 @@ std::string apply_realtime(const std::string& mode, int prio);
 /// counter between them). Null: none.
 void set_run_cycle_hooks(void (*enter)(), void (*leave)());
 
-/// Reads a trajectory CSV written by `simulate` or `run` back into rows (by column name).
+/// A trajectory CSV read back: simulate's output or a run log (LOG, or LOG.partial after a kill).
+struct TrajectoryLog {
+  std::vector<TrajectoryRow> rows;
+  /// A run log's phase of each row (0 running, 1 unloading, 2 holding, 3 link lost); empty for
+  /// simulate's CSV.
+  std::vector<int> phase;
+  /// A torn last row (a run killed while writing it) is dropped and said here.
+  std::vector<std::string> warnings;
+};
+/// Reads a trajectory CSV written by `simulate` or `run` (by column name). Throws InputError
+/// naming the file and line for anything but a torn last row.
+TrajectoryLog read_trajectory_log(const std::string& path);
+/// The rows only (a torn last row is dropped).
 std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path);
 
 }  // namespace vsfc
