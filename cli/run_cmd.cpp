@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "default_case.hpp"
+#include "vsfc/control/controller.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/errors.hpp"
 #include "vsfc/run/peer.hpp"
@@ -142,6 +143,22 @@ int run_analyze(const AnalyzeCli& a) {
       traj.rows.push_back(std::move(log.rows[i]));
     else
       ++stop_rows;
+  // Condition 4 compares |h| at consecutive force ticks and the metrics need a time step: with
+  // fewer than two force ticks nothing is evaluated, and "holds" would be vacuous.
+  const ControllerParams params = controller_params(c);
+  long force_ticks = 0;
+  for (const auto& row : traj.rows)
+    if (std::lround(row.t / params.T_P()) % params.divider == 0) ++force_ticks;
+  if (force_ticks < 2)
+    throw InputError(fmt::format(
+        "{}: {} rows ({} force ticks){}; analyze needs at least 2 force ticks ({} rows at {} "
+        "position ticks per force tick): condition 4 compares |h| at consecutive force ticks and "
+        "the metrics need a time step",
+        a.log, traj.rows.size(), force_ticks,
+        stop_rows > 0
+            ? fmt::format(" in the run's running phase, {} in its stop sequence", stop_rows)
+            : "",
+        params.divider + 1, params.divider));
   const SampleResult r = analyze_trajectory(c, traj.rows);
   const Summary& m = r.metrics;
   fmt::print("vsfc analyze: {} against {}\n", a.log,

@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "cli_util.hpp"
 
@@ -101,6 +103,40 @@ TEST(RunCli, ANormalEndRenamesThePartialLog) {
   const std::string text = slurp(log);
   EXPECT_NE(text.find("# end: completed"), std::string::npos);
   std::filesystem::remove(log);
+}
+
+// A log with a header and no row, or one row, used to "hold condition 4" (nothing evaluated).
+TEST(RunCli, AnalyzeOfTooShortALogIsAnError) {
+  const std::string log = tmp("short.csv");
+  ASSERT_EQ(run("run " + kFig4 + " --robot sim:max --rt off --log " + log +
+                " --set simulate.duration_s=0.2")
+                .status,
+            0);
+  const std::string text = slurp(log);
+  size_t header_end = 0;  // the comment and the column header
+  for (int i = 0; i < 2; ++i) header_end = text.find('\n', header_end) + 1;
+  const size_t row1_end = text.find('\n', header_end) + 1;
+  const size_t row7_end = [&] {
+    size_t p = header_end;
+    for (int i = 0; i < 7; ++i) p = text.find('\n', p) + 1;
+    return p;
+  }();
+  for (const auto& [rows, cut] :
+       std::vector<std::pair<int, size_t>>{{0, header_end}, {1, row1_end}}) {
+    { std::ofstream(log + ".cut") << text.substr(0, cut); }
+    const Result a = run("analyze " + log + ".cut");
+    EXPECT_EQ(a.status, 2) << a.out;
+    EXPECT_NE(a.out.find(std::to_string(rows) + " rows"), std::string::npos) << a.out;
+    EXPECT_NE(a.out.find("needs at least 2 force ticks (7 rows"), std::string::npos) << a.out;
+    EXPECT_EQ(a.out.find("holds"), std::string::npos) << a.out;
+  }
+  // Seven rows are two force ticks: analysed.
+  { std::ofstream(log + ".cut") << text.substr(0, row7_end); }
+  const Result a = run("analyze " + log + ".cut");
+  EXPECT_TRUE(a.status == 0 || a.status == 1) << a.out;
+  EXPECT_NE(a.out.find("condition 4"), std::string::npos) << a.out;
+  std::filesystem::remove(log);
+  std::filesystem::remove(log + ".cut");
 }
 
 }  // namespace
