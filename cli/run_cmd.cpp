@@ -3,12 +3,16 @@
 
 #include <cmath>
 #include <fstream>
+#include <utility>
+#include <vector>
 
 #include "commands.hpp"
 #include "default_case.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/errors.hpp"
+#include "vsfc/io/output.hpp"
+#include "vsfc/io/schema.hpp"
 #include "vsfc/run/peer.hpp"
 #include "vsfc/run/runner.hpp"
 #include "vsfc/sim/plot.hpp"
@@ -27,20 +31,74 @@ std::string us(int64_t ns) {
   return fmt::format("{:.1f} us", static_cast<double>(ns) * 1e-3);
 }
 
+// A flag that has no case key obeys a range of its own (docs/runner.md): NaN never does, inf
+// only where allowed.
+double check_flag(const char* flag, double v, const schema::Num& spec, const char* note = "") {
+  const bool lo = spec.min_open ? v > spec.min : v >= spec.min;
+  const bool hi = spec.max_open ? v < spec.max : v <= spec.max;
+  if (!(lo && hi) || (std::isinf(v) && !spec.allow_inf)) {
+    schema::Num finite = spec;
+    finite.allow_inf = false;
+    throw InputError(fmt::format("{} {}: allowed {} {}{}{}", flag, format_number(v),
+                                 schema::range_text(finite), spec.unit,
+                                 spec.allow_inf ? ", inf allowed" : "", note));
+  }
+  return v;
+}
+
+// A flag that overrides a case key is applied as that key (--set), so it obeys the key's range;
+// the message names the flag.
+Case load_with(const std::string& file, std::vector<std::string> sets, const char* flag,
+               const char* key, const double* value) {
+  if (value) sets.push_back(fmt::format("{}={}", key, schema::toml_number(*value)));
+  try {
+    return load(file, sets);
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    if (!value || m.find(key) == std::string::npos) throw;
+    throw InputError(fmt::format("{} {}: {}", flag, format_number(*value),
+                                 m.rfind("--set: ", 0) == 0 ? m.substr(7) : m));
+  }
+}
+
 struct RunCli {
   std::string file;
   RunOptions o;
   bool yes = false;
   std::vector<std::string> sets;
+  double duration = 0;
+  bool duration_given = false;
 };
 
-bool loopback(const std::string& url) {
-  return url.rfind("udp://127.", 0) == 0;
-}
-
 int run_run(RunCli& r) {
-  const Case c = load(r.file, r.sets);
-  if (r.o.robot.rfind("udp://", 0) == 0 && !loopback(r.o.robot) && !r.yes && !r.o.dry_run)
+  // Every flag is checked before anything is connected or printed.
+  const std::string& url = r.o.robot;
+  bool on_loopback = url == "sim" || url == "sim:max";
+  std::string replay_log;
+  if (url.rfind("udp://", 0) == 0) {
+    std::string host;
+    int port = 0;
+    proto::parse_udp_url(url, host, port, "--robot");
+    on_loopback = host.rfind("127.", 0) == 0;
+  } else if (url.rfind("replay:", 0) == 0) {
+    replay_log = url.substr(7);
+    if (replay_log.empty()) throw InputError("--robot replay:: the log to replay is missing");
+    on_loopback = true;
+  } else if (!on_loopback) {
+    throw InputError(
+        fmt::format("--robot {}: expected sim, sim:max, udp://HOST:PORT or replay:LOG", url));
+  }
+  if (r.o.rt != "enforce" && r.o.rt != "warn" && r.o.rt != "off")
+    throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", r.o.rt));
+  check_flag("--replay-tolerance", r.o.replay_tolerance, schema::Num{.unit = "N m", .min = 0},
+             " (a NaN, infinite or negative tolerance would disable the replay check)");
+  const Case c = load_with(r.file, r.sets, "--duration", "simulate.duration_s",
+                           r.duration_given ? &r.duration : nullptr);
+  r.o.duration_s = -1;  // applied to the case
+  check_distinct_paths({{"CASE", r.file}, {"--robot replay:", replay_log}},
+                       {{"--log", r.o.log},
+                        {"--log (its fault dump)", r.o.log.empty() ? "" : r.o.log + ".fault.csv"}});
+  if (!on_loopback && !r.yes && !r.o.dry_run)
     throw InputError(fmt::format(
         "--robot {}: a real arm. vsfc is not a safety system; the robot's own safety layer and "
         "emergency stop come first. Check the case's [run] limits, run with --dry-run first, then "
@@ -48,8 +106,8 @@ int run_run(RunCli& r) {
         r.o.robot));
   fmt::print("vsfc run: {} on {}, {} s at T_P = {:.4g} ms, force period {:.4g} ms\n",
              c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, r.o.robot,
-             r.o.duration_s >= 0 ? r.o.duration_s : c.simulate.duration_s,
-             1e3 * c.controller.position_period_s, 1e3 * c.controller.force_period_s);
+             c.simulate.duration_s, 1e3 * c.controller.position_period_s,
+             1e3 * c.controller.force_period_s);
   const RunReport rep = run_robot(c, r.o);
   fmt::print("  real time: {}\n  calibration: {}\n", rep.rt_obtained, rep.calibration);
   if (rep.completed)
@@ -87,17 +145,48 @@ struct PlantCli {
 };
 
 int run_plant(PlantCli& p) {
-  const Case c = load(p.file, p.sets);
+  // Every flag is checked before the port is bound and "listening" is said.
+  std::string host;
+  int port = 0;
+  proto::parse_udp_url(p.o.listen, host, port, "--listen");
   if (p.pace != "realtime" && p.pace != "max")
     throw InputError(fmt::format("--pace {}: allowed: realtime, max", p.pace));
   p.o.realtime = p.pace == "realtime";
+  if (p.o.rt != "enforce" && p.o.rt != "warn" && p.o.rt != "off")
+    throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", p.o.rt));
+  check_flag("--wait-hello", p.o.wait_hello_s,
+             schema::Num{.unit = "s", .min = 0, .max = 3600, .min_open = true});
+  check_flag("--max-time", p.o.max_s, schema::Num{.unit = "s", .min = 0, .max = 3610},
+             " (0: simulate.duration_s + 10 s; at most the longest run, 3600 s, + 10 s)");
   const std::string& nf = p.o.faults.nan_in;
   if (nf != "wrench" && nf != "q" && nf != "qd" && nf != "tau_applied")
     throw InputError(fmt::format("--nan-in {}: allowed: wrench, q, qd, tau_applied", nf));
-  const PeerFaults& f = p.o.faults;
-  for (double v : {f.loss, f.duplicate, f.corrupt, f.wrong_session, f.garbage})
-    if (!(v >= 0 && v <= 1))
-      throw InputError(fmt::format("fault probability {}: must be in [0, 1]", v));
+  PeerFaults& f = p.o.faults;
+  for (const auto& [flag, v] :
+       std::vector<std::pair<const char*, double>>{{"--loss", f.loss},
+                                                   {"--duplicate", f.duplicate},
+                                                   {"--corrupt", f.corrupt},
+                                                   {"--wrong-session", f.wrong_session},
+                                                   {"--garbage", f.garbage}})
+    check_flag(flag, v, schema::Num{.unit = "(probability)", .min = 0, .max = 1});
+  const schema::Num when{.unit = "s of plant time", .min = 0, .allow_inf = true};
+  for (const auto& [flag, v] :
+       std::vector<std::pair<const char*, double>>{{"--burst-at", f.burst_at_s},
+                                                   {"--freeze-sensor-at", f.freeze_sensor_at_s},
+                                                   {"--nan-at", f.nan_at_s},
+                                                   {"--saturate-at", f.saturate_at_s},
+                                                   {"--spike-at", f.spike_at_s},
+                                                   {"--lose-contact-at", f.lose_contact_at_s},
+                                                   {"--stop-at", f.stop_at_s},
+                                                   {"--drop-commands-at", f.drop_commands_at_s},
+                                                   {"--spoof-at", f.spoof_at_s},
+                                                   {"--seq-jump-at", f.seq_jump_at_s},
+                                                   {"--tick-jump-at", f.tick_jump_at_s}})
+    check_flag(flag, v, when);
+  check_flag("--burst-ticks", static_cast<double>(f.burst_ticks),
+             schema::Num{.unit = "ticks", .min = 0, .max = 1e9});
+  check_flag("--spike-N", f.spike_N, schema::Num{.unit = "N"});
+  const Case c = load(p.file, p.sets);
   if (!(f.delay_us >= 0) || !(f.jitter_us >= 0) ||
       f.delay_us + f.jitter_us > 0.5e6 * c.controller.position_period_s)
     throw InputError(fmt::format(
@@ -121,6 +210,12 @@ struct AnalyzeCli {
 
 int run_analyze(const AnalyzeCli& a) {
   std::string file = a.file;
+  if (!a.plot.empty()) {
+    std::vector<NamedPath> outs;
+    for (const char* sfx : {"-force.svg", "-h.svg", "-lyapunov.svg"})
+      outs.push_back({"--plot", a.plot + sfx});
+    check_distinct_paths({{"LOG", a.log}, {"--case", a.file}}, outs);
+  }
   if (file.empty()) {  // the case named in a run log's header
     std::ifstream in(a.log);
     std::string first;
@@ -200,14 +295,18 @@ void setup_run(CLI::App& app, Runner& run) {
   s->add_option("--robot", r->o.robot,
                 "sim | sim:max | udp://HOST:PORT | replay:LOG (default: sim)");
   s->add_option("--log", r->o.log, "Trajectory CSV (simulate's columns + the runner's)");
-  s->add_option("--duration", r->o.duration_s, "s (default: simulate.duration_s)");
+  CLI::Option* duration = s->add_option("--duration", r->duration,
+                                        "s: overrides simulate.duration_s, in its range (0, 3600]");
   s->add_option("--rt", r->o.rt, "enforce | warn | off: SCHED_FIFO and locked memory (warn)");
   s->add_flag("--dry-run", r->o.dry_run, "Connect and monitor; never enable");
   s->add_flag("--yes", r->yes, "Confirm driving a robot that is not on loopback");
   s->add_option("--replay-tolerance", r->o.replay_tolerance,
                 "replay: largest |tau - tau_logged| in N m (1e-9)");
   add_set_option(*s, r->sets);
-  s->callback([&run, r] { run = [r] { return run_run(*r); }; });
+  s->callback([&run, r, duration] {
+    r->duration_given = duration->count() > 0;
+    run = [r] { return run_run(*r); };
+  });
 
   auto p = std::make_shared<PlantCli>();
   CLI::App* pl = app.add_subcommand(

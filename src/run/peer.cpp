@@ -42,7 +42,7 @@ class Peer {
     hash_ = case_config_hash(c);
     std::string host;
     int port = 0;
-    proto::parse_udp_url(o.listen, host, port);
+    proto::parse_udp_url(o.listen, host, port, "--listen");
     sock_.bind(host, port);
     max_ticks_ = std::lround((o.max_s > 0 ? o.max_s : c.simulate.duration_s + 10.0) / TP_);
     wake_.reserve(static_cast<size_t>(max_ticks_ + 1000));

@@ -345,25 +345,34 @@ std::string Endpoint::text() const {
   return fmt::format("{}:{}", host, ntohs(port));
 }
 
-void parse_udp_url(const std::string& url, std::string& host, int& port) {
+void parse_udp_url(const std::string& url, std::string& host, int& port, const std::string& flag) {
+  const std::string who = flag.empty() ? fmt::format("'{}'", url) : fmt::format("{} {}", flag, url);
+  auto fail = [&](const std::string& what) {
+    throw InputError(fmt::format(
+        "{}: {}; expected udp://HOST:PORT with HOST an IPv4 address and PORT in 1..65535, e.g. "
+        "udp://127.0.0.1:47000",
+        who, what));
+  };
   const std::string pre = "udp://";
-  const size_t colon = url.rfind(':');
-  if (url.rfind(pre, 0) != 0 || colon == std::string::npos || colon < pre.size())
-    throw InputError(
-        fmt::format("'{}': expected udp://HOST:PORT, e.g. udp://127.0.0.1:47000", url));
-  host = url.substr(pre.size(), colon - pre.size());
-  try {
-    size_t used = 0;
-    port = std::stoi(url.substr(colon + 1), &used);
-    if (used != url.size() - colon - 1) throw std::invalid_argument("trailing");
-  } catch (const std::exception&) {
-    throw InputError(fmt::format("'{}': the port must be a number in 1..65535", url));
-  }
-  if (port < 1 || port > 65535)
-    throw InputError(fmt::format("'{}': the port must be in 1..65535", url));
+  if (url.rfind(pre, 0) != 0) fail("not a udp:// address");
+  const std::string rest = url.substr(pre.size());
+  const size_t colon = rest.rfind(':');
+  if (rest.empty()) fail("the host and the port are empty");
+  const size_t bracket = rest.find(']');  // [::1] has colons of its own
+  if (colon == std::string::npos || (bracket != std::string::npos && colon < bracket))
+    fail("no port");
+  host = rest.substr(0, colon);
+  const std::string p = rest.substr(colon + 1);
+  if (host.empty()) fail("the host is empty");
+  if (p.empty()) fail("the port is empty");
+  if (p.find_first_not_of("0123456789") != std::string::npos || p.size() > 5)
+    fail(fmt::format("the port '{}' is not a number in 1..65535", p));
+  port = std::stoi(p);
+  if (port < 1 || port > 65535) fail(fmt::format("the port {} is not in 1..65535", port));
   in_addr a{};
   if (inet_pton(AF_INET, host.c_str(), &a) != 1)
-    throw InputError(fmt::format("'{}': HOST must be an IPv4 address, e.g. 127.0.0.1", url));
+    fail(fmt::format("the host '{}' is not an IPv4 address (names and IPv6 are not supported)",
+                     host));
 }
 
 namespace {

@@ -126,7 +126,7 @@ class SimPort : public RobotPort {
 class UdpPort : public RobotPort {
  public:
   UdpPort(const std::string& url, const Case& c) : url_(url), c_(c) {
-    proto::parse_udp_url(url, host_, port_);
+    proto::parse_udp_url(url, host_, port_, "--robot");
     hash_ = case_config_hash(c);
     const ControllerParams p = controller_params(c);
     TP_ns_ = static_cast<uint64_t>(std::llround(p.T_P() * 1e9));
@@ -672,6 +672,17 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   if (nominal.dof() != 6) throw InputError("vsfc run drives 6-joint arms");
   const RunConfig& rc = c.run;
   const double TP = params.T_P();
+  // o.duration_s < 0: the case's; otherwise the range of simulate.duration_s, (0, 3600] s: the
+  // loop reserves its timing samples for the whole run (24 bytes a cycle) before it starts.
+  if (!(o.duration_s < 0) && !(o.duration_s > 0 && o.duration_s <= 3600))
+    throw InputError(
+        fmt::format("--duration {}: allowed (0.0, 3600.0] s (the range of simulate.duration_s)",
+                    format_number(o.duration_s)));
+  if (!(o.replay_tolerance >= 0 && std::isfinite(o.replay_tolerance)))
+    throw InputError(fmt::format(
+        "--replay-tolerance {}: allowed [0.0, inf) N m, a finite number (NaN, inf or a negative "
+        "tolerance would disable the replay check)",
+        format_number(o.replay_tolerance)));
   const double duration = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
   const long K = std::lround(duration / TP);
   Limits lim;
@@ -694,7 +705,9 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   const std::string header = fmt::format(
       "# vsfc run: case={} robot={} duration_s={} T_P_s={} config_hash={:016x}\n",
       c.file.empty() ? "(embedded)" : c.file, port->name(), duration, TP, case_config_hash(c));
-  LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 17)));
+  // The ring holds up to 16384 records (29 s at the paper's T_P; about 1 kB each): a writer
+  // stalled longer drops rows, counted. Nothing grows while the loop runs.
+  LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 14)));
   // The real-time settings apply to this thread only: the log writer already runs.
   rep.rt_obtained = apply_realtime(o.rt, static_cast<int>(rc.rt_priority));
   g_stop_requested = false;

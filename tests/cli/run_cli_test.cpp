@@ -139,4 +139,51 @@ TEST(RunCli, AnalyzeOfTooShortALogIsAnError) {
   std::filesystem::remove(log + ".cut");
 }
 
+// Every flag of run, plant and analyze obeys the range of the case key it overrides, or its own:
+// exit 2, naming the flag, the value and the range, before anything is connected or printed.
+TEST(RunCli, EveryFlagIsCheckedBeforeAnythingHappens) {
+  const std::string log = tmp("flags.csv");
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"run --robot sim:max --duration -1", "--duration -1: simulate.duration_s"},
+      {"run --robot sim:max --duration nan", "--duration nan"},
+      {"run --robot sim:max --duration 1e9", "(0.0, 3600.0] s"},
+      {"run --robot sim --replay-tolerance nan", "--replay-tolerance nan: allowed [0.0, inf)"},
+      {"run --robot sim --replay-tolerance -1", "--replay-tolerance -1"},
+      {"run --robot sim --replay-tolerance inf", "--replay-tolerance inf"},
+      {"run --robot udp://", "--robot udp://: the host and the port are empty"},
+      {"run --robot udp://:47000", "the host is empty"},
+      {"run --robot udp://127.0.0.1:", "the port is empty"},
+      {"run --robot udp://127.0.0.1:0", "not in 1..65535"},
+      {"run --robot udp://10.0.0.1:x", "not a number"},
+      {"run --robot replay:", "the log to replay is missing"},
+      {"run --robot tcp://1.2.3.4:5", "expected sim, sim:max"},
+      {"run --robot sim --rt always", "--rt always"},
+      {"run " + kFig4 + " --robot sim --log " + kFig4, "same file as the input CASE"},
+      {"plant --listen udp://[::1]", "--listen udp://[::1]: no port"},
+      {"plant --listen udp://[::1]:47000", "not an IPv4 address"},
+      {"plant --wait-hello nan", "--wait-hello nan: allowed (0.0, 3600.0] s"},
+      {"plant --wait-hello 0", "--wait-hello 0"},
+      {"plant --max-time 1e9", "--max-time 1000000000: allowed [0.0, 3610.0] s"},
+      {"plant --loss 2", "--loss 2: allowed [0.0, 1.0]"},
+      {"plant --garbage nan", "--garbage nan"},
+      {"plant --stop-at -1", "--stop-at -1: allowed [0.0, inf) s of plant time, inf allowed"},
+      {"plant --nan-at nan", "--nan-at nan"},
+      {"plant --burst-ticks -5", "--burst-ticks -5"},
+      {"plant --spike-N inf", "--spike-N inf"},
+      {"plant --rt always", "--rt always"},
+      {"plant --pace sometimes", "--pace sometimes"},
+      {"plant --nan-in tau", "--nan-in tau"},
+      {"analyze " + log + "-force.svg --plot " + log, "same file as the input LOG"},
+  };
+  { std::ofstream(log + "-force.svg") << "x"; }
+  for (const auto& [args, want] : bad) {
+    const Result r = run(args);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(want), std::string::npos) << args << "\n" << r.out;
+    EXPECT_EQ(r.out.find("listening"), std::string::npos) << args << "\n" << r.out;
+    EXPECT_EQ(r.out.find("--yes"), std::string::npos) << args << "\n" << r.out;
+  }
+  std::filesystem::remove(log + "-force.svg");
+}
+
 }  // namespace

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <thread>
@@ -600,6 +601,24 @@ TEST(Runner, BiasIsCalibratedStillAndOutOfContactOrRefused) {
     ADD_FAILURE() << "no error";
   } catch (const RuntimeFailure& e) {
     EXPECT_NE(std::string(e.what()).find("calibration refused"), std::string::npos) << e.what();
+  }
+}
+
+// The library refuses what the CLI refuses: a NaN duration used to fall back silently to the
+// case's, and 1e9 s ended in std::bad_alloc; a NaN or negative tolerance disabled the replay check.
+TEST(Runner, DurationAndReplayToleranceOutOfRangeAreRefused) {
+  const Case c = short_case();
+  for (double d : {std::nan(""), 0.0, 1e9, std::numeric_limits<double>::infinity()}) {
+    RunOptions ro;
+    ro.robot = "sim:max";
+    ro.duration_s = d;
+    EXPECT_THROW(run_robot(c, ro), InputError) << d;
+  }
+  for (double tol : {std::nan(""), -1.0, std::numeric_limits<double>::infinity()}) {
+    RunOptions ro;
+    ro.robot = "sim:max";
+    ro.replay_tolerance = tol;
+    EXPECT_THROW(run_robot(c, ro), InputError) << tol;
   }
 }
 

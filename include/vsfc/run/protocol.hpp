@@ -167,8 +167,10 @@ uint64_t now_ns();
 /// Sleeps until the CLOCK_MONOTONIC time t_ns (absolute: a schedule built on it does not drift).
 void sleep_until(uint64_t t_ns);
 
-/// host:port of udp://HOST:PORT; throws InputError naming the text.
-void parse_udp_url(const std::string& url, std::string& host, int& port);
+/// host:port of udp://HOST:PORT; throws InputError naming the flag (when given) and the text,
+/// and what is wrong with it (empty host or port, not IPv4, port out of range).
+void parse_udp_url(const std::string& url, std::string& host, int& port,
+                   const std::string& flag = "");
 
 /// An IPv4 UDP endpoint as the kernel reports it (address and port in network byte order).
 struct Endpoint {
