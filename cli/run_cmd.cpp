@@ -90,6 +90,9 @@ int run_run(RunCli& r) {
   }
   if (r.o.rt != "enforce" && r.o.rt != "warn" && r.o.rt != "off")
     throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", r.o.rt));
+  if (r.o.profile != "strict" && r.o.profile != "soft")
+    throw InputError(fmt::format("--profile {}: allowed: strict, soft", r.o.profile));
+  r.o.note = [](const std::string& text) { fmt::print(stderr, "vsfc run: note: {}\n", text); };
   check_flag("--replay-tolerance", r.o.replay_tolerance, schema::Num{.unit = "N m", .min = 0},
              " (a NaN, infinite or negative tolerance would disable the replay check)");
   const Case c = load_with(r.file, r.sets, "--duration", "simulate.duration_s",
@@ -104,12 +107,17 @@ int run_run(RunCli& r) {
         "emergency stop come first. Check the case's [run] limits, run with --dry-run first, then "
         "confirm with --yes",
         r.o.robot));
-  fmt::print("vsfc run: {} on {}, {} s at T_P = {:.4g} ms, force period {:.4g} ms\n",
-             c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, r.o.robot,
-             c.simulate.duration_s, 1e3 * c.controller.position_period_s,
-             1e3 * c.controller.force_period_s);
+  Case timed = c;
+  apply_profile(timed, r.o.profile);
+  fmt::print(
+      "vsfc run: {} on {}, {} s at T_P = {:.4g} ms, force period {:.4g} ms, {} profile (state "
+      "timeout {} ticks, commands valid {} ticks)\n",
+      c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, r.o.robot, c.simulate.duration_s,
+      1e3 * c.controller.position_period_s, 1e3 * c.controller.force_period_s, r.o.profile,
+      timed.run.state_timeout_ticks, timed.run.command_valid_ticks);
   const RunReport rep = run_robot(c, r.o);
   fmt::print("  real time: {}\n  calibration: {}\n", rep.rt_obtained, rep.calibration);
+  if (!rep.preflight.empty()) fmt::print("  link check: {}\n", rep.preflight);
   if (rep.completed)
     fmt::print("  completed: {} cycles, {:.3f} s{}\n", rep.cycles, rep.t_end_s,
                rep.reason.empty() ? "" : " (" + rep.reason + ")");
@@ -154,6 +162,8 @@ int run_plant(PlantCli& p) {
   p.o.realtime = p.pace == "realtime";
   if (p.o.rt != "enforce" && p.o.rt != "warn" && p.o.rt != "off")
     throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", p.o.rt));
+  if (p.o.profile != "strict" && p.o.profile != "soft")
+    throw InputError(fmt::format("--profile {}: allowed: strict, soft", p.o.profile));
   check_flag("--wait-hello", p.o.wait_hello_s,
              schema::Num{.unit = "s", .min = 0, .max = 3600, .min_open = true});
   check_flag("--max-time", p.o.max_s, schema::Num{.unit = "s", .min = 0, .max = 3610},
@@ -199,7 +209,7 @@ int run_plant(PlantCli& p) {
       "late commands, {} missed slots\n  real time: {}\n  link: {}\n",
       r.end, r.ticks, r.plant_ticks, us(r.wake_p50_ns), us(r.wake_p99_ns), us(r.wake_max_ns),
       r.late_commands, r.missed_slots, r.rt_obtained, r.link);
-  if (r.end == "no HELLO arrived") return kExitRuntime;
+  if (r.end.find("HELLO arrived") != std::string::npos) return kExitRuntime;
   return r.watchdog || r.fault ? kExitRuntime : kExitOk;
 }
 
@@ -298,6 +308,9 @@ void setup_run(CLI::App& app, Runner& run) {
   CLI::Option* duration = s->add_option("--duration", r->duration,
                                         "s: overrides simulate.duration_s, in its range (0, 3600]");
   s->add_option("--rt", r->o.rt, "enforce | warn | off: SCHED_FIFO and locked memory (warn)");
+  s->add_option("--profile", r->o.profile,
+                "strict (default: the case's timeouts, for an arm) | soft (a host that is not "
+                "real time: timeouts of at least 250 ms; the bridge must allow them)");
   s->add_flag("--dry-run", r->o.dry_run, "Connect and monitor; never enable");
   s->add_flag("--yes", r->yes, "Confirm driving a robot that is not on loopback");
   s->add_option("--replay-tolerance", r->o.replay_tolerance,
@@ -317,6 +330,9 @@ void setup_run(CLI::App& app, Runner& run) {
   pl->add_option("--wait-hello", p->o.wait_hello_s, "s to wait for a host (30)");
   pl->add_option("--rt", p->o.rt, "enforce | warn | off: SCHED_FIFO and locked memory (off)");
   pl->add_option("--max-time", p->o.max_s, "plant s before it stops (simulate.duration_s + 10)");
+  pl->add_option("--profile", p->o.profile,
+                 "strict (default: a host may ask for a watchdog of run.command_valid_ticks at "
+                 "most) | soft (at least 250 ms)");
   PeerFaults& f = p->o.faults;
   pl->add_option("--loss", f.loss, "probability of losing each STATE and COMMAND");
   pl->add_option("--burst-at", f.burst_at_s, "s: lose everything from here ...");

@@ -59,7 +59,10 @@ class Peer {
       if (phase_ == Phase::kWaitHello) {
         const int64_t left = static_cast<int64_t>(o_.wait_hello_s * 1e9) -
                              static_cast<int64_t>(proto::now_ns() - t_start);
-        if (left <= 0) return finish("no HELLO arrived");
+        if (left <= 0)
+          return finish(refused_ == 0
+                            ? "no HELLO arrived"
+                            : fmt::format("no acceptable HELLO arrived ({} refused)", refused_));
         receive(std::min<int64_t>(left, 100000000));
         next = proto::now_ns();
         continue;
@@ -181,17 +184,32 @@ class Peer {
     Packet a;
     a.h.type = Type::kHelloAck;
     a.hello_ack.config_hash = hash_;
-    a.hello_ack.accepted = p.hello.config_hash == hash_ && p.hello.joints == proto::kJoints;
+    a.hello_ack.command_valid_ticks = static_cast<uint16_t>(c_.run.command_valid_ticks);
+    const bool config = p.hello.config_hash == hash_ && p.hello.joints == proto::kJoints;
+    // The host's watchdog must be one this bridge's profile allows (0: not stated, ours).
+    const bool timeouts = p.hello.command_valid_ticks <= c_.run.command_valid_ticks;
+    a.hello_ack.accepted = config && timeouts;
+    a.hello_ack.reason = !config     ? proto::Refusal::kConfiguration
+                         : !timeouts ? proto::Refusal::kTimeouts
+                                     : proto::Refusal::kNone;
+    if (!a.hello_ack.accepted) ++refused_;
     if (a.hello_ack.accepted && phase_ == Phase::kWaitHello) {
+      valid_ticks_ =
+          p.hello.command_valid_ticks ? p.hello.command_valid_ticks : c_.run.command_valid_ticks;
+      state_timeout_ticks_ =
+          p.hello.state_timeout_ticks ? p.hello.state_timeout_ticks : c_.run.state_timeout_ticks;
       phase_ = Phase::kMonitoring;
       sock_.set_peer(from);
       t_hello_ = proto::now_ns();
     }
     sock_.send_packet(a, session_, tx_seq_, rx_, &from);
     if (!o_.quiet)
-      fmt::print(
-          stderr, "vsfc plant: HELLO from {} {} (configuration hash {:016x}, ours {:016x})\n",
-          from.text(), a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.config_hash, hash_);
+      fmt::print(stderr,
+                 "vsfc plant: HELLO from {} {} (configuration hash {:016x}, ours {:016x}; "
+                 "timeouts: state {} ticks, command {} ticks, ours at most {}, {} profile)\n",
+                 from.text(), a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.config_hash,
+                 hash_, p.hello.state_timeout_ticks, p.hello.command_valid_ticks,
+                 c_.run.command_valid_ticks, o_.profile);
   }
 
   void handle(const Packet& p) {
@@ -269,9 +287,9 @@ class Peer {
         return fmt::format("q_d[{}] = {} rad more than half a turn from q = {} rad", j,
                            format_number(cmd.q_d[j]), format_number(q));
     }
-    if (cmd.valid_for_ticks < 1 || cmd.valid_for_ticks > c_.run.command_valid_ticks)
+    if (cmd.valid_for_ticks < 1 || cmd.valid_for_ticks > valid_ticks_)
       return fmt::format("valid_for_ticks = {} outside the agreed 1..{}", cmd.valid_for_ticks,
-                         c_.run.command_valid_ticks);
+                         valid_ticks_);
     return {};
   }
 
@@ -311,8 +329,15 @@ class Peer {
       rep_.watchdog = true;
       status_ |= proto::kWatchdog;
       end_reason_ = fmt::format(
-          "watchdog: no valid command for {} ticks at t = {:.4f} s; held {} ticks, then disabled",
-          c_.run.command_valid_ticks, plant_time(), c_.run.hold_ticks);
+          "watchdog: no valid command for {} ticks ({:.1f} ms, the host's {} ticks agreed in "
+          "HELLO; this plant's {} profile allows {}) at t = {:.4f} s; held {} ticks, then "
+          "disabled; measured until then: wake latency p99 {:.0f} us, max {:.2f} ms, {} late "
+          "commands",
+          cmd_ ? cmd_->valid_for_ticks : valid_ticks_,
+          (cmd_ ? cmd_->valid_for_ticks : valid_ticks_) * TP_ * 1e3, valid_ticks_, o_.profile,
+          c_.run.command_valid_ticks, plant_time(), c_.run.hold_ticks,
+          static_cast<double>(wake_.percentile(99)) * 1e-3, static_cast<double>(wake_.max()) * 1e-6,
+          rep_.late_commands);
       if (!o_.quiet) fmt::print(stderr, "vsfc plant: {}\n", end_reason_);
       send_fault(proto::FaultReason::kWatchdog);
     }
@@ -466,8 +491,7 @@ class Peer {
           o_.realtime
               ? tick_start + static_cast<uint64_t>(0.9 * static_cast<double>(TP_ns_))
               : proto::now_ns() +
-                    3 * TP_ns_ *
-                        static_cast<uint64_t>(std::max<long>(1, c_.run.state_timeout_ticks));
+                    3 * TP_ns_ * static_cast<uint64_t>(std::max<long>(1, state_timeout_ticks_));
       while (!answered_ && phase_ == Phase::kEnabled) {
         const uint64_t now = proto::now_ns();
         if (now >= deadline) break;
@@ -478,10 +502,17 @@ class Peer {
     // The torque to hold: the command while it is valid, else the watchdog holds position.
     const int n = sp_.plant().dof();
     if (phase_ == Phase::kEnabled) {
-      const bool valid = cmd_ && plant_tick_ - cmd_tick_ < cmd_->valid_for_ticks;
+      // Before the first command the agreed validity counts from ENABLE (the arm holds where it
+      // is meanwhile): a late first answer is not a lost link.
+      const bool valid =
+          cmd_ ? plant_tick_ - cmd_tick_ < cmd_->valid_for_ticks : plant_tick_ < valid_ticks_;
       if (!valid) enter_hold(true);
     }
-    if (phase_ == Phase::kEnabled) {
+    if (phase_ == Phase::kEnabled && !cmd_) {
+      VecN q(n);
+      for (int i = 0; i < n; ++i) q[i] = sp_.y()[i];
+      tau_applied_ = hold_torque(q, nullptr);
+    } else if (phase_ == Phase::kEnabled) {
       VecN target(n), rate(n);
       switch (cmd_->mode) {
         case proto::Mode::kTorque:
@@ -529,6 +560,8 @@ class Peer {
   double TP_ = 0;
   uint64_t TP_ns_ = 0, hash_ = 0, enable_tick_ = 0, peer_tick_ = 0, last_state_ns_ = 0;
   uint64_t t_hello_ = 0;
+  long valid_ticks_ = 0, state_timeout_ticks_ = 0;  // agreed in HELLO
+  long refused_ = 0;                                // HELLOs refused
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0, ft_seq_ = 0, rtt_ns_ = 0;
   uint32_t status_ = 0, cmd_seq_ = 0;
   long silent_ticks_ = 0;
@@ -543,12 +576,17 @@ class Peer {
 
 }  // namespace
 
-PeerReport run_peer(const Case& c, const PeerOptions& o) {
+PeerReport run_peer(const Case& case_in, const PeerOptions& o) {
+  Case c = case_in;  // with the profile's timeouts: the longest watchdog a host may ask for
+  apply_profile(c, o.profile);
   Peer p(c, o);  // parses --listen and binds: "listening" is only said once it is true
   if (!o.quiet)
-    fmt::print(stderr, "vsfc plant: {} listening on {} ({} pacing, T_P = {:.4g} ms)\n",
+    fmt::print(stderr,
+               "vsfc plant: {} listening on {} ({} pacing, T_P = {:.4g} ms, {} profile: a "
+               "watchdog of at most {} ticks)\n",
                c.file.empty() ? "(embedded paper Fig. 4 case)" : c.file, o.listen,
-               o.realtime ? "realtime" : "max", 1e3 * c.controller.position_period_s);
+               o.realtime ? "realtime" : "max", 1e3 * c.controller.position_period_s, o.profile,
+               c.run.command_valid_ticks);
   const std::string rt = apply_realtime(o.rt, static_cast<int>(c.run.rt_priority));
   PeerReport r = p.run();
   r.rt_obtained = rt;

@@ -116,13 +116,16 @@ size_t encode(const Packet& p, uint8_t* buf) {
       o.put(p.hello.config_hash);
       o.put(p.hello.joints);
       o.put(p.hello.divider);
-      o.pad(4);
+      o.put(p.hello.state_timeout_ticks);
+      o.put(p.hello.command_valid_ticks);
       o.put(p.hello.position_period_ns);
       break;
     case Type::kHelloAck:
       o.put(p.hello_ack.config_hash);
       o.put(p.hello_ack.accepted);
-      o.pad(7);
+      o.put(static_cast<uint8_t>(p.hello_ack.reason));
+      o.put(p.hello_ack.command_valid_ticks);
+      o.pad(4);
       break;
     case Type::kEnableAck:
       o.put(p.enable_ack.enable_tick);
@@ -185,13 +188,19 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
       out.hello.config_hash = i.get<uint64_t>();
       out.hello.joints = i.get<uint16_t>();
       out.hello.divider = i.get<uint16_t>();
-      i.n += 4;
+      out.hello.state_timeout_ticks = i.get<uint16_t>();
+      out.hello.command_valid_ticks = i.get<uint16_t>();
       out.hello.position_period_ns = i.get<uint64_t>();
       break;
-    case Type::kHelloAck:
+    case Type::kHelloAck: {
       out.hello_ack.config_hash = i.get<uint64_t>();
       out.hello_ack.accepted = i.get<uint8_t>();
+      const uint8_t reason = i.get<uint8_t>();
+      if (reason > 2) return ParseError::kType;
+      out.hello_ack.reason = static_cast<Refusal>(reason);
+      out.hello_ack.command_valid_ticks = i.get<uint16_t>();
       break;
+    }
     case Type::kEnableAck:
       out.enable_ack.enable_tick = i.get<uint64_t>();
       break;

@@ -42,6 +42,21 @@ uint64_t case_config_hash(const Case& c) {
                             p.divider, tau, qd);
 }
 
+void apply_profile(Case& c, const std::string& profile) {
+  if (profile == "strict") return;
+  if (profile != "soft")
+    throw InputError(fmt::format("--profile {}: allowed: strict, soft", profile));
+  const long ticks =
+      static_cast<long>(std::ceil(kSoftTimeout_s / controller_params(c).T_P() - 1e-9));
+  c.run.state_timeout_ticks = std::max(c.run.state_timeout_ticks, ticks);
+  c.run.command_valid_ticks = std::max(c.run.command_valid_ticks, ticks);
+  if (c.run.state_timeout_ticks > 1000 || c.run.command_valid_ticks > 1000)
+    throw InputError(fmt::format(
+        "--profile soft: {} s is {} position ticks at T_P = {} s, more than the 1000 a timeout may "
+        "have (run.state_timeout_ticks, run.command_valid_ticks)",
+        kSoftTimeout_s, ticks, controller_params(c).T_P()));
+}
+
 const char* trip_name(Trip t) {
   switch (t) {
     case Trip::kNone:
@@ -140,11 +155,21 @@ class UdpPort : public RobotPort {
     h.hello.config_hash = hash_;
     h.hello.divider = static_cast<uint16_t>(divider_);
     h.hello.position_period_ns = TP_ns_;
+    h.hello.state_timeout_ticks = static_cast<uint16_t>(c_.run.state_timeout_ticks);
+    h.hello.command_valid_ticks = static_cast<uint16_t>(c_.run.command_valid_ticks);
     const uint64_t t0 = proto::now_ns();
     while (proto::now_ns() - t0 < 2000000000ull) {
       send(h);
       proto::Packet a;
       if (wait_for(proto::Type::kHelloAck, a, 100000000, /*any_session=*/true)) {
+        if (!a.hello_ack.accepted && a.hello_ack.reason == proto::Refusal::kTimeouts)
+          throw RuntimeFailure(fmt::format(
+              "{}: the robot refused the timeouts: a command valid for {} ticks ({:.1f} ms) is "
+              "more than its watchdog allows ({} ticks); start the bridge with the same "
+              "--profile (vsfc plant --profile soft) or run with --profile strict",
+              url_, c_.run.command_valid_ticks,
+              static_cast<double>(c_.run.command_valid_ticks * TP_ns_) * 1e-6,
+              a.hello_ack.command_valid_ticks));
         if (!a.hello_ack.accepted)
           throw RuntimeFailure(fmt::format(
               "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
@@ -664,7 +689,9 @@ void set_run_cycle_hooks(void (*enter)(), void (*leave)()) {
   g_leave = leave;
 }
 
-RunReport run_robot(const Case& c, const RunOptions& o) {
+RunReport run_robot(const Case& case_in, const RunOptions& o) {
+  Case c = case_in;  // with the profile's timeouts
+  apply_profile(c, o.profile);
   if (o.rt != "enforce" && o.rt != "warn" && o.rt != "off")
     throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", o.rt));
   const ControllerParams params = controller_params(c);
@@ -770,6 +797,10 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   long samples = 0;
   uint32_t last_ft = 0;
   const long total_monitor = monitor_ticks + (can_calibrate ? cal_ticks : 0);
+  // The link's period jitter while monitoring: what the profile's timeouts must absorb.
+  LatencyStats monitor_jitter;
+  monitor_jitter.reserve(static_cast<size_t>(total_monitor + 1));
+  uint64_t prev_rx = 0, prev_tk = 0;
   for (long k = 0; k < total_monitor && !replay; ++k) {
     if (!port->read(s, monitor_wait_ns))
       return stop_before_enable(
@@ -783,6 +814,10 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
                             s.non_finite_field, s.non_finite_index,
                             format_number(s.non_finite_value))
               : "NaN or Inf in the robot state while monitoring");
+    if (port->robot_clocked() && monitored > 0 && s.tick > prev_tk)
+      monitor_jitter.add(std::abs(static_cast<int64_t>(s.rx_ns - prev_rx) -
+                                  static_cast<int64_t>((s.tick - prev_tk) * TP * 1e9)));
+    prev_rx = s.rx_ns, prev_tk = s.tick;
     ++monitored;
     if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
         static_cast<SimPort*>(port.get())->realtime())
@@ -794,6 +829,26 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       max_rate = std::max(max_rate, s.qd.cwiseAbs().maxCoeff());
     }
     last_ft = s.ft_seq;
+  }
+  if (monitor_jitter.count() > 0) {
+    const double max_ms = static_cast<double>(monitor_jitter.max()) * 1e-6;
+    const double limit_ms = static_cast<double>(timeout_ns) * 1e-6;
+    rep.preflight = fmt::format(
+        "monitoring: {} states, period jitter p99 {:.0f} us, max {:.2f} ms (state timeout {} "
+        "ticks = {:.1f} ms, {} profile)",
+        monitored, static_cast<double>(monitor_jitter.percentile(99)) * 1e-3, max_ms,
+        rc.state_timeout_ticks, limit_ms, o.profile);
+    if (max_ms > 0.5 * limit_ms) {
+      rep.preflight += fmt::format(
+          "; the jitter is more than half the timeout: this host (or the bridge's) is not real "
+          "time{}",
+          o.profile == "strict"
+              ? fmt::format(", and a run will likely stop by link_lost; against a simulated plant "
+                            "use --profile soft on both sides ({:.0f} ms timeouts)",
+                            kSoftTimeout_s * 1e3)
+              : "");
+      if (o.note) o.note(rep.preflight);
+    }
   }
   auto refuse = [&](const std::string& why) {
     port->stop(0);
@@ -858,6 +913,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   const uint64_t TP_ns = static_cast<uint64_t>(std::llround(TP * 1e9));
   Trip trip = Trip::kNone;
   std::string why;
+  bool watchdog_trip = false;  // a peer_fault because the robot's watchdog tripped
   long k = 0;
   // One cycle's log record (and its copy in the fault ring). Time is the robot's clock.
   auto log_cycle = [&](const RobotState& st, const Vec3& p_tool, const VecN& tau_row, uint64_t tick,
@@ -911,9 +967,9 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       const double silence_ms =
           k > 0 ? static_cast<double>(proto::now_ns() - rx_prev) * 1e-6 : timeout_ns * 1e-6;
       const std::string lost = fmt::format(
-          "no STATE for {} ticks ({:.1f} ms; {:.1f} ms since the last one) after robot "
-          "tick {}",
-          rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, silence_ms,
+          "no STATE for {} ticks ({:.1f} ms, the {} profile's state timeout; {:.1f} ms since the "
+          "last one) after robot tick {}",
+          rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, o.profile, silence_ms,
           k > 0 ? prev_tick : s.tick);
       if (trip == Trip::kNone) {
         trip = Trip::kLinkLost;
@@ -989,13 +1045,19 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     } else if (s.status &
                (proto::kHolding | proto::kDisabled | proto::kWatchdog | proto::kPeerFault)) {
       t = Trip::kPeerFault;
-      why = fmt::format("the robot holds or disabled itself (status {:#x}){}", s.status,
-                        s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kWatchdog)
-                            ? ": its watchdog tripped (FAULT 1)"
-                        : s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kBadCommand)
-                            ? ": it rejected a command (FAULT 2)"
-                        : s.fault_reason != 0 ? fmt::format(": FAULT {}", s.fault_reason)
-                                              : std::string());
+      const bool watchdog = (s.status & proto::kWatchdog) ||
+                            s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kWatchdog);
+      watchdog_trip = watchdog;
+      why = fmt::format(
+          "the robot holds or disabled itself (status {:#x}){}", s.status,
+          watchdog
+              ? fmt::format(": its watchdog tripped (no valid command for {} ticks, {:.1f} "
+                            "ms, the {} profile's command validity)",
+                            rc.command_valid_ticks, rc.command_valid_ticks * TP * 1e3, o.profile)
+          : s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kBadCommand)
+              ? ": it rejected a command (FAULT 2)"
+          : s.fault_reason != 0 ? fmt::format(": FAULT {}", s.fault_reason)
+                                : std::string());
     }
     const VecN& tau = finite ? controller.step(in) : cmd.tau;
     const ControllerSnapshot& snap = controller.snapshot();
@@ -1131,6 +1193,20 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   rep.compute_max_ns = compute.max();
   rep.rtt_p50_ns = rtt.percentile(50), rep.rtt_p99_ns = rtt.percentile(99);
   rep.rtt_max_ns = rtt.max();
+  // A timing limit tripped: say what the link measured, so the stop can be told from jitter.
+  if (rep.trip == Trip::kLinkLost || (rep.trip == Trip::kPeerFault && watchdog_trip)) {
+    rep.reason += fmt::format(
+        "; measured over {} cycles: period jitter p99 {:.0f} us, max {:.2f} ms; compute p99 {:.0f} "
+        "us; round trip (robot) p99 {:.0f} us, max {:.2f} ms{}",
+        wake.count(), static_cast<double>(rep.wake_p99_ns) * 1e-3,
+        static_cast<double>(rep.wake_max_ns) * 1e-6, static_cast<double>(rep.compute_p99_ns) * 1e-3,
+        static_cast<double>(rep.rtt_p99_ns) * 1e-3, static_cast<double>(rep.rtt_max_ns) * 1e-6,
+        o.profile == "strict" && port->robot_clocked()
+            ? fmt::format("; on a host that is not real time use --profile soft on both sides "
+                          "({:.0f} ms timeouts, docs/runner.md)",
+                          kSoftTimeout_s * 1e3)
+            : "");
+  }
   rep.link = port->link_text();
   if (replay) {
     rep.replay_max_diff = replay->max_diff();

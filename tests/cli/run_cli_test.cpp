@@ -2,6 +2,7 @@
 // flags, the run log after a kill, the loopback pair of the README under load.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -184,6 +185,67 @@ TEST(RunCli, EveryFlagIsCheckedBeforeAnythingHappens) {
     EXPECT_EQ(r.out.find("--yes"), std::string::npos) << args << "\n" << r.out;
   }
   std::filesystem::remove(log + "-force.svg");
+}
+
+// The README's loopback pair, as real processes, on a loaded 2-core machine: two CPU hogs and a
+// 6 ms stall of the peer (SIGSTOP, 6 ms, SIGCONT) once the run is under way. With --profile soft
+// on both sides it completes; with the strict default the first timing limit trips (the
+// runner's state timeout, or the peer's watchdog when the runner is the one starved), and the
+// stop says which limit and what the link measured, in the output, the log's trip column and
+// the fault dump. Bounded: two 5 s runs. The only timing thresholds are the profiles' limits.
+TEST(RunCli, TheReadmePairUnderLoadCompletesSoftAndTripsStrict) {
+  for (const std::string profile : {"soft", "strict"}) {
+    SCOPED_TRACE(profile);
+    const std::string url = "udp://127.0.0.1:" +
+                            std::to_string(37000 + ::getpid() % 4000 + (profile == "soft" ? 0 : 1));
+    const std::string log = tmp("pair-" + profile + ".csv");
+    const std::string plant_out = log + ".plant.txt", run_out = log + ".run.txt";
+    std::vector<std::string> plant = {"plant", kFig4, "--listen", url};
+    std::vector<std::string> runner = {"run", kFig4, "--robot", url, "--log", log};
+    if (profile == "soft") {
+      for (auto* v : {&plant, &runner}) v->insert(v->end(), {"--profile", "soft"});
+    }
+    const pid_t hogs[2] = {vsfc::test::spawn_hog(), vsfc::test::spawn_hog()};
+    const pid_t peer = spawn_vsfc(plant, plant_out);
+    ASSERT_TRUE(wait_for_text(plant_out, "listening", 20)) << slurp(plant_out);
+    const pid_t run_pid = spawn_vsfc(runner, run_out);
+    // Under way: the log has rows (or the run has already stopped).
+    for (int i = 0; i < 3000 && data_rows(slurp(log + ".partial")) < 200; ++i) {
+      if (slurp(run_out).find("STOPPED") != std::string::npos) break;
+      ::usleep(10000);
+    }
+    ::kill(peer, SIGSTOP);
+    const timespec stall{0, 6000000};
+    ::nanosleep(&stall, nullptr);
+    ::kill(peer, SIGCONT);
+    const int status = reap(run_pid, 60);
+    for (pid_t h : hogs) ::kill(h, SIGKILL), reap(h, 5);
+    reap(peer, 30);
+    const std::string out = slurp(run_out);
+    const std::string text = slurp(log);
+    if (profile == "soft") {
+      EXPECT_EQ(status, 0) << out << slurp(plant_out);
+      EXPECT_NE(out.find("completed: 2831 cycles"), std::string::npos) << out;
+      EXPECT_NE(text.find("# end: completed"), std::string::npos);
+    } else {
+      EXPECT_EQ(status, 3) << out << slurp(plant_out);
+      const bool link = out.find(
+                            "by link_lost (10): no STATE for 3 ticks (5.3 ms, the strict "
+                            "profile's state timeout") != std::string::npos;
+      const bool watchdog =
+          out.find("by peer_fault (11)") != std::string::npos &&
+          out.find("its watchdog tripped (no valid command for 10 ticks") != std::string::npos;
+      EXPECT_TRUE(link || watchdog) << out;
+      EXPECT_NE(out.find("measured over"), std::string::npos) << out;
+      EXPECT_NE(out.find("use --profile soft"), std::string::npos) << out;
+      const std::string end = link ? "# end: link_lost (10)" : "# end: peer_fault (11)";
+      EXPECT_NE(text.find(end), std::string::npos) << text.substr(text.size() - 300);
+      EXPECT_NE(slurp(log + ".fault.csv").find(end), std::string::npos);
+      EXPECT_NE(text.find(link ? ",3,10\n" : ",11\n"), std::string::npos);
+    }
+    for (const std::string& f : {log, log + ".fault.csv", log + ".partial", plant_out, run_out})
+      std::filesystem::remove(f);
+  }
 }
 
 }  // namespace

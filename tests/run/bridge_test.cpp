@@ -223,8 +223,9 @@ TEST(Bridge, ABadCommandIsRejectedWithAFaultAndTheArmHolds) {
       {"position set-point a turn away", [&](proto::Command& m) { m.q_d[0] += 2 * M_PI; },
        "half a turn"},
       {"an unused field infinite", [&](proto::Command& m) { m.tau[5] = -inf; }, "tau[5] = -inf"},
-      {"an expiry beyond the agreed watchdog", [&](proto::Command& m) { m.valid_for_ticks = 1000; },
-       "valid_for_ticks = 1000"},
+      // The host's HELLO states no watchdog: the bridge's own, 10 ticks, is the agreed one.
+      {"an expiry beyond the agreed watchdog", [&](proto::Command& m) { m.valid_for_ticks = 11; },
+       "valid_for_ticks = 11 outside the agreed 1..10"},
   };
   // An arm that states its limits (a case other than the paper's, whose PUMA states none).
   const Case limited = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",

@@ -23,8 +23,8 @@ Packet sample(Type t) {
   p.h.session = 0xDEADBEEF;
   p.h.seq = 77;
   p.h.send_time_ns = 123456789012345ull;
-  p.hello = {0x1122334455667788ull, 6, 6, 1766667};
-  p.hello_ack = {0x8877665544332211ull, 1};
+  p.hello = {0x1122334455667788ull, 6, 6, 3, 57, 1766667};
+  p.hello_ack = {0x8877665544332211ull, 0, Refusal::kTimeouts, 10};
   p.enable_ack = {42};
   p.state.tick = 1000;
   p.state.last_cmd_seq = 9;
@@ -72,6 +72,13 @@ TEST(Protocol, EveryTypeRoundTripsBitForBit) {
     }
     if (p.h.type == Type::kHello) {
       EXPECT_EQ(q.hello.config_hash, p.hello.config_hash);
+      EXPECT_EQ(q.hello.state_timeout_ticks, 3);
+      EXPECT_EQ(q.hello.command_valid_ticks, 57);
+      EXPECT_EQ(q.hello.position_period_ns, 1766667u);
+    }
+    if (p.h.type == Type::kHelloAck) {
+      EXPECT_EQ(q.hello_ack.reason, Refusal::kTimeouts);
+      EXPECT_EQ(q.hello_ack.command_valid_ticks, 10);
     }
   }
 }

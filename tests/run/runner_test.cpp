@@ -622,6 +622,47 @@ TEST(Runner, DurationAndReplayToleranceOutOfRangeAreRefused) {
   }
 }
 
+// The soft profile raises both timeouts to 250 ms (never lowers one); the host states them in
+// HELLO and a bridge whose profile allows less refuses, saying which --profile to use.
+TEST(Runner, ProfilesAreAgreedInHello) {
+  Case soft = short_case();
+  apply_profile(soft, "soft");
+  EXPECT_EQ(soft.run.state_timeout_ticks, 142);  // ceil(0.25 s / 1.7667 ms)
+  EXPECT_EQ(soft.run.command_valid_ticks, 142);
+  Case generous = short_case();
+  generous.run.state_timeout_ticks = 500;
+  apply_profile(generous, "soft");
+  EXPECT_EQ(generous.run.state_timeout_ticks, 500);
+  EXPECT_THROW(apply_profile(generous, "lenient"), InputError);
+
+  for (const std::string bridge : {"strict", "soft"}) {
+    const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+    PeerOptions po;
+    po.listen = url;
+    po.quiet = true;
+    po.wait_hello_s = 2;
+    po.profile = bridge;
+    const Case c = short_case();
+    std::thread peer([&] { run_peer(c, po); });
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    RunOptions ro;
+    ro.robot = url;
+    ro.rt = "off";
+    ro.profile = "soft";
+    ro.dry_run = true;
+    try {
+      const RunReport r = run_robot(c, ro);
+      EXPECT_EQ(bridge, "soft") << r.reason;
+      EXPECT_NE(r.preflight.find("state timeout 142 ticks"), std::string::npos) << r.preflight;
+    } catch (const RuntimeFailure& e) {
+      EXPECT_EQ(bridge, "strict") << e.what();
+      EXPECT_NE(std::string(e.what()).find("refused the timeouts"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("--profile soft"), std::string::npos) << e.what();
+    }
+    peer.join();
+  }
+}
+
 TEST(Runner, ConfigurationMismatchIsRefused) {
   const Case c = short_case();
   const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());

@@ -50,6 +50,9 @@ struct PeerOptions {
   PeerFaults faults;
   bool quiet = false;
   std::string rt = "off";  ///< enforce | warn | off, as vsfc run --rt
+  /// strict | soft (apply_profile): the longest watchdog (run.command_valid_ticks) a host may ask
+  /// for in its HELLO.
+  std::string profile = "strict";
 };
 
 struct PeerReport {

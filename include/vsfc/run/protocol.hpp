@@ -67,11 +67,24 @@ struct Hello {
   uint64_t config_hash = 0;
   uint16_t joints = kJoints;
   uint16_t divider = 6;  ///< position ticks per force tick
+  /// The host's timeouts (its profile): it stops after this many ticks without a STATE ...
+  uint16_t state_timeout_ticks = 0;
+  /// ... and its commands are valid this many ticks: the bridge's watchdog. 0: not stated (the
+  /// bridge applies its own).
+  uint16_t command_valid_ticks = 0;
   uint64_t position_period_ns = 0;
+};
+/// Why a bridge refused a HELLO.
+enum class Refusal : uint8_t {
+  kNone = 0,
+  kConfiguration = 1,  ///< configuration hash (joint count, periods, limits) or joint count
+  kTimeouts = 2,       ///< command_valid_ticks above what the bridge allows
 };
 struct HelloAck {
   uint64_t config_hash = 0;  ///< the bridge's own
   uint8_t accepted = 0;
+  Refusal reason = Refusal::kNone;
+  uint16_t command_valid_ticks = 0;  ///< the largest watchdog the bridge allows
 };
 struct EnableAck {
   uint64_t enable_tick = 0;

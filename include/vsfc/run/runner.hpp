@@ -20,6 +20,15 @@ namespace vsfc {
 /// The configuration hash of protocol v1 for a case (joint count, periods, the arm's limits).
 uint64_t case_config_hash(const Case& c);
 
+/// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for
+/// an arm): the case's run.state_timeout_ticks and run.command_valid_ticks as written (3 and 10
+/// ticks by default: 5.3 and 17.7 ms). `soft` (a host that is not real time: a laptop, a VM,
+/// CI): both raised to at least kSoftTimeout_s. The host states its timeouts in HELLO; a bridge
+/// refuses a watchdog longer than its own profile allows.
+constexpr double kSoftTimeout_s = 0.25;
+/// Applies a profile to the case's timeouts; throws InputError for an unknown name.
+void apply_profile(Case& c, const std::string& profile);
+
 /// One STATE as the loop sees it.
 struct RobotState {
   uint64_t tick = 0;               ///< the robot's position-tick counter
@@ -95,6 +104,10 @@ struct RunOptions {
   bool quiet = false;
   double monitor_s = 0.2;          ///< monitoring before ENABLE (link check), s
   double replay_tolerance = 1e-9;  ///< replay: |tau - tau_logged| allowed, N m
+  std::string profile = "strict";  ///< strict | soft (apply_profile)
+  /// Called before ENABLE (never in the loop) with advice, e.g. that the link's measured jitter
+  /// does not fit the strict profile. Null: kept in RunReport::preflight only.
+  void (*note)(const std::string&) = nullptr;
 };
 
 struct RunReport {
@@ -113,6 +126,7 @@ struct RunReport {
   std::string fault_dump;  ///< path of LOG.fault.csv when written
   double replay_max_diff = 0;
   std::vector<std::string> warnings;  ///< e.g. a torn last row of the replayed log
+  std::string preflight;              ///< what monitoring measured of the link, and advice
 };
 
 /// Runs the case on the robot. Exit-status mapping: completed 0, trip 1, link lost / peer fault
