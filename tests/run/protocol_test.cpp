@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -162,12 +163,29 @@ TEST(Protocol, UrlsAreCheckedWithClearMessages) {
 TEST(Protocol, FuzzTargetSurvivesSeededMutations) {
   std::mt19937_64 rng(12345);
   uint8_t buf[kMaxPacket];
-  long parsed = 0;
+  long parsed = 0, non_finite = 0;
+  const double evil[] = {std::nan(""), -std::nan(""), INFINITY, -INFINITY, 1e308, -1e308, 5e-324};
   for (int it = 0; it < 200000; ++it) {
-    const Packet p = sample(static_cast<Type>(1 + it % 9));
+    Packet p = sample(static_cast<Type>(1 + it % 9));
     size_t n = encode(p, buf);
-    const int kind = static_cast<int>(rng() % 4);
-    if (kind == 0) {  // flip bits
+    const int kind = static_cast<int>(rng() % 5);
+    if (kind == 4) {  // an attack with a valid CRC: what a local process could send
+      p.h.seq += rng() % 2 ? 1000000u : static_cast<uint32_t>(rng());
+      p.h.session = rng() % 2 ? p.h.session : static_cast<uint32_t>(rng());
+      std::array<double, 6>* fields[] = {&p.state.q,      &p.state.qd,    &p.state.tau_applied,
+                                         &p.state.wrench, &p.command.tau, &p.command.q_d,
+                                         &p.command.qd_d};
+      (*fields[rng() % 7])[rng() % 6] = evil[rng() % 7];
+      p.command.valid_for_ticks = static_cast<uint16_t>(rng());
+      p.command.reply_to = static_cast<uint32_t>(rng());
+      p.hello.command_valid_ticks = static_cast<uint16_t>(rng());
+      p.hello.state_timeout_ticks = static_cast<uint16_t>(rng());
+      n = encode(p, buf);
+      Packet q;
+      int i = 0;
+      double v = 0;
+      if (decode(buf, n, q) == ParseError::kOk && first_non_finite(q, i, v)) ++non_finite;
+    } else if (kind == 0) {  // flip bits
       for (int k = 0; k < 1 + static_cast<int>(rng() % 4); ++k)
         buf[rng() % n] ^= static_cast<uint8_t>(1u << (rng() % 8));
     } else if (kind == 1) {  // truncate or extend
@@ -179,7 +197,33 @@ TEST(Protocol, FuzzTargetSurvivesSeededMutations) {
     Packet q;
     if (decode(buf, n, q) == ParseError::kOk) ++parsed;
   }
-  EXPECT_GT(parsed, 40000);  // the intact quarter at least
+  EXPECT_GT(parsed, 70000);     // the intact fifth and the attacks at least
+  EXPECT_GT(non_finite, 2000);  // NaN and Inf in a field of a STATE or COMMAND are seen
+}
+
+// A receiver's window against a stream of legitimate packets (in order, some lost) with
+// injected duplicates, stale ones and jumps far ahead: every legitimate packet that arrives is
+// accepted, no injected one ever is.
+TEST(Protocol, SequenceWindowAcceptsTheStreamAndNoInjectedJump) {
+  std::mt19937_64 rng(7);
+  LinkCounters c;
+  uint32_t seq = 0xFFFFF000u;  // wraps through 2^32 on the way
+  long legit = 0, accepted_legit = 0, injected = 0;
+  for (int it = 0; it < 200000; ++it) {
+    if (rng() % 10 == 0) {                                                   // an injected packet
+      const uint32_t bad = rng() % 3 == 0   ? c.last_seq                     // duplicate
+                           : rng() % 2 == 0 ? c.last_seq - 1 - rng() % 1000  // stale
+                                            : c.last_seq + kMaxSeqJump + 1 + rng() % 100000000;
+      ++injected;
+      EXPECT_FALSE(c.accept(bad)) << bad;
+      continue;
+    }
+    seq += 1 + (rng() % 20 == 0 ? rng() % 50 : 0);  // a few lost
+    ++legit;
+    accepted_legit += c.accept(seq);
+  }
+  EXPECT_EQ(accepted_legit, legit);
+  EXPECT_EQ(c.duplicates + c.reordered + c.jumps, injected);
 }
 
 }  // namespace
