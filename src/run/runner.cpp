@@ -13,6 +13,7 @@
 #include <csignal>
 #include <cstring>
 #include <ctime>
+#include <exception>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -729,6 +730,14 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
   const double m_tool = c.tool.mass_kg;
 
   port->open();
+  // Whatever fails from here on (ENABLE not acknowledged, a log that cannot be written), the
+  // bridge is told to hold and disable rather than left waiting.
+  struct StopOnThrow {
+    RobotPort& port;
+    ~StopOnThrow() {
+      if (std::uncaught_exceptions() > 0) port.stop(0);
+    }
+  } stop_on_throw{*port};
   const std::string header = fmt::format(
       "# vsfc run: case={} robot={} duration_s={} T_P_s={} config_hash={:016x}\n",
       c.file.empty() ? "(embedded)" : c.file, port->name(), duration, TP, case_config_hash(c));
