@@ -134,6 +134,7 @@ struct Peer {
     o.realtime = false;
     o.quiet = true;
     o.wait_hello_s = 5;
+    o.profile = "soft";  // a host starved by a loaded machine is not what these tests check
     thread = std::thread([this, &c] {
       try {
         rep = run_peer(c, o);
@@ -223,9 +224,9 @@ TEST(Bridge, ABadCommandIsRejectedWithAFaultAndTheArmHolds) {
       {"position set-point a turn away", [&](proto::Command& m) { m.q_d[0] += 2 * M_PI; },
        "half a turn"},
       {"an unused field infinite", [&](proto::Command& m) { m.tau[5] = -inf; }, "tau[5] = -inf"},
-      // The host's HELLO states no watchdog: the bridge's own, 10 ticks, is the agreed one.
-      {"an expiry beyond the agreed watchdog", [&](proto::Command& m) { m.valid_for_ticks = 11; },
-       "valid_for_ticks = 11 outside the agreed 1..10"},
+      // The host's HELLO states no watchdog: the bridge's own (soft: 142 ticks) is the agreed one.
+      {"an expiry beyond the agreed watchdog", [&](proto::Command& m) { m.valid_for_ticks = 143; },
+       "valid_for_ticks = 143 outside the agreed 1..142"},
   };
   // An arm that states its limits (a case other than the paper's, whose PUMA states none).
   const Case limited = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml",

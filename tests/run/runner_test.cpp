@@ -39,15 +39,6 @@ Case short_case(double duration = 1.2) {
       {"simulate.duration_s=" + std::to_string(duration), "reference.segment[1].start_s=0.3"});
 }
 
-// For the real-time runs that must complete: a state timeout of 30 ticks (53 ms), so that a
-// scheduler stall of a loaded CI machine is not taken for a lost link (the 3-tick default is
-// what the link-loss tests check).
-Case tolerant_case() {
-  Case c = short_case();
-  c.run.state_timeout_ticks = 30;
-  return c;
-}
-
 struct Outcome {
   RunReport run;
   PeerReport peer;
@@ -81,8 +72,12 @@ long counter(const std::string& link, const std::string& what) {
   return std::stol(link.substr(start == std::string::npos ? 0 : start + 2));
 }
 
+// Runs whose timeouts are not the limit under test pass profile "soft" (both sides, 250 ms
+// timeouts), so that a scheduler stall of a loaded CI machine is not taken for a lost link or a
+// silent host (lock-step too: the runner's state timeout is wall time); the strict 3- and 10-tick
+// limits are what the link-loss and watchdog tests check.
 Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = false,
-                         Intruder* intruder = nullptr) {
+                         Intruder* intruder = nullptr, const std::string& profile = "strict") {
   const int port = next_port();
   const std::string url = "udp://127.0.0.1:" + std::to_string(port);
   PeerOptions po;
@@ -91,6 +86,7 @@ Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime 
   po.faults = faults;
   po.quiet = true;
   po.wait_hello_s = 5;
+  po.profile = profile;
   Outcome out;
   std::thread peer([&] { out.peer = run_peer(c, po); });
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -98,6 +94,7 @@ Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime 
   ro.robot = url;
   ro.rt = "off";
   ro.quiet = true;
+  ro.profile = profile;
   out.log_path = "/tmp/vsfc_run_test_" + std::to_string(::getpid()) + "_" +
                  std::to_string(next_port()) + ".csv";
   ro.log = out.log_path;
@@ -178,7 +175,7 @@ TEST(Runner, LoopbackRunReproducesSimulateExactly) {
   // Lock-step pacing: the peer integrates each tick with the answer to its state, however late
   // the host's scheduler lets it arrive (in real time a late answer is a different, physical
   // run: the previous torque is held; LoopbackRealTimeRun below).
-  const Outcome o = run_against_peer(c, {}, /*realtime=*/false);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/false, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   ASSERT_EQ(o.log.size(), sim.rows.size());
   // Same plant code, same controller object type and inputs, doubles carried bit for bit by the
@@ -205,9 +202,9 @@ TEST(Runner, LoopbackRunReproducesSimulateExactly) {
 }
 
 TEST(Runner, LoopbackRealTimeRunCompletesAndMatchesWhileNoCommandIsLate) {
-  const Case c = tolerant_case();
+  const Case c = short_case();
   const SimulationResult sim = simulate(c);
-  const Outcome o = run_against_peer(c, {}, /*realtime=*/true);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/true, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   ASSERT_EQ(o.log.size(), sim.rows.size());
   if (o.peer.late_commands == 0) {
@@ -262,9 +259,9 @@ TEST(Runner, FivePercentLossIsCountedAndTheRunStaysWithinItsLimits) {
   PeerFaults f;
   f.loss = 0.05;
   f.seed = 3;
-  const Case c = tolerant_case();
+  const Case c = short_case();
   // Real time: a lost state is a tick the host never sees; the peer's next state comes on time.
-  const Outcome o = run_against_peer(c, f, /*realtime=*/true);
+  const Outcome o = run_against_peer(c, f, /*realtime=*/true, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   EXPECT_GT(o.run.missed_slots, 0);  // lost states show up as skipped robot ticks
   EXPECT_NE(o.run.link.find("lost"), std::string::npos);
@@ -291,7 +288,7 @@ TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
   PeerFaults f;
   f.corrupt = 0.05, f.wrong_session = 0.05, f.garbage = 0.05, f.duplicate = 0.05;
   f.seed = 5;
-  const Outcome o = run_against_peer(tolerant_case(), f, /*realtime=*/true);
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/true, nullptr, "soft");
   // A corrupted state is a lost state: the run goes on.
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   for (const char* what : {" CRC failures", " malformed", " wrong session", " duplicates"}) {
@@ -312,7 +309,7 @@ TEST(Runner, GarbageFromAnotherSocketDoesNotRetargetThePlant) {
     const uint8_t junk[5] = {1, 2, 3, 4, 5};
     s.send(junk, sizeof junk);
   };
-  const Outcome o = run_against_peer(short_case(), {}, false, &in);
+  const Outcome o = run_against_peer(short_case(), {}, false, &in, "soft");
   EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_EQ(counter(o.peer.link, "from other sources"), 1) << o.peer.link;
   EXPECT_FALSE(o.peer.watchdog);
@@ -337,7 +334,7 @@ TEST(Runner, HelloFromAnotherPortDuringASessionIsIgnored) {
     uint8_t buf[proto::kMaxPacket];
     answered = s.receive(buf, sizeof buf, 20000000) >= 0;
   };
-  const Outcome o = run_against_peer(c, {}, false, &in);
+  const Outcome o = run_against_peer(c, {}, false, &in, "soft");
   EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_FALSE(answered);
   EXPECT_EQ(counter(o.peer.link, "from other sources"), 1) << o.peer.link;
@@ -349,7 +346,7 @@ TEST(Runner, HelloFromAnotherPortDuringASessionIsIgnored) {
 TEST(Runner, StateForgedFromAnotherPortIsDropped) {
   PeerFaults f;
   f.spoof_at_s = 0.5;
-  const Outcome o = run_against_peer(short_case(), f);
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_EQ(counter(o.run.link, "from other sources"), 1) << o.run.link;
   EXPECT_EQ(counter(o.run.link, "duplicates"), 0) << o.run.link;
@@ -360,7 +357,7 @@ TEST(Runner, StateForgedFromAnotherPortIsDropped) {
 // A flood of garbage from another socket is counted and dropped; the plant goes on with its
 // ticks (each receive reads at most kMaxDrain datagrams). A flood fills the plant's socket
 // buffer, so a command may be lost with it: in real time that is a late command (held), and the
-// tolerant timeout lets the run complete.
+// soft profile's timeouts let the run complete on a loaded machine.
 TEST(Runner, FloodFromAnotherSocketIsCountedAndDropped) {
   Intruder in;
   in.act = [](proto::UdpSocket& s, int port) {
@@ -368,7 +365,7 @@ TEST(Runner, FloodFromAnotherSocketIsCountedAndDropped) {
     uint8_t junk[64] = {};
     for (int i = 0; i < 2000; ++i) s.send(junk, sizeof junk);
   };
-  const Outcome o = run_against_peer(tolerant_case(), {}, /*realtime=*/true, &in);
+  const Outcome o = run_against_peer(short_case(), {}, /*realtime=*/true, &in, "soft");
   EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_GT(counter(o.peer.link, "from other sources"), 0) << o.peer.link;
   EXPECT_FALSE(o.peer.watchdog);
@@ -380,7 +377,7 @@ TEST(Runner, FloodFromAnotherSocketIsCountedAndDropped) {
 TEST(Runner, ASequenceJumpFromThePlantIsCountedAndDropped) {
   PeerFaults f;
   f.seq_jump_at_s = 0.5;
-  const Outcome o = run_against_peer(short_case(), f);
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_EQ(counter(o.run.link, "jumps"), 1) << o.run.link;
   EXPECT_EQ(counter(o.run.link, "reordered"), 0) << o.run.link;
@@ -389,11 +386,11 @@ TEST(Runner, ASequenceJumpFromThePlantIsCountedAndDropped) {
 
 // The tick is the loop's clock: one STATE whose tick jumps 1e6 ahead used to put a 1767 s jump
 // into the log's time and a million missed ticks into the report. It is dropped: a lost state,
-// so the peer runs in real time (lock-step, a lost state is a lost link).
+// so the peer runs in real time (lock-step, a lost state is a lost link), in the soft profile.
 TEST(Runner, ATickJumpIsDroppedLikeALostState) {
   PeerFaults f;
   f.tick_jump_at_s = 0.5;
-  const Outcome o = run_against_peer(tolerant_case(), f, /*realtime=*/true);
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/true, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_EQ(counter(o.run.link, "jumps"), 1) << o.run.link;
   // Skipped states (that one, and any the runner drained past when late) are a few ticks, far
@@ -412,7 +409,7 @@ TEST(Runner, ForceSpikeTripsWithinOneCycle) {
   f.spike_at_s = 0.6;
   f.spike_N = 100;
   const Case c = short_case();
-  const Outcome o = run_against_peer(c, f);
+  const Outcome o = run_against_peer(c, f, /*realtime=*/false, nullptr, "soft");
   EXPECT_EQ(o.run.trip, Trip::kForceLimit) << o.run.reason;
   // The cycle that first sees the spike is the cycle that trips: the log marks it.
   size_t first = o.log.size();
@@ -437,7 +434,7 @@ TEST(Runner, NanFrozenAndSaturatedSensorsTrip) {
         {Trip::kNonFinite, nan}, {Trip::kStaleSensor, frozen}, {Trip::kSensorSaturated, sat}};
   }();
   for (const auto& [want, f] : faults) {
-    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false);
+    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
     EXPECT_EQ(o.run.trip, want) << trip_name(want) << ": " << o.run.reason;
     EXPECT_NEAR(o.run.t_end_s, 0.5, 4 * 0.0106);  // the stale check waits 3 force periods
     expect_complete_log(o);
@@ -452,7 +449,7 @@ TEST(Runner, NanInAnyStateFieldTripsNamingIt) {
     PeerFaults f;
     f.nan_at_s = 0.5;
     f.nan_in = field;
-    const Outcome o = run_against_peer(short_case(), f);
+    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
     EXPECT_EQ(o.run.trip, Trip::kNonFinite) << field << ": " << o.run.reason;
     EXPECT_NE(o.run.reason.find(std::string(field) + "["), std::string::npos) << o.run.reason;
     cleanup(o);
@@ -468,7 +465,7 @@ TEST(Runner, LossOfContactTripsTheWorkspaceBox) {
                            {"simulate.duration_s=3", "reference.segment[1].start_s=0.3",
                             "controller.integrator_gain_m_per_N_s=[1.6e-4, 1.6e-4, 1.6e-4]",
                             "run.workspace_half_size_m=[0.05, 0.05, 1e-4]"});
-  const Outcome o = run_against_peer(c, f, /*realtime=*/false);
+  const Outcome o = run_against_peer(c, f, /*realtime=*/false, nullptr, "soft");
   EXPECT_EQ(o.run.trip, Trip::kWorkspace) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_GT(o.run.t_end_s, 0.4);
   expect_complete_log(o);
@@ -508,8 +505,8 @@ TEST(Runner, EveryStopReasonIsInTheLogAndTheFaultDump) {
       {Trip::kTorqueLimit, "sim:max", {"robot.tau_max_N_m=[1, 1, 1, 1, 1, 1]"}, {}},
       {Trip::kTrackingError, "sim:max", {"run.tracking_error_max_m=1e-12"}, {}},
       {Trip::kLinkLost, "udp", {}, silent},
-      // The peer's watchdog: real time (lock-step, a lost command is a lost link), tolerant.
-      {Trip::kPeerFault, "udp", {"run.state_timeout_ticks=30"}, deaf, true},
+      // The peer's watchdog: real time (lock-step, a lost command is a lost link), soft.
+      {Trip::kPeerFault, "udp", {}, deaf, true},
       {Trip::kOperator, "sim:max", {}, {}, false, true},
       {Trip::kReplayMismatch, "sim:max", {}, {}, false, false, true},
       {Trip::kLinkLost, "udp", {}, mute},  // while monitoring
@@ -521,7 +518,7 @@ TEST(Runner, EveryStopReasonIsInTheLogAndTheFaultDump) {
     const Case c = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", sets);
     Outcome o;
     if (p.robot == "udp") {
-      o = run_against_peer(c, p.faults, p.realtime);
+      o = run_against_peer(c, p.faults, p.realtime, nullptr, "soft");
     } else {
       RunOptions ro;
       ro.robot = p.robot;
