@@ -969,10 +969,9 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
     const uint64_t sched = next;
     next += TP_ns;
     if (!port->read(s, timeout_ns)) {
-      if (replay) {  // the end of the recording
-        if (g_leave) g_leave();
-        break;
-      }
+      // The loop ends here: what follows (the reason, the last row) is the stop, not a cycle.
+      if (g_leave) g_leave();
+      if (replay) break;  // the end of the recording
       const double silence_ms =
           k > 0 ? static_cast<double>(proto::now_ns() - rx_prev) * 1e-6 : timeout_ns * 1e-6;
       const std::string lost = fmt::format(
@@ -1000,7 +999,6 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
       log_cycle(s, Vec3(fk.T_tool.translation()), VecN(VecN::Zero(6)),
                 prev_tick + static_cast<uint64_t>(rc.state_timeout_ticks), silence_ms * 1e3, 0,
                 rc.state_timeout_ticks - 1, 3);
-      if (g_leave) g_leave();
       break;
     }
     const uint64_t t_rx = proto::now_ns();

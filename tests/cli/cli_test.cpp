@@ -276,18 +276,18 @@ TEST(Cli, TheShippedTunedCasePassesItsChecks) {
 TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
   const std::string port = std::to_string(41000 + ::getpid() % 9000);
   const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
-  // A 10-tick state timeout: a stall of a loaded CI machine is not a lost link here.
-  const std::string sets =
-      " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3"
-      " --set run.state_timeout_ticks=10";
+  // The soft profile on both sides, as in the README: a stall of a loaded CI machine is not a
+  // lost link here.
+  const std::string sets = " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3";
+  const std::string soft = " --profile soft";
   const std::string log = "/tmp/vsfc_cli_run_" + port + ".csv";
   const std::string peer_out = "/tmp/vsfc_cli_peer_" + port + ".txt";
-  std::system((std::string(VSFC_BIN) + " plant " + fig4 + sets +
+  std::system((std::string(VSFC_BIN) + " plant " + fig4 + sets + soft +
                " --listen udp://127.0.0.1:" + port + " --wait-hello 10 > " + peer_out + " 2>&1 &")
                   .c_str());
-  ::usleep(200000);
-  const Result r = run("run " + fig4 + sets + " --robot udp://127.0.0.1:" + port + " --log " + log +
-                       " --rt off");
+  ASSERT_TRUE(vsfc::test::wait_for_text(peer_out, "listening", 10)) << slurp(peer_out);
+  const Result r = run("run " + fig4 + sets + soft + " --robot udp://127.0.0.1:" + port +
+                       " --log " + log + " --rt off");
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("completed"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("wake latency p50"), std::string::npos);

@@ -36,11 +36,13 @@ TEST(NoAlloc, RunnerCycleOverUdp) {
   po.listen = "udp://127.0.0.1:" + std::to_string(30000 + ::getpid() % 20000);
   po.realtime = false;
   po.quiet = true;
+  po.profile = "soft";  // a loaded machine's stall must not end the run: timeouts are not tested
   std::thread peer([&] { vsfc::run_peer(c, po); });
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
   vsfc::RunOptions ro;
   ro.robot = po.listen;
   ro.rt = "off";
+  ro.profile = "soft";
   g_total = g_cycles = g_from = 0;
   vsfc::set_run_cycle_hooks(enter, leave);
   const vsfc::RunReport r = vsfc::run_robot(c, ro);
