@@ -10,6 +10,7 @@
 
 #include <bit>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <ctime>
 
@@ -115,13 +116,16 @@ size_t encode(const Packet& p, uint8_t* buf) {
       o.put(p.hello.config_hash);
       o.put(p.hello.joints);
       o.put(p.hello.divider);
-      o.pad(4);
+      o.put(p.hello.state_timeout_ticks);
+      o.put(p.hello.command_valid_ticks);
       o.put(p.hello.position_period_ns);
       break;
     case Type::kHelloAck:
       o.put(p.hello_ack.config_hash);
       o.put(p.hello_ack.accepted);
-      o.pad(7);
+      o.put(static_cast<uint8_t>(p.hello_ack.reason));
+      o.put(p.hello_ack.command_valid_ticks);
+      o.pad(4);
       break;
     case Type::kEnableAck:
       o.put(p.enable_ack.enable_tick);
@@ -184,13 +188,19 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
       out.hello.config_hash = i.get<uint64_t>();
       out.hello.joints = i.get<uint16_t>();
       out.hello.divider = i.get<uint16_t>();
-      i.n += 4;
+      out.hello.state_timeout_ticks = i.get<uint16_t>();
+      out.hello.command_valid_ticks = i.get<uint16_t>();
       out.hello.position_period_ns = i.get<uint64_t>();
       break;
-    case Type::kHelloAck:
+    case Type::kHelloAck: {
       out.hello_ack.config_hash = i.get<uint64_t>();
       out.hello_ack.accepted = i.get<uint8_t>();
+      const uint8_t reason = i.get<uint8_t>();
+      if (reason > 2) return ParseError::kType;
+      out.hello_ack.reason = static_cast<Refusal>(reason);
+      out.hello_ack.command_valid_ticks = i.get<uint16_t>();
       break;
+    }
     case Type::kEnableAck:
       out.enable_ack.enable_tick = i.get<uint64_t>();
       break;
@@ -228,6 +238,29 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
   return ParseError::kOk;
 }
 
+const char* first_non_finite(const Packet& p, int& index, double& value) {
+  auto check = [&](const std::array<double, 6>& a) {
+    for (size_t i = 0; i < a.size(); ++i)
+      if (!std::isfinite(a[i])) {
+        index = static_cast<int>(i);
+        value = a[i];
+        return true;
+      }
+    return false;
+  };
+  if (p.h.type == Type::kState) {
+    if (check(p.state.q)) return "q";
+    if (check(p.state.qd)) return "qd";
+    if (check(p.state.tau_applied)) return "tau_applied";
+    if (check(p.state.wrench)) return "wrench";
+  } else if (p.h.type == Type::kCommand) {
+    if (check(p.command.tau)) return "tau";
+    if (check(p.command.q_d)) return "q_d";
+    if (check(p.command.qd_d)) return "qd_d";
+  }
+  return nullptr;
+}
+
 uint32_t crc32(const uint8_t* data, size_t len) {
   static const auto table = [] {
     std::array<uint32_t, 256> t{};
@@ -259,6 +292,10 @@ bool LinkCounters::accept(uint32_t seq) {
     if (gaps > 0) --gaps;  // it was counted as a gap when a newer one arrived first
     return false;
   }
+  if (seq - last_seq > kMaxSeqJump) {
+    ++jumps;
+    return false;
+  }
   gaps += static_cast<long>(seq - last_seq - 1);
   last_seq = seq;
   return true;
@@ -267,8 +304,9 @@ bool LinkCounters::accept(uint32_t seq) {
 std::string LinkCounters::text() const {
   return fmt::format(
       "{} received, {} sent, {} lost (gaps), {} duplicates, {} reordered, {} CRC failures, "
-      "{} malformed, {} wrong session, {} expired",
-      received, sent, gaps, duplicates, reordered, crc_failures, malformed, wrong_session, expired);
+      "{} malformed, {} wrong session, {} expired, {} from other sources, {} jumps",
+      received, sent, gaps, duplicates, reordered, crc_failures, malformed, wrong_session, expired,
+      foreign, jumps);
 }
 
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
@@ -294,35 +332,56 @@ void sleep_until(uint64_t t_ns) {
   }
 }
 
-void UdpSocket::send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c) {
+void UdpSocket::send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c,
+                            const Endpoint* to) {
   p.h.session = session;
   p.h.seq = ++seq;
   p.h.send_time_ns = now_ns();
   uint8_t buf[kMaxPacket];
   const size_t n = encode(p, buf);
-  send(buf, n);
+  if (to)
+    send_to(*to, buf, n);
+  else
+    send(buf, n);
   ++c.sent;
 }
 
-void parse_udp_url(const std::string& url, std::string& host, int& port) {
+std::string Endpoint::text() const {
+  in_addr a{};
+  a.s_addr = addr;
+  char host[INET_ADDRSTRLEN] = "?";
+  inet_ntop(AF_INET, &a, host, sizeof host);
+  return fmt::format("{}:{}", host, ntohs(port));
+}
+
+void parse_udp_url(const std::string& url, std::string& host, int& port, const std::string& flag) {
+  const std::string who = flag.empty() ? fmt::format("'{}'", url) : fmt::format("{} {}", flag, url);
+  auto fail = [&](const std::string& what) {
+    throw InputError(fmt::format(
+        "{}: {}; expected udp://HOST:PORT with HOST an IPv4 address and PORT in 1..65535, e.g. "
+        "udp://127.0.0.1:47000",
+        who, what));
+  };
   const std::string pre = "udp://";
-  const size_t colon = url.rfind(':');
-  if (url.rfind(pre, 0) != 0 || colon == std::string::npos || colon < pre.size())
-    throw InputError(
-        fmt::format("'{}': expected udp://HOST:PORT, e.g. udp://127.0.0.1:47000", url));
-  host = url.substr(pre.size(), colon - pre.size());
-  try {
-    size_t used = 0;
-    port = std::stoi(url.substr(colon + 1), &used);
-    if (used != url.size() - colon - 1) throw std::invalid_argument("trailing");
-  } catch (const std::exception&) {
-    throw InputError(fmt::format("'{}': the port must be a number in 1..65535", url));
-  }
-  if (port < 1 || port > 65535)
-    throw InputError(fmt::format("'{}': the port must be in 1..65535", url));
+  if (url.rfind(pre, 0) != 0) fail("not a udp:// address");
+  const std::string rest = url.substr(pre.size());
+  const size_t colon = rest.rfind(':');
+  if (rest.empty()) fail("the host and the port are empty");
+  const size_t bracket = rest.find(']');  // [::1] has colons of its own
+  if (colon == std::string::npos || (bracket != std::string::npos && colon < bracket))
+    fail("no port");
+  host = rest.substr(0, colon);
+  const std::string p = rest.substr(colon + 1);
+  if (host.empty()) fail("the host is empty");
+  if (p.empty()) fail("the port is empty");
+  if (p.find_first_not_of("0123456789") != std::string::npos || p.size() > 5)
+    fail(fmt::format("the port '{}' is not a number in 1..65535", p));
+  port = std::stoi(p);
+  if (port < 1 || port > 65535) fail(fmt::format("the port {} is not in 1..65535", port));
   in_addr a{};
   if (inet_pton(AF_INET, host.c_str(), &a) != 1)
-    throw InputError(fmt::format("'{}': HOST must be an IPv4 address, e.g. 127.0.0.1", url));
+    fail(fmt::format("the host '{}' is not an IPv4 address (names and IPv6 are not supported)",
+                     host));
 }
 
 namespace {
@@ -343,42 +402,62 @@ UdpSocket::~UdpSocket() {
 void UdpSocket::bind(const std::string& host, int port) {
   fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd_ < 0) throw RuntimeFailure(fmt::format("socket: {}", std::strerror(errno)));
-  const int one = 1;
-  ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  // No SO_REUSEADDR: with it a second socket could bind a port in use and share (or steal) its
+  // datagrams; a port in use must be refused here, not found out as "no HELLO arrived".
   const sockaddr_in a = make_addr(host, port);
-  if (::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0)
-    throw RuntimeFailure(
-        fmt::format("cannot bind udp://{}:{}: {}", host, port, std::strerror(errno)));
+  if (::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
+    const int e = errno;
+    if (e == EADDRINUSE)
+      throw RuntimeFailure(fmt::format(
+          "cannot bind udp://{}:{}: address in use (another vsfc plant or another program has "
+          "this port; stop it or choose another port)",
+          host, port));
+    throw RuntimeFailure(fmt::format("cannot bind udp://{}:{}: {}", host, port, std::strerror(e)));
+  }
 }
 
 void UdpSocket::set_peer(const std::string& host, int port) {
   const sockaddr_in a = make_addr(host, port);
-  std::memcpy(peer_.data(), &a, sizeof a);
+  set_peer(Endpoint{a.sin_addr.s_addr, a.sin_port});
+}
+
+void UdpSocket::set_peer(const Endpoint& e) {
+  peer_ = e;
   peer_set_ = true;
 }
 
-bool UdpSocket::send(const uint8_t* data, size_t len) {
-  if (!peer_set_) return false;
-  return ::sendto(fd_, data, len, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(peer_.data()),
-                  sizeof(sockaddr_in)) == static_cast<ssize_t>(len);
+Endpoint UdpSocket::local() const {
+  sockaddr_in a{};
+  socklen_t l = sizeof a;
+  if (::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &l) != 0) return {};
+  return {a.sin_addr.s_addr, a.sin_port};
 }
 
-long UdpSocket::receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender) {
+bool UdpSocket::send(const uint8_t* data, size_t len) {
+  return peer_set_ && send_to(peer_, data, len);
+}
+
+bool UdpSocket::send_to(const Endpoint& to, const uint8_t* data, size_t len) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = to.addr;
+  a.sin_port = to.port;
+  return ::sendto(fd_, data, len, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&a), sizeof a) ==
+         static_cast<ssize_t>(len);
+}
+
+long UdpSocket::receive(uint8_t* buf, size_t cap, int64_t timeout_ns, Endpoint* from) {
   if (timeout_ns > 0) {
     pollfd p{fd_, POLLIN, 0};
     timespec ts{static_cast<time_t>(timeout_ns / 1000000000),
                 static_cast<long>(timeout_ns % 1000000000)};
     if (::ppoll(&p, 1, &ts, nullptr) <= 0) return -1;
   }
-  sockaddr_in from{};
-  socklen_t fl = sizeof from;
-  const ssize_t r =
-      ::recvfrom(fd_, buf, cap, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &fl);
+  sockaddr_in a{};
+  socklen_t fl = sizeof a;
+  const ssize_t r = ::recvfrom(fd_, buf, cap, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&a), &fl);
   if (r < 0) return -1;
-  if (remember_sender) {
-    std::memcpy(peer_.data(), &from, sizeof from);
-    peer_set_ = true;
-  }
+  if (from) *from = Endpoint{a.sin_addr.s_addr, a.sin_port};
   return static_cast<long>(r);
 }
 

@@ -13,8 +13,11 @@
 #include <csignal>
 #include <cstring>
 #include <ctime>
+#include <exception>
 #include <fstream>
+#include <iterator>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <thread>
 
@@ -38,6 +41,21 @@ uint64_t case_config_hash(const Case& c) {
   }
   return proto::config_hash(proto::kJoints, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)),
                             p.divider, tau, qd);
+}
+
+void apply_profile(Case& c, const std::string& profile) {
+  if (profile == "strict") return;
+  if (profile != "soft")
+    throw InputError(fmt::format("--profile {}: allowed: strict, soft", profile));
+  const long ticks =
+      static_cast<long>(std::ceil(kSoftTimeout_s / controller_params(c).T_P() - 1e-9));
+  c.run.state_timeout_ticks = std::max(c.run.state_timeout_ticks, ticks);
+  c.run.command_valid_ticks = std::max(c.run.command_valid_ticks, ticks);
+  if (c.run.state_timeout_ticks > 1000 || c.run.command_valid_ticks > 1000)
+    throw InputError(fmt::format(
+        "--profile soft: {} s is {} position ticks at T_P = {} s, more than the 1000 a timeout may "
+        "have (run.state_timeout_ticks, run.command_valid_ticks)",
+        kSoftTimeout_s, ticks, controller_params(c).T_P()));
 }
 
 const char* trip_name(Trip t) {
@@ -124,7 +142,7 @@ class SimPort : public RobotPort {
 class UdpPort : public RobotPort {
  public:
   UdpPort(const std::string& url, const Case& c) : url_(url), c_(c) {
-    proto::parse_udp_url(url, host_, port_);
+    proto::parse_udp_url(url, host_, port_, "--robot");
     hash_ = case_config_hash(c);
     const ControllerParams p = controller_params(c);
     TP_ns_ = static_cast<uint64_t>(std::llround(p.T_P() * 1e9));
@@ -138,11 +156,21 @@ class UdpPort : public RobotPort {
     h.hello.config_hash = hash_;
     h.hello.divider = static_cast<uint16_t>(divider_);
     h.hello.position_period_ns = TP_ns_;
+    h.hello.state_timeout_ticks = static_cast<uint16_t>(c_.run.state_timeout_ticks);
+    h.hello.command_valid_ticks = static_cast<uint16_t>(c_.run.command_valid_ticks);
     const uint64_t t0 = proto::now_ns();
     while (proto::now_ns() - t0 < 2000000000ull) {
       send(h);
       proto::Packet a;
       if (wait_for(proto::Type::kHelloAck, a, 100000000, /*any_session=*/true)) {
+        if (!a.hello_ack.accepted && a.hello_ack.reason == proto::Refusal::kTimeouts)
+          throw RuntimeFailure(fmt::format(
+              "{}: the robot refused the timeouts: a command valid for {} ticks ({:.1f} ms) is "
+              "more than its watchdog allows ({} ticks); start the bridge with the same "
+              "--profile (vsfc plant --profile soft) or run with --profile strict",
+              url_, c_.run.command_valid_ticks,
+              static_cast<double>(c_.run.command_valid_ticks * TP_ns_) * 1e-6,
+              a.hello_ack.command_valid_ticks));
         if (!a.hello_ack.accepted)
           throw RuntimeFailure(fmt::format(
               "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
@@ -152,8 +180,13 @@ class UdpPort : public RobotPort {
         return;
       }
     }
-    throw RuntimeFailure(
-        fmt::format("{}: no answer to HELLO within 2 s (is the peer running?)", url_));
+    throw RuntimeFailure(fmt::format(
+        "{}: no answer to HELLO within 2 s (is the peer running?){}", url_,
+        rx_.foreign == 0 ? ""
+                         : fmt::format("; {} datagrams came from other addresses than {}, which "
+                                       "are ignored: a bridge must answer from the address it "
+                                       "listens on",
+                                       rx_.foreign, sock_.peer().text())));
   }
   bool read(RobotState& s, int64_t timeout_ns) override {
     // Drain the socket and keep the newest state (stale ones are dropped, never queued).
@@ -161,26 +194,40 @@ class UdpPort : public RobotPort {
     bool got = false;
     const uint64_t t_end =
         proto::now_ns() + static_cast<uint64_t>(std::max<int64_t>(0, timeout_ns));
+    int drained = 0;
     for (;;) {
       const uint64_t now = proto::now_ns();
       const int64_t wait = got ? 0 : static_cast<int64_t>(t_end > now ? t_end - now : 0);
       if (!got && wait <= 0) return false;
-      const long n = sock_.receive(buf, sizeof buf, wait);
+      if (got && ++drained > proto::kMaxDrain) return true;  // a flood: go on with the newest
+      proto::Endpoint from;
+      const long n = sock_.receive(buf, sizeof buf, wait, &from);
       if (n < 0) {
         if (got) return true;
         continue;
       }
       proto::Packet p;
-      if (!parse(buf, static_cast<size_t>(n), p)) continue;
+      if (!parse(buf, static_cast<size_t>(n), from, p)) continue;
       if (p.h.type == proto::Type::kFault) {
         fault_ = true;
+        fault_reason_ = p.stop.reason;
         continue;
       }
       if (p.h.type != proto::Type::kState) continue;
       if (enabled_ && (p.state.status & proto::kMonitoring)) continue;  // queued before ENABLE
+      // The tick is the loop's clock: it must advance, and by no more than a sequence number may.
+      if (have_tick_ &&
+          (p.state.tick <= last_tick_ || p.state.tick - last_tick_ > proto::kMaxSeqJump)) {
+        ++rx_.jumps;
+        continue;
+      }
+      have_tick_ = true;
+      last_tick_ = p.state.tick;
       s.tick = p.state.tick;
       s.seq = p.h.seq;
       s.status = p.state.status | (fault_ ? proto::kPeerFault : 0u);
+      s.fault_reason = fault_reason_;
+      s.non_finite_field = proto::first_non_finite(p, s.non_finite_index, s.non_finite_value);
       s.ft_seq = p.state.ft_seq;
       s.rtt_ns = p.state.rtt_ns;
       s.q = VecN(proto::kJoints);
@@ -236,7 +283,11 @@ class UdpPort : public RobotPort {
 
  private:
   void send(proto::Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
-  bool parse(const uint8_t* buf, size_t n, proto::Packet& p, bool any_session = false) {
+  bool parse(const uint8_t* buf, size_t n, const proto::Endpoint& from, proto::Packet& p,
+             bool any_session = false) {
+    // Only the bridge's address is heard: a local process sending from another port can neither
+    // forge a state nor answer a HELLO.
+    if (!(from == sock_.peer())) return ++rx_.foreign, false;
     const proto::ParseError e = proto::decode(buf, n, p);
     if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
     if (e != proto::ParseError::kOk) return ++rx_.malformed, false;
@@ -250,9 +301,11 @@ class UdpPort : public RobotPort {
     for (;;) {
       const uint64_t now = proto::now_ns();
       if (now >= t_end) return false;
-      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now));
+      proto::Endpoint from;
+      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now), &from);
       if (n < 0) continue;
-      if (parse(buf, static_cast<size_t>(n), out, any_session) && out.h.type == t) return true;
+      if (parse(buf, static_cast<size_t>(n), from, out, any_session) && out.h.type == t)
+        return true;
     }
   }
 
@@ -264,7 +317,9 @@ class UdpPort : public RobotPort {
   proto::UdpSocket sock_;
   proto::LinkCounters rx_;
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;
-  bool enabled_ = false, fault_ = false;
+  uint64_t last_tick_ = 0;
+  uint32_t fault_reason_ = 0;
+  bool enabled_ = false, fault_ = false, have_tick_ = false;
 };
 
 }  // namespace
@@ -300,16 +355,31 @@ struct LogTable {
   bool has(const std::string& name) const { return col.count(name) > 0; }
 };
 
-LogTable read_table(const std::string& path) {
-  std::ifstream in(path);
+// A row is complete only when its newline is there: a process killed while writing its log
+// leaves a torn last row, which is dropped with a warning (everything before it is intact).
+LogTable read_table(const std::string& path, std::vector<std::string>* warnings = nullptr) {
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(fmt::format("{}: cannot open the log", path));
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   LogTable t;
-  std::string line;
   bool header = false;
   long lineno = 0;
-  while (std::getline(in, line)) {
+  for (size_t pos = 0; pos < text.size();) {
+    const size_t nl = text.find('\n', pos);
+    const bool torn = nl == std::string::npos;
+    const std::string line = text.substr(pos, torn ? std::string::npos : nl - pos);
+    pos = torn ? text.size() : nl + 1;
     ++lineno;
-    if (line.empty()) continue;
+    if (line.empty() || line == "\r") continue;
+    if (torn && header) {
+      const std::string w = fmt::format(
+          "{}:{}: the last row is torn (no end of line: the run was killed while writing it); "
+          "it is ignored, the {} rows before it are read",
+          path, lineno, t.rows.size());
+      if (!warnings) throw InputError(w);
+      warnings->push_back(w);
+      break;
+    }
     if (line[0] == '#') {
       t.comments.push_back(line);
       continue;
@@ -377,12 +447,13 @@ class ReplayPort : public RobotPort {
  public:
   /// Reads the whole log up front, so a cycle only copies one recorded state.
   explicit ReplayPort(const std::string& path) : path_(path) {
-    const LogTable t = read_table(path);
+    const LogTable t = read_table(path, &warnings_);
     for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
       if (!t.has(k))
         throw InputError(
             fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
     for (size_t r = 0; r < t.rows.size(); ++r) {
+      if (t.get(r, "phase", 0) == 3) continue;  // link lost: no state arrived in that cycle
       const TrajectoryRow row = row_of(t, r);
       RobotState st;
       st.tick = static_cast<uint64_t>(t.get(r, "robot_tick"));
@@ -412,8 +483,10 @@ class ReplayPort : public RobotPort {
   bool robot_clocked() const override { return false; }
   std::string name() const override { return "replay:" + path_; }
   double max_diff() const { return max_diff_; }
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
  private:
+  std::vector<std::string> warnings_;
   std::string path_;
   std::vector<RobotState> states_;
   std::vector<VecN> taus_;
@@ -424,12 +497,19 @@ class ReplayPort : public RobotPort {
 
 }  // namespace
 
+TrajectoryLog read_trajectory_log(const std::string& path) {
+  TrajectoryLog out;
+  const LogTable t = read_table(path, &out.warnings);
+  out.rows.reserve(t.rows.size());
+  for (size_t r = 0; r < t.rows.size(); ++r) {
+    out.rows.push_back(row_of(t, r));
+    if (t.has("phase")) out.phase.push_back(static_cast<int>(t.get(r, "phase")));
+  }
+  return out;
+}
+
 std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path) {
-  const LogTable t = read_table(path);
-  std::vector<TrajectoryRow> rows;
-  rows.reserve(t.rows.size());
-  for (size_t r = 0; r < t.rows.size(); ++r) rows.push_back(row_of(t, r));
-  return rows;
+  return read_trajectory_log(path).rows;
 }
 
 std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c) {
@@ -461,7 +541,7 @@ struct Record {
   double wake_us = 0, compute_us = 0, rtt_us = 0;
   long missed = 0;
   int trip = 0;
-  int phase = 0;  ///< 0 running, 1 unloading, 2 holding
+  int phase = 0;  ///< 0 running, 1 unloading, 2 holding, 3 link lost (repeats the last state)
 };
 
 std::string record_header() {
@@ -478,23 +558,26 @@ void append_record(std::string& out, const Record& r) {
 }
 
 /// The log: the loop pushes records into a preallocated single-producer single-consumer ring;
-/// a writer thread of normal priority formats them, writes them to LOG.tmp, flushes and syncs
-/// every 200 ms, and renames the file into place at the end.
+/// a writer thread of normal priority formats them and appends them to LOG.partial (an
+/// OutputFile, Temp::Partial), handing every batch to the kernel at once (a killed process loses
+/// no row it formatted) and fsyncing every 200 ms (a crash of the machine loses at most that).
+/// A normal end renames LOG.partial to LOG; any other end leaves it, and LOG keeps the previous
+/// run.
 class LogWriter {
  public:
   LogWriter(const std::string& path, const std::string& header_comment, size_t capacity)
-      : path_(path), ring_(capacity) {
+      : ring_(capacity) {
     if (path.empty()) return;
-    tmp_ = fmt::format("{}.tmp.{}", path, ::getpid());
-    f_ = std::fopen(tmp_.c_str(), "wb");
-    if (!f_) throw RuntimeFailure(fmt::format("{}: cannot write the log", path));
-    fmt::print(f_, "{}{}\n", header_comment, record_header());
+    out_ = std::make_unique<OutputFile>(path, "--log", OutputFile::Temp::Partial);
+    out_->write(header_comment + record_header() + "\n");
+    if (!out_->sync()) throw RuntimeFailure(fmt::format("--log {}: cannot write", path));
     thread_ = std::thread([this] { drain(); });
   }
-  ~LogWriter() { finish(); }
+  /// Without finish() (an exception): the rows written so far stay in LOG.partial.
+  ~LogWriter() { stop_thread(); }
   /// Real-time side: never blocks, never allocates; a full ring drops and counts.
   void push(const Record& r) {
-    if (!f_) return;
+    if (!out_) return;
     const size_t h = head_.load(std::memory_order_relaxed);
     if (h - tail_.load(std::memory_order_acquire) >= ring_.size()) {
       ++dropped_;
@@ -504,23 +587,28 @@ class LogWriter {
     head_.store(h + 1, std::memory_order_release);
   }
   long dropped() const { return dropped_; }
-  /// Drains everything, syncs and renames. Idempotent.
-  void finish() {
-    if (!f_) return;
-    done_ = true;
-    if (thread_.joinable()) thread_.join();
-    const bool ok = std::fflush(f_) == 0 && ::fsync(::fileno(f_)) == 0;
-    std::fclose(f_);
-    f_ = nullptr;
-    if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
-      std::remove(tmp_.c_str());
-      throw RuntimeFailure(fmt::format("{}: writing the log failed", path_));
-    }
+  /// Drains everything, appends the trailer (a '#' line: how the run ended), syncs and renames
+  /// LOG.partial to LOG. Idempotent.
+  void finish(const std::string& trailer = "") {
+    if (!out_ || finished_) return;
+    stop_thread();
+    finished_ = true;
+    if (failed_)
+      throw RuntimeFailure(fmt::format("--log {}: writing the log failed", out_->target()));
+    out_->write(trailer);
+    out_->commit();
   }
+  /// Where the rows are being written (LOG.partial, or LOG itself for a device or a FIFO).
+  std::string writing_path() const { return out_ ? out_->writing_path() : ""; }
 
  private:
+  void stop_thread() {
+    done_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
   void drain() {
     std::string buf;
+    std::FILE* f = out_->stream();
     auto last_sync = std::chrono::steady_clock::now();
     for (;;) {
       const size_t h = head_.load(std::memory_order_acquire);
@@ -531,11 +619,12 @@ class LogWriter {
         ++t;
         tail_.store(t, std::memory_order_release);
       }
-      if (!buf.empty()) std::fwrite(buf.data(), 1, buf.size(), f_);
+      if (!buf.empty() &&
+          (std::fwrite(buf.data(), 1, buf.size(), f) != buf.size() || std::fflush(f) != 0))
+        failed_ = true;
       const auto now = std::chrono::steady_clock::now();
       if (now - last_sync > std::chrono::milliseconds(200)) {
-        std::fflush(f_);
-        ::fsync(::fileno(f_));  // what is on disk survives a crash of the process
+        if (!out_->sync()) failed_ = true;  // what is on disk survives a crash of the machine
         last_sync = now;
       }
       if (done_ && tail_.load() == head_.load()) return;
@@ -543,11 +632,11 @@ class LogWriter {
     }
   }
 
-  std::string path_, tmp_;
-  std::FILE* f_ = nullptr;
+  std::unique_ptr<OutputFile> out_;
   std::vector<Record> ring_;
   std::atomic<size_t> head_{0}, tail_{0};
-  std::atomic<bool> done_{false};
+  std::atomic<bool> done_{false}, failed_{false};
+  bool finished_ = false;
   long dropped_ = 0;
   std::thread thread_;
 };
@@ -601,7 +690,9 @@ void set_run_cycle_hooks(void (*enter)(), void (*leave)()) {
   g_leave = leave;
 }
 
-RunReport run_robot(const Case& c, const RunOptions& o) {
+RunReport run_robot(const Case& case_in, const RunOptions& o) {
+  Case c = case_in;  // with the profile's timeouts
+  apply_profile(c, o.profile);
   if (o.rt != "enforce" && o.rt != "warn" && o.rt != "off")
     throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", o.rt));
   const ControllerParams params = controller_params(c);
@@ -609,6 +700,17 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   if (nominal.dof() != 6) throw InputError("vsfc run drives 6-joint arms");
   const RunConfig& rc = c.run;
   const double TP = params.T_P();
+  // o.duration_s < 0: the case's; otherwise the range of simulate.duration_s, (0, 3600] s: the
+  // loop reserves its timing samples for the whole run (24 bytes a cycle) before it starts.
+  if (!(o.duration_s < 0) && !(o.duration_s > 0 && o.duration_s <= 3600))
+    throw InputError(
+        fmt::format("--duration {}: allowed (0.0, 3600.0] s (the range of simulate.duration_s)",
+                    format_number(o.duration_s)));
+  if (!(o.replay_tolerance >= 0 && std::isfinite(o.replay_tolerance)))
+    throw InputError(fmt::format(
+        "--replay-tolerance {}: allowed [0.0, inf) N m, a finite number (NaN, inf or a negative "
+        "tolerance would disable the replay check)",
+        format_number(o.replay_tolerance)));
   const double duration = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
   const long K = std::lround(duration / TP);
   Limits lim;
@@ -628,10 +730,20 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   const double m_tool = c.tool.mass_kg;
 
   port->open();
+  // Whatever fails from here on (ENABLE not acknowledged, a log that cannot be written), the
+  // bridge is told to hold and disable rather than left waiting.
+  struct StopOnThrow {
+    RobotPort& port;
+    ~StopOnThrow() {
+      if (std::uncaught_exceptions() > 0) port.stop(0);
+    }
+  } stop_on_throw{*port};
   const std::string header = fmt::format(
       "# vsfc run: case={} robot={} duration_s={} T_P_s={} config_hash={:016x}\n",
       c.file.empty() ? "(embedded)" : c.file, port->name(), duration, TP, case_config_hash(c));
-  LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 17)));
+  // The ring holds up to 16384 records (29 s at the paper's T_P; about 1 kB each): a writer
+  // stalled longer drops rows, counted. Nothing grows while the loop runs.
+  LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 14)));
   // The real-time settings apply to this thread only: the log writer already runs.
   rep.rt_obtained = apply_realtime(o.rt, static_cast<int>(rc.rt_priority));
   g_stop_requested = false;
@@ -652,11 +764,41 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     return Vec3(-(fk.T_tool.linear().transpose() * (m_tool * nominal.gravity())));
   };
 
+  // What every end of the run leaves: the STOP, the log's trailer and, after a trip, the fault
+  // dump (the last cycles and the same trailer), so each stop reason is written down twice.
+  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
+  std::vector<Record> last(dump_n);
+  size_t last_count = 0;
+  auto end_log = [&](Trip t, const std::string& trailer) {
+    log.finish(trailer);
+    rep.log_dropped = log.dropped();
+    if (t == Trip::kNone || o.log.empty()) return;
+    std::string dump = header + record_header() + "\n";
+    const size_t n = std::min(last_count, dump_n);
+    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
+    rep.fault_dump = o.log + ".fault.csv";
+    write_file_atomic(rep.fault_dump, dump + trailer);
+  };
+  // A stop before ENABLE: nothing moved; the bridge is told (it must not wait for ENABLE).
+  auto stop_before_enable = [&](Trip t, std::string why) {
+    port->stop(static_cast<uint32_t>(t));
+    rep.trip = t;
+    rep.reason = std::move(why);
+    rep.link = port->link_text();
+    end_log(t, fmt::format("# end: {} ({}) while monitoring, never enabled: {}\n", trip_name(t),
+                           static_cast<int>(t), rep.reason));
+    return rep;
+  };
+
   // Monitoring: the link, then the bias calibration (still, out of contact).
   RobotState s;
   const int64_t timeout_ns = static_cast<int64_t>(rc.state_timeout_ticks * TP * 1e9);
   long monitored = 0;
   const long monitor_ticks = std::max(1L, std::lround(o.monitor_s / TP));
+  // Monitoring waits longer for a state than the loop does (the bridge may still be starting its
+  // stream), but no longer than kMaxSeqJump allows a gap to be.
+  const int64_t monitor_wait_ns = std::max<int64_t>(
+      timeout_ns, std::min<int64_t>(200000000, static_cast<int64_t>(500 * TP * 1e9)));
   const long cal_ticks = std::lround(rc.calibrate_s / TP);
   const bool can_calibrate = c.simulate.start == "approach" && !replay;
   Vec3 sum = Vec3::Zero(), sum2 = Vec3::Zero(), bias = Vec3::Zero();
@@ -664,13 +806,27 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   long samples = 0;
   uint32_t last_ft = 0;
   const long total_monitor = monitor_ticks + (can_calibrate ? cal_ticks : 0);
+  // The link's period jitter while monitoring: what the profile's timeouts must absorb.
+  LatencyStats monitor_jitter;
+  monitor_jitter.reserve(static_cast<size_t>(total_monitor + 1));
+  uint64_t prev_rx = 0, prev_tk = 0;
   for (long k = 0; k < total_monitor && !replay; ++k) {
-    if (!port->read(s, std::max<int64_t>(timeout_ns, 200000000))) {
-      rep.trip = Trip::kLinkLost;
-      rep.reason = fmt::format("no STATE while monitoring ({} received)", monitored);
-      rep.link = port->link_text();
-      return rep;
-    }
+    if (!port->read(s, monitor_wait_ns))
+      return stop_before_enable(
+          Trip::kLinkLost, fmt::format("no STATE for {:.1f} ms while monitoring ({} received)",
+                                       static_cast<double>(monitor_wait_ns) * 1e-6, monitored));
+    if (s.non_finite_field || !s.q.allFinite() || !s.qd.allFinite())
+      return stop_before_enable(
+          Trip::kNonFinite,
+          s.non_finite_field
+              ? fmt::format("NaN or Inf in the robot's STATE while monitoring: {}[{}] = {}",
+                            s.non_finite_field, s.non_finite_index,
+                            format_number(s.non_finite_value))
+              : "NaN or Inf in the robot state while monitoring");
+    if (port->robot_clocked() && monitored > 0 && s.tick > prev_tk)
+      monitor_jitter.add(std::abs(static_cast<int64_t>(s.rx_ns - prev_rx) -
+                                  static_cast<int64_t>((s.tick - prev_tk) * TP * 1e9)));
+    prev_rx = s.rx_ns, prev_tk = s.tick;
     ++monitored;
     if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
         static_cast<SimPort*>(port.get())->realtime())
@@ -683,14 +839,38 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     }
     last_ft = s.ft_seq;
   }
+  if (monitor_jitter.count() > 0) {
+    const double max_ms = static_cast<double>(monitor_jitter.max()) * 1e-6;
+    const double limit_ms = static_cast<double>(timeout_ns) * 1e-6;
+    rep.preflight = fmt::format(
+        "monitoring: {} states, period jitter p99 {:.0f} us, max {:.2f} ms (state timeout {} "
+        "ticks = {:.1f} ms, {} profile)",
+        monitored, static_cast<double>(monitor_jitter.percentile(99)) * 1e-3, max_ms,
+        rc.state_timeout_ticks, limit_ms, o.profile);
+    if (max_ms > 0.5 * limit_ms) {
+      rep.preflight += fmt::format(
+          "; the jitter is more than half the timeout: this host (or the bridge's) is not real "
+          "time{}",
+          o.profile == "strict"
+              ? fmt::format(", and a run will likely stop by link_lost; against a simulated plant "
+                            "use --profile soft on both sides ({:.0f} ms timeouts)",
+                            kSoftTimeout_s * 1e3)
+              : "");
+      if (o.note) o.note(rep.preflight);
+    }
+  }
+  auto refuse = [&](const std::string& why) {
+    port->stop(0);
+    end_log(Trip::kNone, fmt::format("# end: refused before ENABLE: {}\n", why));
+    throw RuntimeFailure(why);
+  };
   if (can_calibrate) {
-    if (samples < 2)
-      throw RuntimeFailure("bias calibration: fewer than 2 force samples while monitoring");
+    if (samples < 2) refuse("bias calibration: fewer than 2 force samples while monitoring");
     bias = sum / static_cast<double>(samples);
     const Vec3 sd =
         (sum2 / static_cast<double>(samples) - bias.cwiseProduct(bias)).cwiseMax(0).cwiseSqrt();
-    if (sd.maxCoeff() > rc.calibrate_noise_max_N || max_rate > rc.calibrate_still_rad_s)
-      throw RuntimeFailure(fmt::format(
+    if (!(sd.maxCoeff() <= rc.calibrate_noise_max_N && max_rate <= rc.calibrate_still_rad_s))
+      refuse(fmt::format(
           "bias calibration refused: force standard deviation [{:.4g}, {:.4g}, {:.4g}] N (at most "
           "run.calibrate_noise_max_N = {} N), largest joint rate {:.3g} rad/s (at most "
           "run.calibrate_still_rad_s = {} rad/s): the arm must be still and out of contact",
@@ -713,7 +893,7 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     rep.completed = true;
     rep.reason = fmt::format("dry run: {} states monitored, never enabled", monitored);
     rep.link = port->link_text();
-    log.finish();
+    end_log(Trip::kNone, "# end: " + rep.reason + "\n");
     return rep;
   }
 
@@ -723,9 +903,6 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   wake.reserve(static_cast<size_t>(K + 16));
   compute.reserve(static_cast<size_t>(K + 16));
   rtt.reserve(static_cast<size_t>(K + 16));
-  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
-  std::vector<Record> last(dump_n);
-  size_t last_count = 0;
   Record rec;
   RobotCommand cmd;
   cmd.tau = VecN::Zero(6);
@@ -745,7 +922,39 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   const uint64_t TP_ns = static_cast<uint64_t>(std::llround(TP * 1e9));
   Trip trip = Trip::kNone;
   std::string why;
+  bool watchdog_trip = false;  // a peer_fault because the robot's watchdog tripped
   long k = 0;
+  // One cycle's log record (and its copy in the fault ring). Time is the robot's clock.
+  auto log_cycle = [&](const RobotState& st, const Vec3& p_tool, const VecN& tau_row, uint64_t tick,
+                       double wake_us, double compute_us, long missed, int phase) {
+    const ControllerSnapshot& snap = controller.snapshot();
+    TrajectoryRow& r = rec.row;
+    r.t = static_cast<double>(tick - tick_first) * TP;
+    r.q = st.q, r.qd = st.qd, r.tau = tau_row;
+    r.p_tool = p_tool;
+    r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
+    set_force_loop_columns(r, snap);
+    r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
+    r.contact = snap.f_m.z() > params.contact_threshold;
+    r.saturated = (st.status & proto::kFtSaturated) != 0;
+    r.dls = snap.dls;
+    r.tau_saturated = snap.saturated_joints;
+    rec.cycle = k;
+    rec.robot_tick = tick;
+    rec.state_seq = st.seq;
+    rec.ft_seq = st.ft_seq;
+    rec.status = st.status;
+    rec.wrench = {st.wrench[0], st.wrench[1], st.wrench[2]};
+    rec.wake_us = wake_us;
+    rec.compute_us = compute_us;
+    rec.rtt_us = static_cast<double>(st.rtt_ns) * 1e-3;
+    rec.missed = missed;
+    rec.trip = static_cast<int>(trip);
+    rec.phase = phase;
+    log.push(rec);
+    last[last_count++ % dump_n] = rec;
+    ++rep.cycles;
+  };
   for (;; ++k) {
     if (g_enter) g_enter();
     if (sleep) {
@@ -760,16 +969,39 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     const uint64_t sched = next;
     next += TP_ns;
     if (!port->read(s, timeout_ns)) {
+      // The loop ends here: what follows (the reason, the last row) is the stop, not a cycle.
       if (g_leave) g_leave();
       if (replay) break;  // the end of the recording
-      trip = Trip::kLinkLost;
-      rep.t_end_s = static_cast<double>(prev_tick - tick_first) * TP;
-      why = fmt::format("no STATE for {} ticks ({:.1f} ms) after robot tick {}",
-                        rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, prev_tick);
+      const double silence_ms =
+          k > 0 ? static_cast<double>(proto::now_ns() - rx_prev) * 1e-6 : timeout_ns * 1e-6;
+      const std::string lost = fmt::format(
+          "no STATE for {} ticks ({:.1f} ms, the {} profile's state timeout; {:.1f} ms since the "
+          "last one) after robot tick {}",
+          rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, o.profile, silence_ms,
+          k > 0 ? prev_tick : s.tick);
+      if (trip == Trip::kNone) {
+        trip = Trip::kLinkLost;
+        rep.reason = why = lost;
+        rep.t_end_s = k > 0 ? static_cast<double>(prev_tick - tick_first) * TP : 0;
+      } else {
+        rep.reason += "; then, during the stop sequence, " + lost;
+      }
+      // The trace of the loss: a row (phase 3) at the tick where the timeout expired, repeating
+      // the last state (the link gave nothing newer), commanding nothing.
+      if (k == 0) {
+        tick_first = s.tick;
+        prev_tick = s.tick;
+        in.q = s.q, in.qd = s.qd, in.force_sample = true;
+        in.force_S = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]) - bias - tool_load_S(s.q);
+        controller.reset(in);
+      }
+      forward_kinematics(nominal, fk, s.q);
+      log_cycle(s, Vec3(fk.T_tool.translation()), VecN(VecN::Zero(6)),
+                prev_tick + static_cast<uint64_t>(rc.state_timeout_ticks), silence_ms * 1e3, 0,
+                rc.state_timeout_ticks - 1, 3);
       break;
     }
     const uint64_t t_rx = proto::now_ns();
-    // Wake latency: against this loop's schedule, or against the robot's tick grid.
     // Wake latency: against this loop's schedule; robot-clocked, the period jitter (the time
     // since the previous state against the robot ticks between them).
     const int64_t lat = sleep ? static_cast<int64_t>(t_rx - sched)
@@ -801,10 +1033,14 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     for (long m = 0; m < std::min(missed, rc.state_timeout_ticks); ++m) controller.step(in);
     // Checks on what the robot reports, in the documented order.
     Trip t = Trip::kNone;
-    const bool finite = in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite();
+    const bool finite =
+        in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite() && !s.non_finite_field;
     if (!finite) {
       t = Trip::kNonFinite;
-      why = "NaN or Inf in the robot state (q, q' or the wrench)";
+      why = s.non_finite_field
+                ? fmt::format("NaN or Inf in the robot's STATE: {}[{}] = {}", s.non_finite_field,
+                              s.non_finite_index, format_number(s.non_finite_value))
+                : "NaN or Inf in the robot state (q, q' or the wrench)";
     } else if (since_sample > stale_ticks) {
       t = Trip::kStaleSensor;
       why = fmt::format("no new force sample for {} position ticks (run.stale_sensor_periods = {})",
@@ -816,7 +1052,19 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
     } else if (s.status &
                (proto::kHolding | proto::kDisabled | proto::kWatchdog | proto::kPeerFault)) {
       t = Trip::kPeerFault;
-      why = fmt::format("the robot holds or disabled itself (status {:#x})", s.status);
+      const bool watchdog = (s.status & proto::kWatchdog) ||
+                            s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kWatchdog);
+      watchdog_trip = watchdog;
+      why = fmt::format(
+          "the robot holds or disabled itself (status {:#x}){}", s.status,
+          watchdog
+              ? fmt::format(": its watchdog tripped (no valid command for {} ticks, {:.1f} "
+                            "ms, the {} profile's command validity)",
+                            rc.command_valid_ticks, rc.command_valid_ticks * TP * 1e3, o.profile)
+          : s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kBadCommand)
+              ? ": it rejected a command (FAULT 2)"
+          : s.fault_reason != 0 ? fmt::format(": FAULT {}", s.fault_reason)
+                                : std::string());
     }
     const VecN& tau = finite ? controller.step(in) : cmd.tau;
     const ControllerSnapshot& snap = controller.snapshot();
@@ -921,33 +1169,12 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
       compute.add(comp);
       if (s.rtt_ns > 0) rtt.add(s.rtt_ns);
     }
-    // The log record.
-    TrajectoryRow& r = rec.row;
-    r.t = static_cast<double>(s.tick - tick_first) * TP;  // the robot's clock
-    r.q = s.q, r.qd = s.qd, r.tau = cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau;
-    r.p_tool = p_tool;
-    r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
-    set_force_loop_columns(r, snap);
-    r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
-    r.contact = snap.f_m.z() > params.contact_threshold;
-    r.saturated = (s.status & proto::kFtSaturated) != 0;
-    r.dls = snap.dls;
-    r.tau_saturated = snap.saturated_joints;
-    rec.cycle = k;
-    rec.robot_tick = s.tick;
-    rec.state_seq = s.seq;
-    rec.ft_seq = s.ft_seq;
-    rec.status = s.status;
-    rec.wrench = {s.wrench[0], s.wrench[1], s.wrench[2]};
-    rec.wake_us = static_cast<double>(lat) * 1e-3;
-    rec.compute_us = static_cast<double>(comp) * 1e-3;
-    rec.rtt_us = static_cast<double>(s.rtt_ns) * 1e-3;
-    rec.missed = std::max(0L, missed);
-    rec.trip = static_cast<int>(trip);
-    rec.phase = trip == Trip::kNone ? 0 : unload_left != 0 ? 1 : 2;
-    log.push(rec);
-    last[last_count++ % dump_n] = rec;
-    ++rep.cycles;
+    log_cycle(s, p_tool, cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau, s.tick,
+              static_cast<double>(lat) * 1e-3, static_cast<double>(comp) * 1e-3,
+              std::max(0L, missed),
+              trip == Trip::kNone ? 0
+              : unload_left != 0  ? 1
+                                  : 2);
     if (g_leave) g_leave();
     if (trip != Trip::kNone) {
       if (unload_left > 0 && --unload_left > 0) continue;
@@ -973,18 +1200,30 @@ RunReport run_robot(const Case& c, const RunOptions& o) {
   rep.compute_max_ns = compute.max();
   rep.rtt_p50_ns = rtt.percentile(50), rep.rtt_p99_ns = rtt.percentile(99);
   rep.rtt_max_ns = rtt.max();
-  rep.link = port->link_text();
-  if (replay) rep.replay_max_diff = replay->max_diff();
-  log.finish();
-  rep.log_dropped = log.dropped();
-  if (trip != Trip::kNone && !o.log.empty()) {
-    // The last cycles before and during the stop, as evidence next to the log.
-    std::string dump = header + record_header() + "\n";
-    const size_t n = std::min(last_count, dump_n);
-    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
-    rep.fault_dump = o.log + ".fault.csv";
-    write_file_atomic(rep.fault_dump, dump);
+  // A timing limit tripped: say what the link measured, so the stop can be told from jitter.
+  if (rep.trip == Trip::kLinkLost || (rep.trip == Trip::kPeerFault && watchdog_trip)) {
+    rep.reason += fmt::format(
+        "; measured over {} cycles: period jitter p99 {:.0f} us, max {:.2f} ms; compute p99 {:.0f} "
+        "us; round trip (robot) p99 {:.0f} us, max {:.2f} ms{}",
+        wake.count(), static_cast<double>(rep.wake_p99_ns) * 1e-3,
+        static_cast<double>(rep.wake_max_ns) * 1e-6, static_cast<double>(rep.compute_p99_ns) * 1e-3,
+        static_cast<double>(rep.rtt_p99_ns) * 1e-3, static_cast<double>(rep.rtt_max_ns) * 1e-6,
+        o.profile == "strict" && port->robot_clocked()
+            ? fmt::format("; on a host that is not real time use --profile soft on both sides "
+                          "({:.0f} ms timeouts, docs/runner.md)",
+                          kSoftTimeout_s * 1e3)
+            : "");
   }
+  rep.link = port->link_text();
+  if (replay) {
+    rep.replay_max_diff = replay->max_diff();
+    for (const auto& w : replay->warnings()) rep.warnings.push_back(w);
+  }
+  end_log(trip,
+          trip == Trip::kNone
+              ? fmt::format("# end: completed, {} cycles, t = {:.4f} s\n", rep.cycles, rep.t_end_s)
+              : fmt::format("# end: {} ({}) at t = {:.4f} s: {}\n", trip_name(trip),
+                            static_cast<int>(trip), rep.t_end_s, rep.reason));
   return rep;
 }
 

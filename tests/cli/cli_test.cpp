@@ -1,5 +1,6 @@
 // The vsfc binary as a user runs it: JSON keys, published numbers, exit statuses and messages.
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -15,22 +16,13 @@
 #include <string>
 #include <vector>
 
+#include "cli_util.hpp"
+
 namespace {
 
-struct Result {
-  int status;
-  std::string out;  // stdout and stderr together
-};
-
-Result run(const std::string& args) {
-  const std::string cmd = std::string(VSFC_BIN) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using vsfc::test::Result;
+using vsfc::test::run;
+using vsfc::test::slurp;
 
 const std::string kQn = "0,0.7853981633974483,3.141592653589793,0,0.7853981633974483,0";
 
@@ -225,11 +217,6 @@ TEST(Cli, SimulateBadInputExitsTwo) {
   const std::string out = "/tmp/vsfc_cli_bad_" + std::to_string(::getpid()) + ".csv";
   EXPECT_EQ(run("simulate -o " + out + " --set environment.stiffness_N_per_m=-1").status, 2);
   EXPECT_FALSE(std::filesystem::exists(out));
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
 TEST(Cli, OptimizeBadInputExitsTwoNamingTheKey) {
@@ -531,18 +518,18 @@ TEST(Cli, TheShippedTunedCasePassesItsChecks) {
 TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
   const std::string port = std::to_string(41000 + ::getpid() % 9000);
   const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
-  // A 10-tick state timeout: a stall of a loaded CI machine is not a lost link here.
-  const std::string sets =
-      " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3"
-      " --set run.state_timeout_ticks=10";
+  // The soft profile on both sides, as in the README: a stall of a loaded CI machine is not a
+  // lost link here.
+  const std::string sets = " --set simulate.duration_s=1.5 --set reference.segment[1].start_s=0.3";
+  const std::string soft = " --profile soft";
   const std::string log = "/tmp/vsfc_cli_run_" + port + ".csv";
   const std::string peer_out = "/tmp/vsfc_cli_peer_" + port + ".txt";
-  std::system((std::string(VSFC_BIN) + " plant " + fig4 + sets +
+  std::system((std::string(VSFC_BIN) + " plant " + fig4 + sets + soft +
                " --listen udp://127.0.0.1:" + port + " --wait-hello 10 > " + peer_out + " 2>&1 &")
                   .c_str());
-  ::usleep(200000);
-  const Result r = run("run " + fig4 + sets + " --robot udp://127.0.0.1:" + port + " --log " + log +
-                       " --rt off");
+  ASSERT_TRUE(vsfc::test::wait_for_text(peer_out, "listening", 10)) << slurp(peer_out);
+  const Result r = run("run " + fig4 + sets + soft + " --robot udp://127.0.0.1:" + port +
+                       " --log " + log + " --rt off");
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("completed"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("wake latency p50"), std::string::npos);
@@ -559,27 +546,40 @@ TEST(Cli, RunAgainstThePlantPeerAndAnalyzeTheLog) {
   std::filesystem::remove(peer_out);
 }
 
+// The peer killed once the run has logged a while. (On a loaded machine the 3-tick state timeout
+// may trip on a scheduling stall first: the same stop, logged the same way.)
 TEST(Cli, KilledPeerStopsTheRunWithinThreeTicks) {
   const std::string port = std::to_string(51000 + ::getpid() % 9000);
   const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
   const std::string log = "/tmp/vsfc_cli_kill_" + port + ".csv";
-  const std::string pidfile = "/tmp/vsfc_cli_kill_" + port + ".pid";
-  std::system((std::string(VSFC_BIN) + " plant " + fig4 + " --listen udp://127.0.0.1:" + port +
-               " -q > /dev/null 2>&1 & echo $! > " + pidfile)
-                  .c_str());
-  ::usleep(200000);
-  // Kill the peer 0.8 s into the run.
-  std::system(("(sleep 0.8; kill -9 $(cat " + pidfile + ")) &").c_str());
-  const Result r =
-      run("run " + fig4 + " --robot udp://127.0.0.1:" + port + " --log " + log + " --rt off");
-  EXPECT_EQ(r.status, 3) << r.out;  // link lost
-  EXPECT_NE(r.out.find("link_lost"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("no STATE for 3 ticks"), std::string::npos) << r.out;
-  // The log is complete up to the fault and the last cycles are dumped next to it.
+  const std::string peer_out = log + ".peer.txt", run_out = log + ".run.txt";
+  const pid_t peer = vsfc::test::spawn_vsfc(
+      {"plant", fig4, "--listen", "udp://127.0.0.1:" + port, "--wait-hello", "10"}, peer_out);
+  ASSERT_TRUE(vsfc::test::wait_for_text(peer_out, "listening", 10)) << slurp(peer_out);
+  const pid_t runner = vsfc::test::spawn_vsfc(
+      {"run", fig4, "--robot", "udp://127.0.0.1:" + port, "--log", log, "--rt", "off"}, run_out);
+  for (int i = 0; i < 2000; ++i) {
+    const std::string t = slurp(log + ".partial");
+    if (std::count(t.begin(), t.end(), '\n') > 300 ||
+        slurp(run_out).find("STOPPED") != std::string::npos)
+      break;
+    ::usleep(10000);
+  }
+  ::kill(peer, SIGKILL);
+  vsfc::test::reap(peer, 10);
+  const int status = vsfc::test::reap(runner, 30);
+  const std::string out = slurp(run_out);
+  EXPECT_EQ(status, 3) << out;  // link lost
+  EXPECT_NE(out.find("link_lost"), std::string::npos) << out;
+  EXPECT_NE(out.find("no STATE for 3 ticks"), std::string::npos) << out;
+  // The log is complete up to the fault, ends with the link-lost row (phase 3, trip 10) and the
+  // "# end:" line, and the last cycles are dumped next to it.
   const std::string text = slurp(log);
-  EXPECT_GT(std::count(text.begin(), text.end(), '\n'), 300);
+  EXPECT_NE(text.find(",3,10\n# end: link_lost (10)"), std::string::npos)
+      << text.substr(text.size() - 400);
   EXPECT_TRUE(std::filesystem::exists(log + ".fault.csv"));
-  for (const std::string& f : {log, log + ".fault.csv", pidfile}) std::filesystem::remove(f);
+  for (const std::string& f : {log, log + ".fault.csv", peer_out, run_out})
+    std::filesystem::remove(f);
 }
 
 TEST(Cli, CtrlCTakesTheStopSequenceAndDryRunNeverEnables) {

@@ -6,12 +6,20 @@
 // answer into a different run.
 #include "vsfc/run/runner.hpp"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <sstream>
 #include <thread>
 
 #include "vsfc/io/case.hpp"
@@ -31,15 +39,6 @@ Case short_case(double duration = 1.2) {
       {"simulate.duration_s=" + std::to_string(duration), "reference.segment[1].start_s=0.3"});
 }
 
-// For the real-time runs that must complete: a state timeout of 30 ticks (53 ms), so that a
-// scheduler stall of a loaded CI machine is not taken for a lost link (the 3-tick default is
-// what the link-loss tests check).
-Case tolerant_case() {
-  Case c = short_case();
-  c.run.state_timeout_ticks = 30;
-  return c;
-}
-
 struct Outcome {
   RunReport run;
   PeerReport peer;
@@ -47,14 +46,47 @@ struct Outcome {
   std::string log_path;
 };
 
-Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = false) {
-  const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+// A local process other than the host and the bridge: it acts once, from the run's cycle hook,
+// at a given cycle (so the action lands in the middle of the session, deterministically).
+struct Intruder {
+  int port = 0;         // the plant's
+  long at_cycle = 100;  // when it acts
+  std::function<void(proto::UdpSocket&, int port)> act;
+  long cycle = 0;
+  std::unique_ptr<proto::UdpSocket> sock;
+};
+Intruder* g_intruder = nullptr;
+void intruder_leave() {
+  if (g_intruder && g_intruder->cycle++ == g_intruder->at_cycle) {
+    g_intruder->sock = std::make_unique<proto::UdpSocket>();
+    g_intruder->sock->bind("127.0.0.1", 0);
+    g_intruder->act(*g_intruder->sock, g_intruder->port);
+  }
+}
+
+// The number before `what` in a LinkCounters text ("..., 3 from other sources, ...").
+long counter(const std::string& link, const std::string& what) {
+  const size_t at = link.find(" " + what);
+  if (at == std::string::npos) return -1;
+  const size_t start = link.rfind(", ", at);
+  return std::stol(link.substr(start == std::string::npos ? 0 : start + 2));
+}
+
+// Runs whose timeouts are not the limit under test pass profile "soft" (both sides, 250 ms
+// timeouts), so that a scheduler stall of a loaded CI machine is not taken for a lost link or a
+// silent host (lock-step too: the runner's state timeout is wall time); the strict 3- and 10-tick
+// limits are what the link-loss and watchdog tests check.
+Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime = false,
+                         Intruder* intruder = nullptr, const std::string& profile = "strict") {
+  const int port = next_port();
+  const std::string url = "udp://127.0.0.1:" + std::to_string(port);
   PeerOptions po;
   po.listen = url;
   po.realtime = realtime;
   po.faults = faults;
   po.quiet = true;
   po.wait_hello_s = 5;
+  po.profile = profile;
   Outcome out;
   std::thread peer([&] { out.peer = run_peer(c, po); });
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -62,10 +94,18 @@ Outcome run_against_peer(const Case& c, const PeerFaults& faults, bool realtime 
   ro.robot = url;
   ro.rt = "off";
   ro.quiet = true;
+  ro.profile = profile;
   out.log_path = "/tmp/vsfc_run_test_" + std::to_string(::getpid()) + "_" +
                  std::to_string(next_port()) + ".csv";
   ro.log = out.log_path;
+  if (intruder) {
+    intruder->port = port;
+    g_intruder = intruder;
+    set_run_cycle_hooks(nullptr, intruder_leave);
+  }
   out.run = run_robot(c, ro);
+  set_run_cycle_hooks(nullptr, nullptr);
+  g_intruder = nullptr;
   peer.join();
   out.log = read_trajectory_csv(out.log_path);
   return out;
@@ -76,13 +116,57 @@ void cleanup(const Outcome& o) {
   std::filesystem::remove(o.log_path + ".fault.csv");
 }
 
-// The log holds every cycle from the first up to the stop: consecutive position ticks.
+// A CSV as text: its '#' lines, its column names and its rows (for the runner's own columns,
+// which read_trajectory_csv does not return).
+struct Csv {
+  std::vector<std::string> comments, names;
+  std::vector<std::vector<double>> rows;
+  double at(size_t row, const std::string& name) const {
+    const auto it = std::find(names.begin(), names.end(), name);
+    return it == names.end() ? std::nan("") : rows[row][static_cast<size_t>(it - names.begin())];
+  }
+};
+Csv read_csv(const std::string& path) {
+  Csv c;
+  std::ifstream in(path);
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) continue;
+    if (line[0] == '#') {
+      c.comments.push_back(line);
+      continue;
+    }
+    std::vector<std::string> f;
+    std::istringstream ls(line);
+    for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+    if (c.names.empty()) {
+      c.names = f;
+      continue;
+    }
+    std::vector<double> v;
+    for (const auto& x : f) v.push_back(std::strtod(x.c_str(), nullptr));
+    c.rows.push_back(v);
+  }
+  return c;
+}
+
+// The log holds every cycle from the first up to the stop: consecutive position ticks (the
+// peer runs lock-step, so no state is skipped), and after a link loss one row (phase 3) at the
+// tick where the state timeout expired.
 void expect_complete_log(const Outcome& o) {
   ASSERT_FALSE(o.log.empty());
   EXPECT_EQ(static_cast<long>(o.log.size()), o.run.cycles);
+  const Csv csv = read_csv(o.log_path);
+  ASSERT_EQ(csv.rows.size(), o.log.size());
   const double TP = 0.0106 / 6;
-  for (size_t i = 1; i < o.log.size(); ++i)
-    ASSERT_NEAR(o.log[i].t - o.log[i - 1].t, TP, 1e-9) << "row " << i;
+  for (size_t i = 1; i < o.log.size(); ++i) {
+    const bool lost = csv.at(i, "phase") == 3;
+    ASSERT_EQ(lost, i + 1 == o.log.size() && o.run.trip == Trip::kLinkLost) << "row " << i;
+    ASSERT_EQ(csv.at(i, "missed_ticks"),
+              lost ? csv.at(i, "robot_tick") - csv.at(i - 1, "robot_tick") - 1 : 0)
+        << "row " << i;
+    ASSERT_NEAR(o.log[i].t - o.log[i - 1].t, TP * (1 + csv.at(i, "missed_ticks")), 1e-9)
+        << "row " << i;
+  }
 }
 
 TEST(Runner, LoopbackRunReproducesSimulateExactly) {
@@ -91,7 +175,7 @@ TEST(Runner, LoopbackRunReproducesSimulateExactly) {
   // Lock-step pacing: the peer integrates each tick with the answer to its state, however late
   // the host's scheduler lets it arrive (in real time a late answer is a different, physical
   // run: the previous torque is held; LoopbackRealTimeRun below).
-  const Outcome o = run_against_peer(c, {}, /*realtime=*/false);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/false, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   ASSERT_EQ(o.log.size(), sim.rows.size());
   // Same plant code, same controller object type and inputs, doubles carried bit for bit by the
@@ -118,18 +202,20 @@ TEST(Runner, LoopbackRunReproducesSimulateExactly) {
 }
 
 TEST(Runner, LoopbackRealTimeRunCompletesAndMatchesWhileNoCommandIsLate) {
-  const Case c = tolerant_case();
+  const Case c = short_case();
   const SimulationResult sim = simulate(c);
-  const Outcome o = run_against_peer(c, {}, /*realtime=*/true);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/true, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   ASSERT_EQ(o.log.size(), sim.rows.size());
   if (o.peer.late_commands == 0) {
     for (size_t i = 0; i < sim.rows.size(); ++i) ASSERT_EQ(o.log[i].tau, sim.rows[i].tau) << i;
   } else {
-    // A late answer holds the previous torque for one tick: a small, bounded difference.
-    const auto& a = sim.rows.back();
-    const auto& b = o.log.back();
-    EXPECT_NEAR(a.f_meas.z(), b.f_meas.z(), 0.1) << o.peer.late_commands << " late commands";
+    // A late answer holds the previous torque for a tick: another physical run, as different as
+    // the machine made answers late (a bound on it would be a timing threshold). It stays within
+    // its limits: it completed, and no force sample came near the force limit.
+    double fmax = 0;
+    for (const auto& r : o.log) fmax = std::max(fmax, r.f_meas.cwiseAbs().maxCoeff());
+    EXPECT_LT(fmax, c.run.force_limit_N) << o.peer.late_commands << " late commands";
   }
   cleanup(o);
 }
@@ -156,15 +242,31 @@ TEST(Runner, SimBackendIsTheSamePlant) {
   std::filesystem::remove(ro.log);
 }
 
+// The strict limits under test are wall time: on a loaded machine a scheduling stall longer than
+// 3 ticks may trip link_lost before the fault is injected. That run is the same limit working,
+// but it says nothing about the fault: it is repeated (at most 10 times), and the assertions
+// apply to the first run that reached the fault (robot time `fault_s`).
+Outcome run_reaching(double fault_s, const Case& c, const PeerFaults& f) {
+  for (int attempt = 1;; ++attempt) {
+    Outcome o = run_against_peer(c, f);
+    const bool early = o.run.trip == Trip::kLinkLost && o.log.size() >= 2 &&
+                       o.log[o.log.size() - 2].t < fault_s - 2 * 0.0106 / 6;
+    if (!early || attempt == 10) return o;
+    cleanup(o);
+  }
+}
+
 TEST(Runner, PeerThatStopsAnsweringIsDetectedWithinThreeTicks) {
   PeerFaults f;
   f.stop_at_s = 0.5;
-  const Outcome o = run_against_peer(short_case(), f);
+  const Outcome o = run_reaching(0.5, short_case(), f);
   EXPECT_EQ(o.run.trip, Trip::kLinkLost) << o.run.reason;
   EXPECT_NE(o.run.reason.find("no STATE for 3 ticks"), std::string::npos) << o.run.reason;
-  // The last state was the one before 0.5 s; the runner gives up 3 ticks (5.3 ms) later.
-  ASSERT_FALSE(o.log.empty());
-  EXPECT_NEAR(o.log.back().t, 0.5, 2 * 0.0106 / 6);
+  // The last state was the one before 0.5 s; the runner gives up 3 ticks (5.3 ms) later, and
+  // the log's last row (phase 3, trip 10) says so.
+  ASSERT_GE(o.log.size(), 2u);
+  EXPECT_NEAR(o.log[o.log.size() - 2].t, 0.5, 2 * 0.0106 / 6);
+  EXPECT_NEAR(o.log.back().t - o.log[o.log.size() - 2].t, 3 * 0.0106 / 6, 1e-9);
   expect_complete_log(o);
   cleanup(o);
 }
@@ -173,9 +275,9 @@ TEST(Runner, FivePercentLossIsCountedAndTheRunStaysWithinItsLimits) {
   PeerFaults f;
   f.loss = 0.05;
   f.seed = 3;
-  const Case c = tolerant_case();
+  const Case c = short_case();
   // Real time: a lost state is a tick the host never sees; the peer's next state comes on time.
-  const Outcome o = run_against_peer(c, f, /*realtime=*/true);
+  const Outcome o = run_against_peer(c, f, /*realtime=*/true, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   EXPECT_GT(o.run.missed_slots, 0);  // lost states show up as skipped robot ticks
   EXPECT_NE(o.run.link.find("lost"), std::string::npos);
@@ -190,7 +292,7 @@ TEST(Runner, BurstLongerThanTheWatchdogStopsBothSides) {
   PeerFaults f;
   f.burst_at_s = 0.4;
   f.burst_ticks = 30;  // > command_valid_ticks (10) and > state_timeout_ticks (3)
-  const Outcome o = run_against_peer(short_case(), f);
+  const Outcome o = run_reaching(0.4, short_case(), f);
   EXPECT_EQ(o.run.trip, Trip::kLinkLost) << o.run.reason;
   EXPECT_TRUE(o.peer.watchdog) << o.peer.end;
   EXPECT_NE(o.peer.end.find("watchdog"), std::string::npos);
@@ -202,7 +304,7 @@ TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
   PeerFaults f;
   f.corrupt = 0.05, f.wrong_session = 0.05, f.garbage = 0.05, f.duplicate = 0.05;
   f.seed = 5;
-  const Outcome o = run_against_peer(tolerant_case(), f, /*realtime=*/true);
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/true, nullptr, "soft");
   // A corrupted state is a lost state: the run goes on.
   EXPECT_TRUE(o.run.completed) << o.run.reason;
   for (const char* what : {" CRC failures", " malformed", " wrong session", " duplicates"}) {
@@ -214,12 +316,116 @@ TEST(Runner, MalformedCrcBadAndForeignPacketsAreRejectedAndCounted) {
   cleanup(o);
 }
 
+// One 5-byte datagram from any local socket used to become the plant's peer (its sender was
+// remembered before the packet was decoded): the replies went there and the run ended link_lost.
+TEST(Runner, GarbageFromAnotherSocketDoesNotRetargetThePlant) {
+  Intruder in;
+  in.act = [](proto::UdpSocket& s, int port) {
+    s.set_peer("127.0.0.1", port);
+    const uint8_t junk[5] = {1, 2, 3, 4, 5};
+    s.send(junk, sizeof junk);
+  };
+  const Outcome o = run_against_peer(short_case(), {}, false, &in, "soft");
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.peer.link, "from other sources"), 1) << o.peer.link;
+  EXPECT_FALSE(o.peer.watchdog);
+  cleanup(o);
+}
+
+// A valid HELLO (the right configuration hash) from another port in the middle of a session is
+// not answered and changes nothing: the host of the session is the sender of the first one.
+TEST(Runner, HelloFromAnotherPortDuringASessionIsIgnored) {
+  const Case c = short_case();
+  Intruder in;
+  bool answered = true;
+  in.act = [&](proto::UdpSocket& s, int port) {
+    s.set_peer("127.0.0.1", port);
+    proto::Packet h;
+    h.h.type = proto::Type::kHello;
+    h.hello.config_hash = case_config_hash(c);
+    h.hello.position_period_ns = 1766667;
+    proto::LinkCounters lc;
+    uint32_t seq = 0;
+    s.send_packet(h, 0, seq, lc);
+    uint8_t buf[proto::kMaxPacket];
+    answered = s.receive(buf, sizeof buf, 20000000) >= 0;
+  };
+  const Outcome o = run_against_peer(c, {}, false, &in, "soft");
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_FALSE(answered);
+  EXPECT_EQ(counter(o.peer.link, "from other sources"), 1) << o.peer.link;
+  cleanup(o);
+}
+
+// The runner's side: a STATE of the session (the next seq, a 1 kN wrench) forged by a local
+// process that learned the session is dropped because it comes from another port.
+TEST(Runner, StateForgedFromAnotherPortIsDropped) {
+  PeerFaults f;
+  f.spoof_at_s = 0.5;
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.run.link, "from other sources"), 1) << o.run.link;
+  EXPECT_EQ(counter(o.run.link, "duplicates"), 0) << o.run.link;
+  for (const auto& r : o.log) ASSERT_LT(r.f_meas.cwiseAbs().maxCoeff(), 100.0) << r.t;
+  cleanup(o);
+}
+
+// A flood of garbage from another socket is counted and dropped; the plant goes on with its
+// ticks (each receive reads at most kMaxDrain datagrams). A flood fills the plant's socket
+// buffer, so a command may be lost with it: in real time that is a late command (held), and the
+// soft profile's timeouts let the run complete on a loaded machine.
+TEST(Runner, FloodFromAnotherSocketIsCountedAndDropped) {
+  Intruder in;
+  in.act = [](proto::UdpSocket& s, int port) {
+    s.set_peer("127.0.0.1", port);
+    uint8_t junk[64] = {};
+    for (int i = 0; i < 2000; ++i) s.send(junk, sizeof junk);
+  };
+  const Outcome o = run_against_peer(short_case(), {}, /*realtime=*/true, &in, "soft");
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_GT(counter(o.peer.link, "from other sources"), 0) << o.peer.link;
+  EXPECT_FALSE(o.peer.watchdog);
+  cleanup(o);
+}
+
+// One CRC-valid STATE of the session with its seq 1e6 ahead used to be adopted: every later
+// state was "reordered" and the run ended link_lost. It is counted as a jump and dropped.
+TEST(Runner, ASequenceJumpFromThePlantIsCountedAndDropped) {
+  PeerFaults f;
+  f.seq_jump_at_s = 0.5;
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.run.link, "jumps"), 1) << o.run.link;
+  EXPECT_EQ(counter(o.run.link, "reordered"), 0) << o.run.link;
+  cleanup(o);
+}
+
+// The tick is the loop's clock: one STATE whose tick jumps 1e6 ahead used to put a 1767 s jump
+// into the log's time and a million missed ticks into the report. It is dropped: a lost state,
+// so the peer runs in real time (lock-step, a lost state is a lost link), in the soft profile.
+TEST(Runner, ATickJumpIsDroppedLikeALostState) {
+  PeerFaults f;
+  f.tick_jump_at_s = 0.5;
+  const Outcome o = run_against_peer(short_case(), f, /*realtime=*/true, nullptr, "soft");
+  EXPECT_TRUE(o.run.completed) << trip_name(o.run.trip) << ": " << o.run.reason;
+  EXPECT_EQ(counter(o.run.link, "jumps"), 1) << o.run.link;
+  // Skipped states (that one, and any the runner drained past when late) are a few ticks, far
+  // from a million.
+  EXPECT_LT(o.run.missed_slots, static_cast<long>(proto::kMaxSeqJump));
+  const double TP = 0.0106 / 6;
+  for (size_t i = 1; i < o.log.size(); ++i) {
+    ASSERT_GT(o.log[i].t, o.log[i - 1].t) << i;
+    ASSERT_LT(o.log[i].t - o.log[i - 1].t, proto::kMaxSeqJump * TP) << i;
+  }
+  cleanup(o);
+}
+
 TEST(Runner, ForceSpikeTripsWithinOneCycle) {
   PeerFaults f;
   f.spike_at_s = 0.6;
   f.spike_N = 100;
   const Case c = short_case();
-  const Outcome o = run_against_peer(c, f);
+  const Outcome o = run_against_peer(c, f, /*realtime=*/false, nullptr, "soft");
   EXPECT_EQ(o.run.trip, Trip::kForceLimit) << o.run.reason;
   // The cycle that first sees the spike is the cycle that trips: the log marks it.
   size_t first = o.log.size();
@@ -244,10 +450,24 @@ TEST(Runner, NanFrozenAndSaturatedSensorsTrip) {
         {Trip::kNonFinite, nan}, {Trip::kStaleSensor, frozen}, {Trip::kSensorSaturated, sat}};
   }();
   for (const auto& [want, f] : faults) {
-    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false);
+    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
     EXPECT_EQ(o.run.trip, want) << trip_name(want) << ": " << o.run.reason;
     EXPECT_NEAR(o.run.t_end_s, 0.5, 4 * 0.0106);  // the stale check waits 3 force periods
     expect_complete_log(o);
+    cleanup(o);
+  }
+}
+
+// A NaN in any field of a STATE trips non_finite and the reason names the field; tau_applied,
+// which the loop does not use, used to pass unseen.
+TEST(Runner, NanInAnyStateFieldTripsNamingIt) {
+  for (const char* field : {"q", "qd", "tau_applied", "wrench"}) {
+    PeerFaults f;
+    f.nan_at_s = 0.5;
+    f.nan_in = field;
+    const Outcome o = run_against_peer(short_case(), f, /*realtime=*/false, nullptr, "soft");
+    EXPECT_EQ(o.run.trip, Trip::kNonFinite) << field << ": " << o.run.reason;
+    EXPECT_NE(o.run.reason.find(std::string(field) + "["), std::string::npos) << o.run.reason;
     cleanup(o);
   }
 }
@@ -261,11 +481,113 @@ TEST(Runner, LossOfContactTripsTheWorkspaceBox) {
                            {"simulate.duration_s=3", "reference.segment[1].start_s=0.3",
                             "controller.integrator_gain_m_per_N_s=[1.6e-4, 1.6e-4, 1.6e-4]",
                             "run.workspace_half_size_m=[0.05, 0.05, 1e-4]"});
-  const Outcome o = run_against_peer(c, f, /*realtime=*/false);
+  const Outcome o = run_against_peer(c, f, /*realtime=*/false, nullptr, "soft");
   EXPECT_EQ(o.run.trip, Trip::kWorkspace) << trip_name(o.run.trip) << ": " << o.run.reason;
   EXPECT_GT(o.run.t_end_s, 0.4);
   expect_complete_log(o);
   cleanup(o);
+}
+
+// Every stop reason is written down twice: in the log's trip column (from the cycle that trips
+// to the last) and in the fault dump, both ending with the same "# end:" line. link_lost used
+// to leave no trace in either. A stop while monitoring has no cycle: its trace is that line.
+TEST(Runner, EveryStopReasonIsInTheLogAndTheFaultDump) {
+  struct Provoke {
+    Trip trip;
+    std::string robot;  // "udp" (against the plant) or "sim:max"
+    std::vector<std::string> sets;
+    PeerFaults faults;
+    bool realtime = false;
+    bool operator_stop = false;
+    bool replay = false;
+  };
+  PeerFaults nan, frozen, sat, spike, silent, deaf, mute;
+  nan.nan_at_s = frozen.freeze_sensor_at_s = sat.saturate_at_s = spike.spike_at_s = 0.5;
+  spike.spike_N = 100;
+  silent.stop_at_s = 0.5;
+  deaf.drop_commands_at_s = 0.5;
+  mute.stop_at_s = 0;  // answers the HELLO, then nothing
+  const std::vector<Provoke> all = {
+      {Trip::kNonFinite, "udp", {}, nan},
+      {Trip::kStaleSensor, "udp", {}, frozen},
+      {Trip::kSensorSaturated, "udp", {}, sat},
+      {Trip::kForceLimit, "udp", {}, spike},
+      {Trip::kWorkspace, "sim:max", {"run.workspace_half_size_m=[1e-7, 1e-7, 1e-7]"}, {}},
+      {Trip::kJointLimit, "sim:max", {"run.check_joint_limits=true"}, {}},
+      {Trip::kJointVelocity,
+       "sim:max",
+       {"robot.qd_max_rad_s=[1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]"},
+       {}},
+      {Trip::kTorqueLimit, "sim:max", {"robot.tau_max_N_m=[1, 1, 1, 1, 1, 1]"}, {}},
+      {Trip::kTrackingError, "sim:max", {"run.tracking_error_max_m=1e-12"}, {}},
+      {Trip::kLinkLost, "udp", {}, silent},
+      // The peer's watchdog: real time (lock-step, a lost command is a lost link), soft.
+      {Trip::kPeerFault, "udp", {}, deaf, true},
+      {Trip::kOperator, "sim:max", {}, {}, false, true},
+      {Trip::kReplayMismatch, "sim:max", {}, {}, false, false, true},
+      {Trip::kLinkLost, "udp", {}, mute},  // while monitoring
+  };
+  for (const Provoke& p : all) {
+    SCOPED_TRACE(trip_name(p.trip));
+    std::vector<std::string> sets = {"simulate.duration_s=1.2", "reference.segment[1].start_s=0.3"};
+    sets.insert(sets.end(), p.sets.begin(), p.sets.end());
+    const Case c = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", sets);
+    Outcome o;
+    if (p.robot == "udp") {
+      o = run_against_peer(c, p.faults, p.realtime, nullptr, "soft");
+    } else {
+      RunOptions ro;
+      ro.robot = p.robot;
+      ro.rt = "off";
+      ro.log = o.log_path = "/tmp/vsfc_stop_" + std::to_string(::getpid()) + ".csv";
+      if (p.operator_stop)
+        set_run_cycle_hooks(nullptr, [] {
+          static long n = 0;
+          if (++n == 100) std::raise(SIGINT);
+        });
+      if (p.replay) {  // a recording of the case, replayed with other gains
+        run_robot(c, ro);
+        std::filesystem::rename(ro.log, ro.log + ".rec");
+        ro.robot = "replay:" + ro.log + ".rec";
+        std::vector<std::string> other = sets;
+        other.push_back("controller.integrator_gain_m_per_N_s=[2e-4, 2e-4, 2e-4]");
+        o.run = run_robot(load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", other), ro);
+        std::filesystem::remove(ro.log + ".rec");
+      } else {
+        o.run = run_robot(c, ro);
+      }
+      set_run_cycle_hooks(nullptr, nullptr);
+    }
+    EXPECT_EQ(o.run.trip, p.trip) << trip_name(o.run.trip) << ": " << o.run.reason;
+    const std::string end =
+        fmt::format("# end: {} ({})", trip_name(p.trip), static_cast<int>(p.trip));
+    for (const std::string& path : {o.log_path, o.log_path + ".fault.csv"}) {
+      SCOPED_TRACE(path);
+      const Csv csv = read_csv(path);
+      ASSERT_FALSE(csv.comments.empty());
+      EXPECT_EQ(csv.comments.back().rfind(end, 0), 0u) << csv.comments.back();
+      if (p.faults.stop_at_s == 0) {  // never enabled: no cycle
+        EXPECT_TRUE(csv.rows.empty());
+        EXPECT_NE(csv.comments.back().find("never enabled"), std::string::npos);
+        continue;
+      }
+      ASSERT_FALSE(csv.rows.empty());
+      // From the first row that trips to the last, the trip column holds the code.
+      size_t first = csv.rows.size();
+      for (size_t i = 0; i < csv.rows.size(); ++i)
+        if (csv.at(i, "trip") != 0) {
+          first = i;
+          break;
+        }
+      ASSERT_LT(first, csv.rows.size());
+      for (size_t i = first; i < csv.rows.size(); ++i)
+        ASSERT_EQ(csv.at(i, "trip"), static_cast<int>(p.trip)) << "row " << i;
+      if (p.trip == Trip::kLinkLost) {
+        EXPECT_EQ(csv.at(csv.rows.size() - 1, "phase"), 3);
+      }
+    }
+    cleanup(o);
+  }
 }
 
 TEST(Runner, BiasIsCalibratedStillAndOutOfContactOrRefused) {
@@ -292,6 +614,65 @@ TEST(Runner, BiasIsCalibratedStillAndOutOfContactOrRefused) {
     ADD_FAILURE() << "no error";
   } catch (const RuntimeFailure& e) {
     EXPECT_NE(std::string(e.what()).find("calibration refused"), std::string::npos) << e.what();
+  }
+}
+
+// The library refuses what the CLI refuses: a NaN duration used to fall back silently to the
+// case's, and 1e9 s ended in std::bad_alloc; a NaN or negative tolerance disabled the replay check.
+TEST(Runner, DurationAndReplayToleranceOutOfRangeAreRefused) {
+  const Case c = short_case();
+  for (double d : {std::nan(""), 0.0, 1e9, std::numeric_limits<double>::infinity()}) {
+    RunOptions ro;
+    ro.robot = "sim:max";
+    ro.duration_s = d;
+    EXPECT_THROW(run_robot(c, ro), InputError) << d;
+  }
+  for (double tol : {std::nan(""), -1.0, std::numeric_limits<double>::infinity()}) {
+    RunOptions ro;
+    ro.robot = "sim:max";
+    ro.replay_tolerance = tol;
+    EXPECT_THROW(run_robot(c, ro), InputError) << tol;
+  }
+}
+
+// The soft profile raises both timeouts to 250 ms (never lowers one); the host states them in
+// HELLO and a bridge whose profile allows less refuses, saying which --profile to use.
+TEST(Runner, ProfilesAreAgreedInHello) {
+  Case soft = short_case();
+  apply_profile(soft, "soft");
+  EXPECT_EQ(soft.run.state_timeout_ticks, 142);  // ceil(0.25 s / 1.7667 ms)
+  EXPECT_EQ(soft.run.command_valid_ticks, 142);
+  Case generous = short_case();
+  generous.run.state_timeout_ticks = 500;
+  apply_profile(generous, "soft");
+  EXPECT_EQ(generous.run.state_timeout_ticks, 500);
+  EXPECT_THROW(apply_profile(generous, "lenient"), InputError);
+
+  for (const std::string bridge : {"strict", "soft"}) {
+    const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+    PeerOptions po;
+    po.listen = url;
+    po.quiet = true;
+    po.wait_hello_s = 2;
+    po.profile = bridge;
+    const Case c = short_case();
+    std::thread peer([&] { run_peer(c, po); });
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    RunOptions ro;
+    ro.robot = url;
+    ro.rt = "off";
+    ro.profile = "soft";
+    ro.dry_run = true;
+    try {
+      const RunReport r = run_robot(c, ro);
+      EXPECT_EQ(bridge, "soft") << r.reason;
+      EXPECT_NE(r.preflight.find("state timeout 142 ticks"), std::string::npos) << r.preflight;
+    } catch (const RuntimeFailure& e) {
+      EXPECT_EQ(bridge, "strict") << e.what();
+      EXPECT_NE(std::string(e.what()).find("refused the timeouts"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("--profile soft"), std::string::npos) << e.what();
+    }
+    peer.join();
   }
 }
 

@@ -40,6 +40,12 @@ enum Status : uint32_t {
   kPeerFault = 1u << 6,    ///< the bridge has a fault of its own
 };
 
+/// FAULT reasons: why the bridge stopped on its own.
+enum class FaultReason : uint32_t {
+  kWatchdog = 1,    ///< no valid command for valid_for_ticks ticks
+  kBadCommand = 2,  ///< a command not finite or beyond the arm's limits (rejected, not applied)
+};
+
 /// COMMAND modes.
 enum class Mode : uint16_t {
   kHold = 0,      ///< hold the current position (bridge's own joint controller)
@@ -61,11 +67,24 @@ struct Hello {
   uint64_t config_hash = 0;
   uint16_t joints = kJoints;
   uint16_t divider = 6;  ///< position ticks per force tick
+  /// The host's timeouts (its profile): it stops after this many ticks without a STATE ...
+  uint16_t state_timeout_ticks = 0;
+  /// ... and its commands are valid this many ticks: the bridge's watchdog. 0: not stated (the
+  /// bridge applies its own).
+  uint16_t command_valid_ticks = 0;
   uint64_t position_period_ns = 0;
+};
+/// Why a bridge refused a HELLO.
+enum class Refusal : uint8_t {
+  kNone = 0,
+  kConfiguration = 1,  ///< configuration hash (joint count, periods, limits) or joint count
+  kTimeouts = 2,       ///< command_valid_ticks above what the bridge allows
 };
 struct HelloAck {
   uint64_t config_hash = 0;  ///< the bridge's own
   uint8_t accepted = 0;
+  Refusal reason = Refusal::kNone;
+  uint16_t command_valid_ticks = 0;  ///< the largest watchdog the bridge allows
 };
 struct EnableAck {
   uint64_t enable_tick = 0;
@@ -119,8 +138,19 @@ size_t encode(const Packet& p, uint8_t* buf);
 /// Decodes and checks magic, version, type, length and CRC; never reads past len.
 ParseError decode(const uint8_t* buf, size_t len, Packet& out);
 
+/// The first f64 field of p's payload that is NaN or infinite ("wrench", index 3), or nullptr
+/// when all are finite. Every field counts, also one the packet's mode does not use: a sender
+/// that puts NaN anywhere is broken. Allocation-free (the host calls it in its loop).
+const char* first_non_finite(const Packet& p, int& index, double& value);
+
 /// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320); crc32("123456789") = 0xCBF43926.
 uint32_t crc32(const uint8_t* data, size_t len);
+
+/// The largest forward jump of a sequence number (or of a STATE's tick) a receiver accepts. A
+/// larger one is counted and dropped, never adopted: adopting it would make every later packet
+/// look old. It exceeds every gap a session can survive: the timeouts are at most 1000 ticks
+/// (run.state_timeout_ticks, run.command_valid_ticks) and monitoring waits at most 500 ticks.
+constexpr uint32_t kMaxSeqJump = 1024;
 
 /// Counters both ends keep about what they receive.
 struct LinkCounters {
@@ -129,10 +159,13 @@ struct LinkCounters {
   long duplicates = 0;  ///< the same seq again
   long reordered = 0;   ///< older than the newest seen (dropped: stale)
   long crc_failures = 0, malformed = 0, wrong_session = 0;
+  long foreign = 0;  ///< from an address other than the session's peer (dropped unread)
+  long jumps = 0;    ///< seq (or STATE tick) more than kMaxSeqJump ahead, or a tick not advancing
   long expired = 0;  ///< commands that arrived too late or answered an old state
   uint32_t last_seq = 0;
   bool any = false;
-  /// Counts seq; returns false for a duplicate or an older packet (to be dropped).
+  /// Counts seq; returns false for a duplicate, an older packet or a jump beyond kMaxSeqJump
+  /// (to be dropped).
   bool accept(uint32_t seq);
   std::string text() const;
 };
@@ -147,32 +180,55 @@ uint64_t now_ns();
 /// Sleeps until the CLOCK_MONOTONIC time t_ns (absolute: a schedule built on it does not drift).
 void sleep_until(uint64_t t_ns);
 
-/// host:port of udp://HOST:PORT; throws InputError naming the text.
-void parse_udp_url(const std::string& url, std::string& host, int& port);
+/// host:port of udp://HOST:PORT; throws InputError naming the flag (when given) and the text,
+/// and what is wrong with it (empty host or port, not IPv4, port out of range).
+void parse_udp_url(const std::string& url, std::string& host, int& port,
+                   const std::string& flag = "");
 
-/// A UDP socket (IPv4), bound to a local address, sending to one peer.
+/// An IPv4 UDP endpoint as the kernel reports it (address and port in network byte order).
+struct Endpoint {
+  uint32_t addr = 0;
+  uint16_t port = 0;
+  bool operator==(const Endpoint&) const = default;
+  std::string text() const;  ///< "127.0.0.1:47000"
+};
+
+/// A UDP socket (IPv4), bound to a local address, sending to one peer. It never adopts a sender
+/// as its peer by itself: who may be answered is the protocol's decision (a valid HELLO).
 class UdpSocket {
  public:
   UdpSocket() = default;
   ~UdpSocket();
   UdpSocket(const UdpSocket&) = delete;
   UdpSocket& operator=(const UdpSocket&) = delete;
-  /// Binds host:port (port 0: any); throws RuntimeFailure with errno's text.
+  /// Binds host:port (port 0: any); throws RuntimeFailure with errno's text ("address in use"
+  /// for a port another socket has: the port is never shared).
   void bind(const std::string& host, int port);
   void set_peer(const std::string& host, int port);
-  /// Sends to the peer (or, after receive_from, to the last sender when no peer is set).
-  bool send(const uint8_t* data, size_t len);
-  /// Waits up to timeout_ns (0: poll) for one datagram; returns its size, or -1.
-  long receive(uint8_t* buf, size_t cap, int64_t timeout_ns, bool remember_sender = false);
+  void set_peer(const Endpoint& e);
+  const Endpoint& peer() const { return peer_; }
   bool has_peer() const { return peer_set_; }
+  /// The bound address (after bind with port 0: the port the kernel chose).
+  Endpoint local() const;
+  /// Sends to the peer; false without a peer or when the kernel refuses.
+  bool send(const uint8_t* data, size_t len);
+  bool send_to(const Endpoint& to, const uint8_t* data, size_t len);
+  /// Waits up to timeout_ns (0: poll) for one datagram; returns its size and, in *from, its
+  /// sender; -1 when none came.
+  long receive(uint8_t* buf, size_t cap, int64_t timeout_ns, Endpoint* from = nullptr);
   /// Stamps p with the session, the next sequence number (++seq) and the time, encodes it and
-  /// sends it; counts it in c.sent.
-  void send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c);
+  /// sends it to the peer (or to *to); counts it in c.sent.
+  void send_packet(Packet& p, uint32_t session, uint32_t& seq, LinkCounters& c,
+                   const Endpoint* to = nullptr);
 
  private:
   int fd_ = -1;
   bool peer_set_ = false;
-  std::array<uint8_t, 16> peer_{};  // sockaddr_in
+  Endpoint peer_;
 };
+
+/// Datagrams one receive call of either side reads at most before it goes back to its tick: a
+/// flood from a local process delays a cycle by a bounded amount instead of holding it forever.
+constexpr int kMaxDrain = 64;
 
 }  // namespace vsfc::proto

@@ -20,6 +20,15 @@ namespace vsfc {
 /// The configuration hash of protocol v1 for a case (joint count, periods, the arm's limits).
 uint64_t case_config_hash(const Case& c);
 
+/// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for
+/// an arm): the case's run.state_timeout_ticks and run.command_valid_ticks as written (3 and 10
+/// ticks by default: 5.3 and 17.7 ms). `soft` (a host that is not real time: a laptop, a VM,
+/// CI): both raised to at least kSoftTimeout_s. The host states its timeouts in HELLO; a bridge
+/// refuses a watchdog longer than its own profile allows.
+constexpr double kSoftTimeout_s = 0.25;
+/// Applies a profile to the case's timeouts; throws InputError for an unknown name.
+void apply_profile(Case& c, const std::string& profile);
+
 /// One STATE as the loop sees it.
 struct RobotState {
   uint64_t tick = 0;               ///< the robot's position-tick counter
@@ -30,6 +39,12 @@ struct RobotState {
   VecN q, qd;                      ///< rad, rad/s
   std::array<double, 6> wrench{};  ///< sensor frame, N and N m, as delivered
   uint64_t rx_ns = 0;              ///< host CLOCK_MONOTONIC at receipt
+  /// The first field of the STATE that is NaN or Inf (its protocol name, e.g. "tau_applied"),
+  /// also one the loop does not use; nullptr when every field is finite.
+  const char* non_finite_field = nullptr;
+  int non_finite_index = 0;
+  double non_finite_value = 0;
+  uint32_t fault_reason = 0;  ///< the bridge's FAULT reason (proto::FaultReason), 0: none
 };
 
 struct RobotCommand {
@@ -89,6 +104,10 @@ struct RunOptions {
   bool quiet = false;
   double monitor_s = 0.2;          ///< monitoring before ENABLE (link check), s
   double replay_tolerance = 1e-9;  ///< replay: |tau - tau_logged| allowed, N m
+  std::string profile = "strict";  ///< strict | soft (apply_profile)
+  /// Called before ENABLE (never in the loop) with advice, e.g. that the link's measured jitter
+  /// does not fit the strict profile. Null: kept in RunReport::preflight only.
+  void (*note)(const std::string&) = nullptr;
 };
 
 struct RunReport {
@@ -106,6 +125,8 @@ struct RunReport {
   std::string link;
   std::string fault_dump;  ///< path of LOG.fault.csv when written
   double replay_max_diff = 0;
+  std::vector<std::string> warnings;  ///< e.g. a torn last row of the replayed log
+  std::string preflight;              ///< what monitoring measured of the link, and advice
 };
 
 /// Runs the case on the robot. Exit-status mapping: completed 0, trip 1, link lost / peer fault
@@ -121,7 +142,19 @@ std::string apply_realtime(const std::string& mode, int prio);
 /// counter between them). Null: none.
 void set_run_cycle_hooks(void (*enter)(), void (*leave)());
 
-/// Reads a trajectory CSV written by `simulate` or `run` back into rows (by column name).
+/// A trajectory CSV read back: simulate's output or a run log (LOG, or LOG.partial after a kill).
+struct TrajectoryLog {
+  std::vector<TrajectoryRow> rows;
+  /// A run log's phase of each row (0 running, 1 unloading, 2 holding, 3 link lost); empty for
+  /// simulate's CSV.
+  std::vector<int> phase;
+  /// A torn last row (a run killed while writing it) is dropped and said here.
+  std::vector<std::string> warnings;
+};
+/// Reads a trajectory CSV written by `simulate` or `run` (by column name). Throws InputError
+/// naming the file and line for anything but a torn last row.
+TrajectoryLog read_trajectory_log(const std::string& path);
+/// The rows only (a torn last row is dropped).
 std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path);
 
 }  // namespace vsfc
