@@ -100,6 +100,14 @@ OutputFile::OutputFile(const std::string& path, std::string what, Temp temp)
     writing_ = temp == Temp::Partial ? target_ + ".partial"
                                      : fmt::format("{}.tmp.{}", target_, ::getpid());
     keep_on_abort_ = temp == Temp::Partial;
+    // A partial file is the evidence of an interrupted run (a run log after a fault): a new run
+    // must not erase it.
+    struct stat ps {};
+    if (temp == Temp::Partial && ::lstat(writing_.c_str(), &ps) == 0 && S_ISREG(ps.st_mode))
+      throw InputError(fmt::format(
+          "{} {}: {} holds the rows of an interrupted run; read it (vsfc analyze), then move or "
+          "delete it before reusing this name",
+          what_, path, writing_));
     // A replaced file keeps its permissions; a new one gets the umask's.
     f_ = create_exclusive(writing_, exists ? (st.st_mode & 07777) : 0666);
   }

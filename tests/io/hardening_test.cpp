@@ -286,6 +286,14 @@ TEST_F(OutputFiles, PartialSiblingSurvivesAnAbort) {
   }
   EXPECT_EQ(test::read_file(p("run.csv") + ".partial"), "row\n");
   EXPECT_FALSE(fs::exists(p("run.csv")));
+  // The next run under the same name does not erase that evidence.
+  try {
+    OutputFile again(p("run.csv"), "--log", OutputFile::Temp::Partial);
+    ADD_FAILURE() << "a new run would have erased the interrupted run's rows";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("interrupted run"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(test::read_file(p("run.csv") + ".partial"), "row\n");
 }
 
 TEST_F(OutputFiles, AnOutputMayNotBeAnInputOrAnotherOutput) {
