@@ -406,6 +406,7 @@ void setup_verify(CLI::App& app, Runner& run) {
   mg->add_option("--report", m->report, "Merged report JSON");
   mg->callback([&run, m] {
     run = [m] {
+      if (m->csv.empty()) throw InputError("-o '': the merged CSV needs a file name");
       std::vector<NamedPath> in;
       for (const auto& s : m->shards) in.push_back({"SHARDS", s});
       check_distinct_paths(in, {{"-o", m->csv}, {"--report", m->report}});

@@ -97,6 +97,20 @@ VerifyBox verify_box(const Case& c) {
   add("plant.payload_mass_kg", v.payload_mass_kg, "verify.payload_mass_kg");
   add("plant.friction_scale", v.friction_scale, "verify.friction_scale");
   add("measurement.delay_s", v.delay_s, "verify.delay_s");
+  if (!v.delay_s.empty()) {
+    // The box's largest delay must be a delay the sensor chain can hold: checked here, before
+    // any sample, not as every sample's failure.
+    const ControllerParams p = controller_params(c);
+    const double Ts = p.T_P() * p.sample_every;
+    const double hi = Ts * std::round(v.delay_s[1] / Ts);
+    if (!std::isfinite(hi) || hi / Ts > static_cast<double>(kMaxDelaySamples))
+      throw InputError(fmt::format(
+          "{}: verify.delay_s = [{}, {}] s reaches {} sensor samples of {} s; allowed: up to {} "
+          "samples ({} s)",
+          c.where("verify.delay_s"), format_number(v.delay_s[0]), format_number(v.delay_s[1]),
+          format_number(v.delay_s[1] / Ts), format_number(Ts), kMaxDelaySamples,
+          format_number(Ts * static_cast<double>(kMaxDelaySamples))));
+  }
   return b;
 }
 

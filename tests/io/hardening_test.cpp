@@ -17,6 +17,7 @@
 #include "vsfc/io/output.hpp"
 #include "vsfc/sim/simulator.hpp"
 #include "vsfc/verify/certificate.hpp"
+#include "vsfc/verify/verify.hpp"
 
 namespace fs = std::filesystem;
 
@@ -88,6 +89,13 @@ TEST(Hardening, DerivedCountsAreRangeCheckedWhereDerived) {
   }
   // The start pose's error names the force and the stiffness that place it out of reach.
   expect_error({"reference.initial_N=[0,0,1e308]"}, "penetration f / K_e");
+  // A verify box whose largest delay the sensor chain cannot hold: refused before any sample.
+  try {
+    (void)verify_box(load_case(kFig4, {"verify.delay_s=[0,1e308]"}));
+    ADD_FAILURE() << "verify.delay_s = [0, 1e308] accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("verify.delay_s"), std::string::npos) << e.what();
+  }
   // Legal values still work: whole multiples, zero delay.
   EXPECT_EQ(sim_error({"simulate.output_period_s=0.0106", "measurement.delay_s=0.0106"}), "");
 }
