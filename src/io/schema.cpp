@@ -13,10 +13,14 @@ std::string range_text(const Num& s) {
   std::string r;
   if (!lo && !hi)
     r = "any finite number";
-  else
-    r = fmt::format("{}{}, {}{}", lo ? (s.min_open ? "(" : "[") : "(",
-                    lo ? toml_number(s.min) : "-inf", hi ? toml_number(s.max) : "inf",
-                    hi ? (s.max_open ? ")" : "]") : ")");
+  else {
+    // An integer key's bounds print as integers: "[1, 10000000]", not "[1.0, 10000000.0]".
+    auto bound = [&](double v) {
+      return s.whole ? fmt::format("{}", static_cast<long long>(v)) : toml_number(v);
+    };
+    r = fmt::format("{}{}, {}{}", lo ? (s.min_open ? "(" : "[") : "(", lo ? bound(s.min) : "-inf",
+                    hi ? bound(s.max) : "inf", hi ? (s.max_open ? ")" : "]") : ")");
+  }
   r += s.allow_inf ? " (inf allowed)" : "";
   return r;
 }
@@ -106,7 +110,9 @@ void Reader::check(const char* key, const toml::node& n, double v, const Num& s)
   const bool above = s.max_open ? v >= s.max : v > s.max;
   if (below || above)
     fail(key, n,
-         fmt::format("= {} is out of range (allowed: {}{})", toml_number(v), range_text(s), unit));
+         fmt::format("= {} is out of range (allowed: {}{})",
+                     s.whole ? fmt::format("{}", static_cast<long long>(v)) : toml_number(v),
+                     range_text(s), unit));
 }
 
 namespace {
@@ -156,7 +162,9 @@ void Reader::integer(const char* key, long& x, const Num& spec) {
   if (!n) return;
   auto i = n->value_exact<int64_t>();
   if (!i) fail(key, *n, "must be an integer, got " + type_of(*n));
-  check(key, *n, static_cast<double>(*i), spec);
+  Num whole = spec;
+  whole.whole = true;
+  check(key, *n, static_cast<double>(*i), whole);
   x = static_cast<long>(*i);
 }
 
@@ -264,7 +272,9 @@ std::string note_for(const Num& s) {
 void Writer::number(const char* key, double& x, const Num& s) {
   line(key, toml_number(x), note_for(s));
 }
-void Writer::integer(const char* key, long& x, const Num& s) {
+void Writer::integer(const char* key, long& x, const Num& spec) {
+  Num s = spec;
+  s.whole = true;
   line(key, fmt::format("{}", x), note_for(s));
 }
 void Writer::boolean(const char* key, bool& x, const char*) {
@@ -302,7 +312,9 @@ std::string Writer::str() const {
 void KeyLister::number(const char* key, double& x, const Num& s) {
   out_.push_back({path(key), "number", s.unit, toml_number(x), range_text(s), s.help, s});
 }
-void KeyLister::integer(const char* key, long& x, const Num& s) {
+void KeyLister::integer(const char* key, long& x, const Num& spec) {
+  Num s = spec;
+  s.whole = true;
   out_.push_back({path(key), "integer", s.unit, fmt::format("{}", x), range_text(s), s.help, s});
 }
 void KeyLister::boolean(const char* key, bool& x, const char* help) {

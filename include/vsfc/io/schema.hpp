@@ -27,6 +27,7 @@ struct Num {
   bool max_open = false;   ///< exclude max
   bool allow_inf = false;  ///< +-inf allowed (e.g. "no limit")
   const char* help = "";
+  bool whole = false;  ///< an integer key: bounds and values print as integers
 };
 
 /// "[0, inf)", "(0, 1]", "any finite number"...
