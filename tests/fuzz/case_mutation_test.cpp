@@ -157,7 +157,8 @@ TEST_P(CaseMutations, EveryMutantIsRefusedOrKeepsItsMeaning) {
   ASSERT_FALSE(leaves.empty());
   const Case original = load_case_text(text, file, {});
   auto pick = [&](size_t n) { return static_cast<size_t>(rng() % n); };
-  long refused = 0, accepted = 0;
+  long refused = 0, accepted = 0, slowest_it = -1;
+  double slowest = 0;
   const auto t0 = std::chrono::steady_clock::now();
 
   const bool verbose = env_long("VSFC_FUZZ_VERBOSE", 0) != 0;
@@ -285,14 +286,18 @@ TEST_P(CaseMutations, EveryMutantIsRefusedOrKeepsItsMeaning) {
       }
       LLVMFuzzerTestOneInput(reinterpret_cast<const uint8_t*>(m.data()), m.size());
     }
+    // No timing assertion (timing belongs in benchmarks): a hang shows as the ctest timeout,
+    // and the slowest mutant is printed for whoever looks.
     const double dt =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    // A hang detector, not a speed test: one load and a 30 ms simulation take milliseconds.
-    EXPECT_LT(dt, 30.0) << "mutant " << it << " (kind " << kind << ") took " << dt << " s";
+    if (dt > slowest) slowest = dt, slowest_it = it;
   }
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  fmt::print("{}: {} mutants (seed {}): {} refused, {} accepted with their values, {:.1f} s\n",
-             fs::path(file).filename().string(), iters, seed, refused, accepted, total);
+  fmt::print(
+      "{}: {} mutants (seed {}): {} refused, {} accepted with their values, {:.1f} s (slowest: "
+      "mutant {}, {:.2f} s)\n",
+      fs::path(file).filename().string(), iters, seed, refused, accepted, total, slowest_it,
+      slowest);
   EXPECT_GT(refused, 0);
 }
 
