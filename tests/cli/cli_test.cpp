@@ -1,6 +1,7 @@
 // The vsfc binary as a user runs it: JSON keys, published numbers, exit statuses and messages.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -649,3 +650,36 @@ TEST(Cli, RunPlantAndAnalyzeBadInputAndADeadPeer) {
 }
 
 }  // namespace
+
+namespace vsfc {
+namespace {
+
+// Found by the hostile pass: outputs that collide with the interrupted-run file, an empty
+// required output, and a reader that goes away are refused or reported, never silent.
+TEST(Cli, OutputsThatCannotBeWrittenAreRefusedOrReported) {
+  const std::string dir = "/tmp/vsfc_cli_outputs_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
+  const Result partial = run("verify " + fig4 + " --samples 2 --search-evals 0 -o " + dir +
+                             "/g.csv --report " + dir + "/g.csv.partial");
+  EXPECT_EQ(partial.status, 2) << partial.out;
+  EXPECT_NE(partial.out.find("kept if interrupted"), std::string::npos) << partial.out;
+  const Result empty = run("merge " + dir + "/a.csv -o ''");
+  EXPECT_EQ(empty.status, 2) << empty.out;
+  const Result summary_dir =
+      run("simulate " + fig4 + " --no-plot --set simulate.duration_s=0.05 -o " + dir +
+          "/s.csv --summary " + dir);
+  EXPECT_EQ(summary_dir.status, 2) << summary_dir.out;
+  EXPECT_NE(summary_dir.out.find("--summary"), std::string::npos) << summary_dir.out;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/s.csv")) << "nothing is written before the check";
+  // A FIFO whose reader leaves after 10 bytes: a write error (status 3), not death by SIGPIPE.
+  const std::string fifo = dir + "/fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const Result pipe = run("simulate " + fig4 + " --no-plot --set simulate.duration_s=0.5 -o " +
+                          fifo + " & head -c 10 " + fifo + " > /dev/null; wait $!");
+  EXPECT_EQ(pipe.status, 3) << pipe.out;
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace vsfc

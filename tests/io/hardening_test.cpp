@@ -87,6 +87,13 @@ TEST(Hardening, DerivedCountsAreRangeCheckedWhereDerived) {
       EXPECT_NE(std::string(e.what()).find("bad index"), std::string::npos) << e.what();
     }
   }
+  // 0 hold-out points always failed the tuned-case gate: the key's range starts at 1.
+  try {
+    load_case(kFig4, {"optimize.holdout_samples=0"});
+    ADD_FAILURE() << "optimize.holdout_samples = 0 accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("[1, 100000]"), std::string::npos) << e.what();
+  }
   // The start pose's error names the force and the stiffness that place it out of reach.
   expect_error({"reference.initial_N=[0,0,1e308]"}, "penetration f / K_e");
   // A verify box whose largest delay the sensor chain cannot hold: refused before any sample.
