@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
+#include <string>
 
 #include "commands.hpp"
 #include "vsfc/io/errors.hpp"
@@ -85,6 +86,18 @@ int main(int argc, char** argv) {
   vsfc::cli::setup_verify(app, run);
   vsfc::cli::setup_optimize(app, run);
   vsfc::cli::setup_run(app, run);
+  // No argument is empty: `-o ''` would silently mean "not given", `simulate ''` the default case.
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const bool empty_assign = a.rfind("--", 0) == 0 && a.back() == '=';
+    if (a.empty() || empty_assign) {
+      const std::string what = empty_assign                     ? a.substr(0, a.size() - 1)
+                               : i > 1 && argv[i - 1][0] == '-' ? std::string(argv[i - 1])
+                                                                : std::string("an argument");
+      fmt::print(stderr, "vsfc: error: {} '': an empty value (give one, or leave it out)\n", what);
+      return vsfc::kExitBadInput;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -664,8 +664,13 @@ TEST(Cli, OutputsThatCannotBeWrittenAreRefusedOrReported) {
                              "/g.csv --report " + dir + "/g.csv.partial");
   EXPECT_EQ(partial.status, 2) << partial.out;
   EXPECT_NE(partial.out.find("kept if interrupted"), std::string::npos) << partial.out;
-  const Result empty = run("merge " + dir + "/a.csv -o ''");
-  EXPECT_EQ(empty.status, 2) << empty.out;
+  // No argument may be empty: `-o ''` meant "not given", `simulate ''` the default case.
+  for (const char* args : {"merge a.csv -o ''", "simulate ''", "simulate -o ''",
+                           "verify --report=", "simulate --summary ''"}) {
+    const Result empty = run(args);
+    EXPECT_EQ(empty.status, 2) << args << ": " << empty.out;
+    EXPECT_NE(empty.out.find("an empty value"), std::string::npos) << args << ": " << empty.out;
+  }
   const Result summary_dir =
       run("simulate " + fig4 + " --no-plot --set simulate.duration_s=0.05 -o " + dir +
           "/s.csv --summary " + dir);
