@@ -377,6 +377,16 @@ TEST(Merge, RefusesMissingMixedForeignDuplicateAndDamagedShards) {
   });
   e = merge_error({s3[0], garbled, s3[2]});
   EXPECT_TRUE(has(e, "'12x4' is not a number") && has(e, garbled)) << e;
+  // A box value that reads as a number but is not a point of the box (found by a hostile pass:
+  // -nan reached the merged report's replay command).
+  for (const char* v : {"nan", "-nan", "inf", "1e999"}) {
+    const std::string nonfinite = with_last("nonfinite.csv", [&](const std::string& r) {
+      const size_t a = r.find(',', r.find(',') + 1);
+      return r.substr(0, r.find(',') + 1) + v + r.substr(a);
+    });
+    e = merge_error({s3[0], nonfinite, s3[2]});
+    EXPECT_TRUE(has(e, "is not a finite number")) << v << ": " << e;
+  }
   const std::string foreign = with_last("foreign.csv", [&](const std::string&) {
     std::istringstream in(test::read_file(s3[0]));
     std::string l, last;
