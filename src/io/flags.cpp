@@ -15,14 +15,9 @@ namespace {
 
 std::string allowed(const schema::Num& r, const std::string& key, bool whole) {
   const std::string unit = *r.unit ? fmt::format(" {}", r.unit) : "";
-  std::string range = schema::range_text(r);
-  if (whole) {  // "[1, 10000000]", not the number keys' "[1.0, 10000000.0]"
-    auto bound = [](double v) { return fmt::format("{}", static_cast<long long>(v)); };
-    range = fmt::format("{}{}, {}{}", r.min_open ? "(" : "[",
-                        std::isfinite(r.min) ? bound(r.min) : "-inf",
-                        std::isfinite(r.max) ? bound(r.max) : "inf",
-                        std::isfinite(r.max) && !r.max_open ? "]" : ")");
-  }
+  schema::Num spec = r;
+  spec.whole = spec.whole || whole;  // "[1, 10000000]", not the number keys' "[1.0, 10000000.0]"
+  const std::string range = schema::range_text(spec);
   const std::string what = whole ? "whole numbers in " : "";
   return key.empty() ? fmt::format("allowed: {}{}{}", what, range, unit)
                      : fmt::format("allowed: {}{}{}, the range of {}", what, range, unit, key);

@@ -114,12 +114,7 @@ bool carries_numbers(const std::string& tag) {
   return false;
 }
 
-void check_urdf_numbers(const std::string& path, const std::string& xml) {
-  TiXmlDocument doc;
-  doc.Parse(xml.c_str());
-  if (doc.Error())
-    throw InputError(
-        fmt::format("{}:{}: malformed XML: {}", path, doc.ErrorRow(), doc.ErrorDesc()));
+void check_urdf_numbers(const std::string& path, const TiXmlDocument& doc) {
   auto check = [&](auto&& self, const TiXmlElement* e, const std::string& link) -> void {
     const std::string tag = e->ValueStr();
     const std::string owner = (tag == "link" || tag == "joint") && e->Attribute("name")
@@ -176,27 +171,27 @@ void check_urdf_numbers(const std::string& path, const std::string& xml) {
 RobotDescription load_urdf(const std::string& path, const std::string& base_link,
                            const std::string& tip_link, const std::string& tip_option) {
   const std::string xml = read_text_file(path, "URDF file", kMaxCaseBytes);
-  check_urdf_numbers(path, xml);
+  // The XML is read once: its numbers are checked before urdfdom reads them, and what urdfdom
+  // returns is checked against it (a link whose <inertial> it dropped would be massless).
+  TiXmlDocument doc;
+  doc.Parse(xml.c_str());
+  if (doc.Error())
+    throw InputError(
+        fmt::format("{}:{}: malformed XML: {}", path, doc.ErrorRow(), doc.ErrorDesc()));
+  check_urdf_numbers(path, doc);
   const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model)
     throw InputError(fmt::format("{}: malformed URDF (urdfdom could not parse it)", path));
-
-  // What the parser returns is checked against the XML: a link whose <inertial> urdfdom dropped
-  // would silently become massless.
-  {
-    TiXmlDocument doc;
-    doc.Parse(xml.c_str());
-    for (const TiXmlElement* l = doc.RootElement() ? doc.RootElement()->FirstChildElement("link")
-                                                   : nullptr;
-         l; l = l->NextSiblingElement("link")) {
-      const char* name = l->Attribute("name");
-      if (!name || !l->FirstChildElement("inertial")) continue;
-      const urdf::LinkConstSharedPtr parsed = model->getLink(name);
-      if (!parsed || !parsed->inertial)
-        throw InputError(fmt::format(
-            "{}:{}: link '{}': urdfdom could not read its <inertial> (it would be massless)", path,
-            l->Row(), name));
-    }
+  for (const TiXmlElement* l = doc.RootElement() ? doc.RootElement()->FirstChildElement("link")
+                                                 : nullptr;
+       l; l = l->NextSiblingElement("link")) {
+    const char* name = l->Attribute("name");
+    if (!name || !l->FirstChildElement("inertial")) continue;
+    const urdf::LinkConstSharedPtr parsed = model->getLink(name);
+    if (!parsed || !parsed->inertial)
+      throw InputError(fmt::format(
+          "{}:{}: link '{}': urdfdom could not read its <inertial> (it would be massless)", path,
+          l->Row(), name));
   }
   const urdf::LinkConstSharedPtr root = model->getRoot();
   const std::string base = base_link.empty() ? root->name : base_link;
