@@ -51,8 +51,9 @@ add_library(vsfc_core
   src/model/urdf.cpp
   src/dynamics/kinematics.cpp
   src/dynamics/dynamics.cpp
-  src/io/errors.cpp
+  src/util/errors.cpp
   src/io/case.cpp
+  src/case/case.cpp
   src/io/robot_section.cpp
   src/io/sim_sections.cpp
   src/io/verify_sections.cpp
@@ -68,13 +69,13 @@ add_library(vsfc_core
   src/run/protocol.cpp
   src/run/peer.cpp
   src/run/runner.cpp
-  src/io/output.cpp
+  src/util/output.cpp
   src/sim/plot.cpp
-  src/io/svg.cpp
-  src/io/input.cpp
+  src/util/svg.cpp
+  src/util/input.cpp
   src/io/schema.cpp
   src/io/flags.cpp
-  src/io/interrupt.cpp
+  src/util/interrupt.cpp
 )
 target_include_directories(vsfc_core PUBLIC
   ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "commands.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/io/flags.hpp"
 #include "vsfc/version.hpp"
 

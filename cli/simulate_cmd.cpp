@@ -6,7 +6,7 @@
 #include "commands.hpp"
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
-#include "vsfc/io/output.hpp"
+#include "vsfc/util/output.hpp"
 #include "vsfc/sim/plot.hpp"
 #include "vsfc/sim/simulator.hpp"
 

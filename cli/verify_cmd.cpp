@@ -13,9 +13,9 @@
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/io/flags.hpp"
-#include "vsfc/io/interrupt.hpp"
-#include "vsfc/io/output.hpp"
-#include "vsfc/io/svg.hpp"
+#include "vsfc/util/interrupt.hpp"
+#include "vsfc/util/output.hpp"
+#include "vsfc/util/svg.hpp"
 #include "vsfc/verify/certificate.hpp"
 #include "vsfc/verify/verify.hpp"
 

@@ -1,4 +1,5 @@
 #include "vsfc/control/controller.hpp"
+#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 

@@ -6,7 +6,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "vsfc/io/input.hpp"
+#include "vsfc/util/input.hpp"
 
 namespace vsfc {
 
@@ -117,12 +117,6 @@ Case read_table(toml::table& root, const std::string& file, const std::vector<st
 }
 
 }  // namespace
-
-std::string Case::where(const std::string& key) const {
-  auto it = provenance.find(key);
-  if (it == provenance.end()) return file.empty() ? "(command line)" : file;
-  return it->second;
-}
 
 Case load_case(const std::string& path, const std::vector<std::string>& sets) {
   const std::string text = read_text_file(path, "case file", kMaxCaseBytes);

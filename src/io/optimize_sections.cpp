@@ -1,6 +1,6 @@
-// Keys of the [optimize] section (include/vsfc/optimize/config.hpp).
+// Keys of the [optimize] section (include/vsfc/case/optimization.hpp).
 #include "vsfc/io/schema.hpp"
-#include "vsfc/optimize/config.hpp"
+#include "vsfc/case/optimization.hpp"
 
 namespace vsfc {
 

@@ -1,6 +1,6 @@
-// Keys of the [run] section (include/vsfc/run/config.hpp).
+// Keys of the [run] section (include/vsfc/case/run.hpp).
 #include "vsfc/io/schema.hpp"
-#include "vsfc/run/config.hpp"
+#include "vsfc/case/run.hpp"
 
 namespace vsfc {
 

@@ -1,6 +1,6 @@
-// Keys of the simulation sections of case files (see include/vsfc/sim/config.hpp).
+// Keys of the simulation sections of case files (see include/vsfc/case/simulation.hpp).
 #include "vsfc/io/schema.hpp"
-#include "vsfc/sim/config.hpp"
+#include "vsfc/case/simulation.hpp"
 
 namespace vsfc {
 

@@ -1,6 +1,6 @@
-// Keys of the [verify] and [expect] sections (include/vsfc/verify/config.hpp).
+// Keys of the [verify] and [expect] sections (include/vsfc/case/verification.hpp).
 #include "vsfc/io/schema.hpp"
-#include "vsfc/verify/config.hpp"
+#include "vsfc/case/verification.hpp"
 
 namespace vsfc {
 

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 

@@ -5,7 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 

@@ -10,8 +10,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "vsfc/io/errors.hpp"
-#include "vsfc/io/input.hpp"
+#include "vsfc/util/errors.hpp"
+#include "vsfc/util/input.hpp"
 
 namespace vsfc {
 

@@ -1,5 +1,6 @@
 // `vsfc optimize`: the NLopt driver and the case problem (include/vsfc/optimize/optimize.hpp).
 #include "vsfc/optimize/optimize.hpp"
+#include "vsfc/io/case.hpp"
 
 #include <fmt/format.h>
 #include <nlopt.h>
@@ -12,7 +13,7 @@
 #include <thread>
 
 #include "vsfc/control/controller.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 

@@ -1,4 +1,5 @@
 #include "vsfc/plant/plant.hpp"
+#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 

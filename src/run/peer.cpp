@@ -11,7 +11,7 @@
 #include <random>
 
 #include "vsfc/control/controller.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/run/runner.hpp"
 #include "vsfc/run/timing.hpp"

@@ -14,7 +14,7 @@
 #include <cstring>
 #include <ctime>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 static_assert(std::endian::native == std::endian::little,
               "the protocol's byte order is little-endian, as is every supported host");

@@ -22,8 +22,8 @@
 #include <thread>
 
 #include "vsfc/control/controller.hpp"
-#include "vsfc/io/errors.hpp"
-#include "vsfc/io/output.hpp"
+#include "vsfc/util/errors.hpp"
+#include "vsfc/util/output.hpp"
 #include "vsfc/run/timing.hpp"
 
 namespace vsfc {

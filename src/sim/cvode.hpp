@@ -10,7 +10,7 @@
 
 #include <Eigen/Core>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 static_assert(SUNDIALS_VERSION_MAJOR == 6, "vsfc is written against the SUNDIALS 6 API");

@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "vsfc/io/output.hpp"
-#include "vsfc/io/svg.hpp"
+#include "vsfc/util/output.hpp"
+#include "vsfc/util/svg.hpp"
 
 namespace vsfc {
 

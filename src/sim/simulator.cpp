@@ -11,7 +11,7 @@
 #include <random>
 
 #include "cvode.hpp"
-#include "vsfc/io/output.hpp"
+#include "vsfc/util/output.hpp"
 #include "vsfc/sim/continuous.hpp"
 
 namespace vsfc {

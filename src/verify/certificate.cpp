@@ -1,4 +1,5 @@
 #include "vsfc/verify/certificate.hpp"
+#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 

@@ -21,7 +21,7 @@
 #include <thread>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/io/output.hpp"
+#include "vsfc/util/output.hpp"
 #include "vsfc/sim/continuous.hpp"
 
 namespace vsfc {

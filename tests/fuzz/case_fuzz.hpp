@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 namespace vsfc::fuzz {

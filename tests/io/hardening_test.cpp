@@ -13,8 +13,8 @@
 
 #include "common/files.hpp"
 #include "vsfc/io/case.hpp"
-#include "vsfc/io/errors.hpp"
-#include "vsfc/io/output.hpp"
+#include "vsfc/util/errors.hpp"
+#include "vsfc/util/output.hpp"
 #include "vsfc/sim/simulator.hpp"
 #include "vsfc/verify/certificate.hpp"
 #include "vsfc/verify/verify.hpp"

@@ -1,7 +1,7 @@
 // Validation of robot descriptions and the built-in models' data.
 #include <gtest/gtest.h>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/model/builtin.hpp"
 
 namespace vsfc {

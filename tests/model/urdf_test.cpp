@@ -10,7 +10,7 @@
 
 #include "common/random.hpp"
 #include "vsfc/dynamics/dynamics.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/model/builtin.hpp"
 
 namespace vsfc {

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 namespace {

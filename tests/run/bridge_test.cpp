@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/run/peer.hpp"
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/run/runner.hpp"

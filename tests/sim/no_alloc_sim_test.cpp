@@ -4,6 +4,7 @@
 
 #include "common/alloc_counter.hpp"
 #include "vsfc/control/controller.hpp"
+#include "vsfc/io/case.hpp"
 #include "vsfc/plant/plant.hpp"
 #include "vsfc/sim/continuous.hpp"
 

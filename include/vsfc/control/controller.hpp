@@ -15,7 +15,7 @@
 #include <array>
 
 #include "vsfc/dynamics/dynamics.hpp"
-#include "vsfc/io/case.hpp"
+#include "vsfc/case/assemble.hpp"
 
 namespace vsfc {
 

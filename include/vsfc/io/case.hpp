@@ -1,89 +1,12 @@
 #pragma once
-// Case files: TOML documents that describe one experiment. This header defines the loader and the
-// [robot] section; later sections join the same Case::visit list.
+// Case files: TOML documents that describe one experiment (the document itself: case/case.hpp).
 #include <string>
 #include <vector>
 
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/io/schema.hpp"
-#include "vsfc/model/robot_model.hpp"
-#include "vsfc/optimize/config.hpp"
-#include "vsfc/run/config.hpp"
-#include "vsfc/sim/config.hpp"
-#include "vsfc/verify/config.hpp"
 
 namespace vsfc {
-
-/// One joint of a DH table given in a case file (robot.model = "dh").
-struct DhJointConfig {
-  double d_m = 0.0, a_m = 0.0, alpha_rad = 0.0, offset_rad = 0.0;
-  double mass_kg = 0.0;
-  Eigen::Vector3d com_m = Eigen::Vector3d::Zero();
-  std::vector<double> inertia_kg_m2 = {0, 0, 0, 0, 0, 0};  ///< [Ixx Iyy Izz Ixy Iyz Ixz]
-  double rotor_inertia_kg_m2 = 0.0, gear_ratio = 1.0;
-  double viscous_motor_N_m_s_per_rad = 0.0;
-  double coulomb_pos_motor_N_m = 0.0, coulomb_neg_motor_N_m = 0.0;
-  double q_min_rad = -kInf, q_max_rad = kInf, qd_max_rad_s = kInf, tau_max_N_m = kInf;
-
-  template <class V>
-  void visit(V& v);
-};
-
-/// [robot]: which arm, where it stands, what it carries as fixed tool.
-struct RobotConfig {
-  std::string model = "puma560";
-  std::string urdf;
-  std::string base_link, tip_link;
-  std::string dh_convention = "standard";
-  Eigen::Vector3d gravity_m_s2{0.0, 0.0, -9.81};
-  Eigen::Vector3d base_xyz_m = Eigen::Vector3d::Zero(), base_rpy_rad = Eigen::Vector3d::Zero();
-  Eigen::Vector3d tool_xyz_m = Eigen::Vector3d::Zero(), tool_rpy_rad = Eigen::Vector3d::Zero();
-  std::vector<double> tau_max_N_m, qd_max_rad_s, rotor_inertia_kg_m2, gear_ratio;
-  std::vector<DhJointConfig> joint;
-
-  template <class V>
-  void visit(V& v);
-};
-
-/// A whole case. `file` is the path it was read from ("" for built-in defaults).
-struct Case {
-  std::string file;
-  RobotConfig robot;
-  EnvironmentConfig environment;
-  ToolConfig tool;
-  PlantConfig plant;
-  MeasurementConfig measurement;
-  ControllerConfig controller;
-  ReferenceConfig reference;
-  SimulateConfig simulate;
-  SpecConfig spec;
-  VerifyConfig verify;
-  ExpectConfig expect;
-  OptimizeConfig optimize;
-  RunConfig run;
-  schema::Provenance provenance;  ///< key -> "file:line" or "--set"
-
-  template <class V>
-  void visit(V& v) {
-    v.table("robot", robot, "The arm: built-in model, DH table or URDF; base, tool, gravity");
-    v.table("environment", environment, "The contact plane and its contact laws");
-    v.table("tool", tool, "The tool below the wrist force sensor, rigid or compliant sensor");
-    v.table("plant", plant, "Where the simulated arm differs from the controller's model");
-    v.table("measurement", measurement, "The force measurement chain, in the order applied");
-    v.table("controller", controller, "The hybrid position/force controller");
-    v.table("reference", reference, "The desired force profile, task frame");
-    v.table("simulate", simulate, "Integration and output");
-    v.table("spec", spec,
-            "What settled and passing mean: deadline, band, overshoot, steady error "
-            "and ripple, contact, torque saturation");
-    v.table("verify", verify, "The box of environments and uncertainties that vsfc verify sweeps");
-    v.table("expect", expect, "What vsfc check asserts about this case");
-    v.table("optimize", optimize,
-            "What vsfc optimize tunes, over which scenarios, within which limits");
-    v.table("run", run, "Limits, watchdogs and the stop sequence of vsfc run and vsfc plant");
-  }
-  /// "file:line" (or "--set", or "default") for a dotted key, for error messages.
-  std::string where(const std::string& key) const;
-};
 
 /// Reads, overrides (`--set section.key=value`, value in TOML syntax, bare words as strings;
 /// arrays of tables are indexed from 1, e.g. robot.joint[2].mass_kg=3) and validates a case.
@@ -102,11 +25,5 @@ std::string dump_case(const Case& c);
 
 /// Every key of the case format, with type, unit, default, range and meaning.
 std::vector<schema::KeyInfo> case_keys();
-
-/// Builds the robot a case describes; throws InputError naming the key for inconsistencies.
-RobotDescription robot_description(const Case& c);
-
-/// Rotation from roll-pitch-yaw about fixed x, y, z axes (URDF convention: Rz(y) Ry(p) Rx(r)).
-Eigen::Matrix3d rpy_to_matrix(const Eigen::Vector3d& rpy);
 
 }  // namespace vsfc

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/model/robot_model.hpp"
 
 namespace vsfc::schema {

@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "vsfc/io/case.hpp"
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/verify/verify.hpp"
 
 namespace vsfc {

@@ -10,7 +10,7 @@
 #include <memory>
 
 #include "vsfc/dynamics/dynamics.hpp"
-#include "vsfc/io/case.hpp"
+#include "vsfc/case/assemble.hpp"
 
 namespace vsfc {
 

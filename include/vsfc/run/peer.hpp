@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <string>
 
-#include "vsfc/io/case.hpp"
+#include "vsfc/case/assemble.hpp"
 
 namespace vsfc {
 

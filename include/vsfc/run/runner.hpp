@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "vsfc/io/case.hpp"
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/sim/simulator.hpp"
 

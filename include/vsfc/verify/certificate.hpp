@@ -22,7 +22,7 @@
 #include <string>
 #include <vector>
 
-#include "vsfc/io/case.hpp"
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 namespace vsfc {

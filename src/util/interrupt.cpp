@@ -1,4 +1,4 @@
-#include "vsfc/io/interrupt.hpp"
+#include "vsfc/util/interrupt.hpp"
 
 #include <unistd.h>
 

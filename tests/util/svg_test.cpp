@@ -1,6 +1,6 @@
 // The SVG renderer on hostile data: every finite, huge, tiny, non-finite or degenerate series
 // renders a bounded chart whose coordinates are finite numbers.
-#include "vsfc/io/svg.hpp"
+#include "vsfc/util/svg.hpp"
 
 #include <gtest/gtest.h>
 

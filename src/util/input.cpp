@@ -1,11 +1,11 @@
-#include "vsfc/io/input.hpp"
+#include "vsfc/util/input.hpp"
 
 #include <fmt/format.h>
 
 #include <filesystem>
 #include <fstream>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 

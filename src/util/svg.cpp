@@ -1,4 +1,4 @@
-#include "vsfc/io/svg.hpp"
+#include "vsfc/util/svg.hpp"
 
 #include <fmt/format.h>
 

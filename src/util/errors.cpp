@@ -1,4 +1,4 @@
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 

@@ -1,4 +1,4 @@
-#include "vsfc/io/output.hpp"
+#include "vsfc/util/output.hpp"
 
 #include <fcntl.h>
 #include <fmt/format.h>
@@ -10,7 +10,7 @@
 #include <cstring>
 #include <filesystem>
 
-#include "vsfc/io/errors.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace fs = std::filesystem;
 
