@@ -54,6 +54,7 @@ add_library(vsfc_core
   src/util/errors.cpp
   src/io/case.cpp
   src/case/case.cpp
+  src/case/assemble.cpp
   src/io/robot_section.cpp
   src/io/sim_sections.cpp
   src/io/verify_sections.cpp

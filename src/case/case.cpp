@@ -1,11 +1,11 @@
 #include "vsfc/case/case.hpp"
 
+#include "vsfc/util/errors.hpp"
+
 namespace vsfc {
 
 std::string Case::where(const std::string& key) const {
-  auto it = provenance.find(key);
-  if (it == provenance.end()) return file.empty() ? "(command line)" : file;
-  return it->second;
+  return key_where(file, provenance, key);
 }
 
 }  // namespace vsfc

@@ -1,19 +1,14 @@
 #include "vsfc/control/controller.hpp"
-#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 
 #include <cmath>
 
-#include "vsfc/plant/plant.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 
 namespace {
-
-Vec3 vec3(const std::vector<double>& v) {
-  return Vec3(v[0], v[1], v[2]);
-}
 
 double sgn(double x) {
   return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
@@ -21,95 +16,23 @@ double sgn(double x) {
 
 }  // namespace
 
-ControllerInput ideal_input(Plant& plant, const double* y) {
-  const int n = plant.dof();
-  ControllerInput in;
-  in.q = Eigen::Map<const Eigen::VectorXd>(y, n);
-  in.qd = Eigen::Map<const Eigen::VectorXd>(y + n, n);
-  in.force_sample = true;
-  in.force_S = plant.sensor(y).force_S;
-  return in;
-}
-
-RobotDescription nominal_description(const Case& c) {
-  RobotDescription d = robot_description(c);
-  add_point_mass_at_tool(d, c.tool.mass_kg);
-  return d;
-}
-
-namespace {
-constexpr int kMaxDivider = 100000;  ///< position ticks per force period
-}  // namespace
-
-ControllerParams controller_params(const Case& c) {
-  const ControllerConfig& k = c.controller;
-  ControllerParams p;
-  p.T_F = k.force_period_s;
-  const double ratio = k.force_period_s / k.position_period_s;
-  // The ratio is checked before it is rounded: a huge one would wrap the int divider.
-  const bool whole = std::isfinite(ratio) && ratio >= 0.5 && ratio <= kMaxDivider + 0.5 &&
-                     std::abs(ratio - std::round(ratio)) <= 1e-9 * ratio;
-  if (!whole)
-    throw InputError(fmt::format(
-        "{}: controller.force_period_s = {} s is {} times controller.position_period_s = {} s "
-        "({}); allowed: a whole number from 1 to {}",
-        c.where("controller.force_period_s"), format_number(k.force_period_s), format_number(ratio),
-        format_number(k.position_period_s), c.where("controller.position_period_s"), kMaxDivider));
-  p.divider = static_cast<int>(std::lround(ratio));
-  if (k.law == "sign") p.law = ControllerParams::Law::kSign;
-  if (k.law == "cont") p.law = ControllerParams::Law::kCont;
-  if (k.law == "sat") p.law = ControllerParams::Law::kSat;
-  if (k.law == "super_twisting") p.law = ControllerParams::Law::kSuperTwisting;
-  p.force_axis = {false, false, false};
-  for (char ch : k.force_axes) {
-    // A repeated letter is a typo, not an axis twice ("xxz" meant "xyz"?).
-    if (ch < 'x' || ch > 'z' || p.force_axis[static_cast<size_t>(ch - 'x')])
-      throw InputError(fmt::format(
-          "{}: controller.force_axes = \"{}\" (allowed: the letters x, y, z, each at most once)",
-          c.where("controller.force_axes"), clip_text(k.force_axes)));
-    p.force_axis[static_cast<size_t>(ch - 'x')] = true;
-  }
-  p.Kp = Vec6(k.Kp_1_per_s2.data());
-  p.Kv = Vec6(k.Kv_1_per_s.data());
-  p.dls_manipulability = k.dls_manipulability;
-  p.dls_damping = k.dls_damping;
-  p.force_feedforward = k.force_feedforward;
-  p.T_s = vec3(k.surface_time_constant_s);
-  p.K_s = vec3(k.surface_gain);
-  p.K_i = vec3(k.integrator_gain_m_per_N_s);
-  p.T = vec3(k.filter2_time_constant_s);
-  p.u0 = vec3(k.switching_gain_N);
-  p.delta = vec3(k.cont_delta_N);
-  p.phi = vec3(k.boundary_layer_N);
-  p.k1 = vec3(k.st_k1);
-  p.k2 = vec3(k.st_k2);
-  p.R_K = task_frame_from_normal(c.environment.surface_normal);
-  p.f_initial = vec3(c.reference.initial_N);
-  const auto& segs = c.reference.segment;
-  if (segs.size() > p.segments.size())
-    throw InputError(fmt::format("{}: reference.segment has {} entries; allowed at most {}",
-                                 c.where("reference.segment"), segs.size(), p.segments.size()));
-  double end_prev = 0.0;
-  for (size_t i = 0; i < segs.size(); ++i) {
-    if (segs[i].start_s < end_prev)
-      throw InputError(fmt::format(
-          "{}: reference.segment[{}].start_s = {} s starts before the previous change ends ({} s)",
-          c.where("reference.segment"), i + 1, segs[i].start_s, end_prev));
-    p.segments[i] = {segs[i].start_s, segs[i].ramp_s, vec3(segs[i].force_N)};
-    end_prev = segs[i].start_s + segs[i].ramp_s;
-  }
-  p.num_segments = static_cast<int>(segs.size());
-  p.analog_filter = c.measurement.filter == "analog";
-  p.T_f = c.measurement.filter_time_constant_s;
-  p.sample_every = c.measurement.rate == "force" ? p.divider : 1;
-  p.approach = c.simulate.start == "approach";
-  p.approach_speed = k.approach_speed_m_s;
-  p.contact_threshold = k.contact_threshold_N;
-  return p;
+std::string ControllerParams::invalid() const {
+  if (!(T_F > 0) || !std::isfinite(T_F)) return fmt::format("T_F = {} s must be > 0", T_F);
+  if (divider < 1) return fmt::format("divider = {} must be >= 1", divider);
+  if (sample_every < 1) return fmt::format("sample_every = {} must be >= 1", sample_every);
+  if (num_segments < 0 || num_segments > static_cast<int>(segments.size()))
+    return fmt::format("num_segments = {} must be 0 to {}", num_segments, segments.size());
+  if (!analog_filter && !(T_f > 0)) return fmt::format("T_f = {} s must be > 0", T_f);
+  for (int j = 0; j < 3; ++j)
+    if (force_axis[static_cast<size_t>(j)] && !(T[j] > 0))
+      return fmt::format("T[{}] = {} s must be > 0", j, T[j]);
+  return "";
 }
 
 HybridController::HybridController(const RobotModel& nominal, const ControllerParams& p)
     : model_(nominal), data_(nominal), p_(p) {
+  if (const std::string why = p.invalid(); !why.empty())
+    throw InputError("invalid controller parameters: " + why);
   if (model_.dof() != 6)
     throw InputError(fmt::format("the hybrid controller needs a 6-joint arm; '{}' has {}",
                                  model_.name(), model_.dof()));
@@ -166,10 +89,9 @@ void HybridController::reset(const ControllerInput& first) {
   approaching_ = p_.approach;
   V_prev_ = 0;
   snap_ = ControllerSnapshot{};
-  saturated_ticks_ = dls_ticks_ = 0;
 }
 
-double HybridController::law(int j, double h, double fe) {
+double HybridController::law(int j, double h, double fe, double st_v) const {
   switch (p_.law) {
     case ControllerParams::Law::kSign:
       return p_.u0[j] * sgn(h);
@@ -177,11 +99,8 @@ double HybridController::law(int j, double h, double fe) {
       return std::abs(fe) * h / (std::abs(h) + p_.delta[j]);  // eqs. 24, 25
     case ControllerParams::Law::kSat:
       return p_.u0[j] * std::clamp(h / p_.phi[j], -1.0, 1.0);
-    case ControllerParams::Law::kSuperTwisting: {
-      const double z = p_.k1[j] * std::sqrt(std::abs(h)) * sgn(h) + st_v_[j];
-      st_v_[j] += p_.T_F * p_.k2[j] * sgn(h);
-      return z;
-    }
+    case ControllerParams::Law::kSuperTwisting:
+      return p_.k1[j] * std::sqrt(std::abs(h)) * sgn(h) + st_v;
   }
   return 0.0;
 }
@@ -225,7 +144,7 @@ const VecN& HybridController::step(const ControllerInput& in) {
       V_prev_ = 0;
     } else {
       const Vec3 Xr(0, 0, p_.approach_speed * t), Xr_d(0, 0, p_.approach_speed);
-      position_torque(in.q, in.qd, Xr, Xr_d, Vec3::Zero(), f_m_);
+      position_torque(in.q, in.qd, Xr, Xr_d, Vec3::Zero(), f_m_, loop_);
       snap_.force_tick = false;
       snap_.X_f = Xr;
       return finish_step(f_d);
@@ -254,7 +173,9 @@ const VecN& HybridController::step(const ControllerInput& in) {
       const double fe = f_d[j] - f_[j], fe_dot = f_d_dot[j] - fdot;
       const double h = p_.T_s[j] * fe_dot + fe - p_.K_s[j] * w_k_[j];
       snap_.h[j] = h;
-      z_[j] = law(j, h, fe);
+      z_[j] = law(j, h, fe, st_v_[j]);
+      // The super-twisting integral v' = k2 sign(h), over the force period that starts now.
+      if (p_.law == ControllerParams::Law::kSuperTwisting) st_v_[j] += p_.T_F * p_.k2[j] * sgn(h);
       V += 0.5 * h * h;
     }
     snap_.dV = V - V_prev_;
@@ -277,7 +198,7 @@ const VecN& HybridController::step(const ControllerInput& in) {
   }
   Xr += Xc_;
 
-  position_torque(in.q, in.qd, Xr, Xr_d, Xr_dd, f_m_);
+  position_torque(in.q, in.qd, Xr, Xr_d, Xr_dd, f_m_, loop_);
   return finish_step(f_d);
 }
 
@@ -286,13 +207,16 @@ const VecN& HybridController::finish_step(const Vec3& f_d) {
   snap_.f_m = f_m_;
   snap_.f = f_;
   snap_.z = z_;
+  snap_.task_error = loop_.task_error;
+  snap_.dls = loop_.dls;
+  snap_.saturated_joints = loop_.saturated_joints;
   ++tick_;
   return tau_;
 }
 
 const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, const Vec3& Xr,
                                               const Vec3& Xr_d, const Vec3& Xr_dd,
-                                              const Vec3& f_ff_K) {
+                                              const Vec3& f_ff_K, PositionLoopSignals& out) {
   const Mat6N& J = jacobian(model_, data_, q, Frame::kBase);
   const Eigen::Matrix3d R = data_.T_tool.linear();
   const Vec3 p = data_.T_tool.translation();
@@ -307,20 +231,19 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
   for (int j = 0; j < 3; ++j) {
     a_lin[j] = Xr_dd[j] + p_.Kv[j] * (Xr_d[j] - Xd[j]) + p_.Kp[j] * (Xr[j] - X[j]);
     a_rot[j] = -p_.Kv[3 + j] * wK[j] + p_.Kp[3 + j] * eR[j];
-    snap_.task_error[j] = Xr[j] - X[j];
-    snap_.task_error[3 + j] = eR[j];
+    out.task_error[j] = Xr[j] - X[j];
+    out.task_error[3 + j] = eR[j];
   }
   acc.head<3>() = p_.R_K * a_lin;
   acc.tail<3>() = p_.R_K * a_rot;
   acc -= jdqd;
   const Eigen::Matrix<double, 6, 6> J6 = J;
-  snap_.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
-  if (snap_.dls) {
+  out.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
+  if (out.dls) {
     const double l2 = p_.dls_damping * p_.dls_damping;
     const Eigen::Matrix<double, 6, 6> A =
         J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
     qdd_ = J6.transpose() * A.ldlt().solve(acc);
-    ++dls_ticks_;
   } else {
     qdd_ = J6.partialPivLu().solve(acc);
   }
@@ -331,15 +254,14 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
   DynamicsOptions nominal;
   nominal.friction = false;  // friction is a disturbance the loops must reject
   tau_ = rnea(model_, data_, q, qd, qdd_, nominal, wrench, Frame::kBase);
-  snap_.saturated_joints = 0;
+  out.saturated_joints = 0;
   for (int i = 0; i < 6; ++i) {
     const double lim = model_.description().joints[static_cast<size_t>(i)].tau_max_N_m;
     if (std::abs(tau_[i]) > lim) {
       tau_[i] = std::copysign(lim, tau_[i]);
-      ++snap_.saturated_joints;
+      ++out.saturated_joints;
     }
   }
-  if (snap_.saturated_joints) ++saturated_ticks_;
   return tau_;
 }
 

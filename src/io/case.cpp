@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "vsfc/util/input.hpp"
+#include "schema_visitors.hpp"
 
 namespace vsfc {
 

@@ -1,4 +1,5 @@
 #include "vsfc/io/schema.hpp"
+#include "schema_visitors.hpp"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

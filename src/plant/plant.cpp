@@ -1,9 +1,10 @@
 #include "vsfc/plant/plant.hpp"
-#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 
 #include <cmath>
+
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 
@@ -41,23 +42,6 @@ void add_point_mass_at_tool(RobotDescription& d, double mass_kg, const Eigen::Ma
   L.mass_kg = m;
 }
 
-RobotDescription plant_description(const Case& c) {
-  RobotDescription d = robot_description(c);
-  for (JointSpec& j : d.joints) {
-    j.link.mass_kg *= c.plant.link_mass_scale;
-    j.link.inertia_kg_m2 *= c.plant.link_mass_scale;
-    j.viscous_motor_N_m_s_per_rad *= c.plant.friction_scale;
-    j.coulomb_pos_motor_N_m *= c.plant.friction_scale;
-    j.coulomb_neg_motor_N_m *= c.plant.friction_scale;
-  }
-  if (c.tool.sensor == "rigid") add_point_mass_at_tool(d, c.tool.mass_kg);
-  const std::vector<double>& I = c.plant.payload_inertia_kg_m2;
-  add_point_mass_at_tool(d, c.plant.payload_mass_kg,
-                         inertia_from_6(Eigen::Matrix<double, 6, 1>(
-                             Eigen::Map<const Eigen::Matrix<double, 6, 1>>(I.data()))));
-  return d;
-}
-
 bool inverse_kinematics(const RobotModel& model, RobotData& data, const Eigen::Vector3d& p,
                         const Eigen::Matrix3d& R, VecN& q) {
   const int n = model.dof();
@@ -76,30 +60,37 @@ bool inverse_kinematics(const RobotModel& model, RobotData& data, const Eigen::V
   return false;
 }
 
-Plant::Plant(const Case& c) : case_(c) {
-  model_ = std::make_unique<RobotModel>(plant_description(c));
-  data_ = std::make_unique<RobotData>(*model_);
-  n_ = model_->dof();
-  compliant_ = c.tool.sensor == "compliant";
-  analog_ = c.measurement.filter == "analog";
-  nx_ = 2 * n_ + (compliant_ ? 6 : 0) + (analog_ ? 3 : 0);
-  m_tool_ = c.tool.mass_kg;
-  k_s_ = c.tool.sensor_stiffness_N_per_m;
-  b_s_ = c.tool.sensor_damping_N_s_per_m;
-  if (compliant_ && m_tool_ <= 0)
+double ContactParams::penetration_at(double force_N) const {
+  return normal == Normal::kLinear ? force_N / stiffness_N_per_m
+                                   : std::pow(force_N / stiffness_N_per_m, 1.0 / hc_exponent);
+}
+
+void PlantParams::validate() const {
+  if (tool.sensor == ToolSensorParams::Sensor::kCompliant && tool.tool_mass_kg <= 0)
     throw InputError(
         fmt::format("{}: tool.mass_kg = {} must be > 0 with tool.sensor = \"compliant\"",
-                    c.where("tool.mass_kg"), m_tool_));
-  if (!(c.environment.surface_normal.stableNorm() > 0) ||
-      !std::isfinite(c.environment.surface_normal.stableNorm()))
+                    origins.where("tool.mass_kg"), tool.tool_mass_kg));
+  const double norm = contact.surface_normal_W.stableNorm();
+  if (!(norm > 0) || !std::isfinite(norm))
     throw InputError(fmt::format("{}: environment.surface_normal must be finite and not zero",
-                                 c.where("environment.surface_normal")));
-  n_W_ = c.environment.surface_normal.stableNormalized();
-  p_e_ = c.environment.surface_point_m;
+                                 origins.where("environment.surface_normal")));
+}
+
+Plant::Plant(const RobotDescription& robot, const PlantParams& p) : p_(p) {
+  model_ = std::make_unique<RobotModel>(robot);
+  data_ = std::make_unique<RobotData>(*model_);
+  n_ = model_->dof();
+  compliant_ = p.tool.sensor == ToolSensorParams::Sensor::kCompliant;
+  analog_ = p.tool.analog_filter;
+  nx_ = 2 * n_ + (compliant_ ? 6 : 0) + (analog_ ? 3 : 0);
+  m_tool_ = p.tool.tool_mass_kg;
+  k_s_ = p.tool.stiffness_N_per_m;
+  b_s_ = p.tool.damping_N_s_per_m;
+  p.validate();
+  n_W_ = p.contact.surface_normal_W.stableNormalized();
+  p_e_ = p.contact.surface_point_W_m;
   R_K_ = task_frame_from_normal(n_W_);
-  dyn_.friction = c.plant.friction;
-  dyn_.rotor_inertia = c.plant.rotor_inertia;
-  dyn_.coulomb_smoothing_rad_s = c.plant.coulomb_smoothing_rad_s;
+  dyn_ = p.dynamics;
   tau_ = VecN::Zero(n_);
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
@@ -133,10 +124,10 @@ void Plant::evaluate(const double* y, Forces& out) {
     x += d;
     v += dd;
   }
-  const EnvironmentConfig& env = case_.environment;
+  const ContactParams& env = p_.contact;
   const double pen = n_W_.dot(p_e_ - x), pen_rate = -n_W_.dot(v);
   double fn;
-  if (env.normal_model == "linear")
+  if (env.normal == ContactParams::Normal::kLinear)
     fn = env.stiffness_N_per_m * pen + env.damping_N_s_per_m * pen_rate;
   else
     fn = env.stiffness_N_per_m * signed_pow(pen, env.hc_exponent) *
@@ -149,10 +140,10 @@ void Plant::evaluate(const double* y, Forces& out) {
     for (int i = 0; i < 2; ++i) {
       const Eigen::Vector3d t = R_K_.col(i);
       double ft = 0.0;
-      if (env.tangential == "spring_damper")
+      if (env.tangential == ContactParams::Tangential::kSpringDamper)
         ft = -env.tangential_stiffness_N_per_m[static_cast<size_t>(i)] * t.dot(x - anchor_) -
              env.tangential_damping_N_s_per_m[static_cast<size_t>(i)] * t.dot(v);
-      else if (env.tangential == "coulomb")
+      else if (env.tangential == ContactParams::Tangential::kCoulomb)
         ft = -env.friction_coefficient * std::max(fn, 0.0) *
              std::tanh(t.dot(v) / env.friction_smoothing_m_s);
       out.contact += ft * t;
@@ -187,7 +178,7 @@ int Plant::rhs(const double* y, double* ydot) {
   }
   if (analog_) {
     const Eigen::Vector3d s = sensor_from(y, F, ydot);  // FK and J are still those of y
-    const double Tf = case_.measurement.filter_time_constant_s;
+    const double Tf = p_.tool.filter_time_constant_s;
     for (int i = 0; i < 3; ++i) ydot[k + i] = (s[i] - y[k + i]) / Tf;
   }
   return 0;
@@ -209,7 +200,7 @@ Eigen::Vector3d Plant::sensor_from(const double* y, const Forces& F, const doubl
   (void)y;
   // The preprocessing unit removes the tool's weight and inertia force, so what remains is the
   // force the tool exerts on the environment.
-  const MeasurementConfig& mc = case_.measurement;
+  const ToolSensorParams& mc = p_.tool;
   Eigen::Vector3d comp = raw;
   if (mc.compensate_tool_gravity) comp += m_tool_ * g;
   if (mc.compensate_tool_inertia) comp -= m_tool_ * a_tool;
@@ -256,7 +247,7 @@ Eigen::VectorXd Plant::approach_state(double height_m, const VecN& q_guess) {
   VecN q = y.head(n_);
   if (!inverse_kinematics(*model_, *data_, x_tool - offset, R_K_, q))
     throw InputError(fmt::format("{}: the approach start pose is not reachable",
-                                 case_.where("simulate.approach_height_m")));
+                                 p_.origins.where("simulate.approach_height_m")));
   y.head(n_) = q;
   if (compliant_) y.segment<3>(2 * n_) = offset;
   contact_ = false;
@@ -265,13 +256,11 @@ Eigen::VectorXd Plant::approach_state(double height_m, const VecN& q_guess) {
 }
 
 Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
-  const EnvironmentConfig& env = case_.environment;
+  const ContactParams& env = p_.contact;
   if (force_N < 0)
     throw InputError(fmt::format("{}: reference.initial_N z = {} must be >= 0 to start in contact",
-                                 case_.where("reference.initial_N"), force_N));
-  const double pen = env.normal_model == "linear"
-                         ? force_N / env.stiffness_N_per_m
-                         : std::pow(force_N / env.stiffness_N_per_m, 1.0 / env.hc_exponent);
+                                 p_.origins.where("reference.initial_N"), force_N));
+  const double pen = env.penetration_at(force_N);
   const Eigen::Vector3d x_tool = p_e_ - pen * n_W_;
   const Eigen::Vector3d F_c = force_N * n_W_;  // environment on the tool
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
@@ -285,7 +274,7 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
         "{}: the contact equilibrium of reference.initial_N z = {} N is {} m from the surface "
         "point (penetration f / K_e = {} m with environment.stiffness_N_per_m = {} N/m{}); "
         "allowed: a start pose within reach",
-        case_.where("reference.initial_N"), format_number(force_N), format_number(shift),
+        p_.origins.where("reference.initial_N"), format_number(force_N), format_number(shift),
         format_number(pen), format_number(env.stiffness_N_per_m),
         compliant_ ? fmt::format(", sensor deflection {} m", format_number(offset.norm())) : ""));
   VecN q = q_guess;
@@ -293,15 +282,15 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
     throw InputError(fmt::format(
         "{}: the start pose (tool at [{:.6g}, {:.6g}, {:.6g}] m, z into the surface; penetration "
         "{} m) is not reachable from simulate.q_guess_rad",
-        case_.where("environment.surface_point_m"), x_tool.x(), x_tool.y(), x_tool.z(),
+        p_.origins.where("environment.surface_point_m"), x_tool.x(), x_tool.y(), x_tool.z(),
         format_number(pen)));
   const double manip =
       std::abs(Eigen::Matrix<double, 6, 6>(jacobian(*model_, *data_, q)).determinant());
-  if (manip < case_.controller.dls_manipulability)
+  if (manip < p_.singular_manipulability)
     throw InputError(fmt::format(
         "{}: the start pose is singular (|det J| = {:.3g} m^3 < controller.dls_manipulability = "
         "{:.3g} m^3); move environment.surface_point_m or change simulate.q_guess_rad",
-        case_.where("environment.surface_point_m"), manip, case_.controller.dls_manipulability));
+        p_.origins.where("environment.surface_point_m"), manip, p_.singular_manipulability));
   Eigen::VectorXd y = Eigen::VectorXd::Zero(nx_);
   y.head(n_) = q;
   if (compliant_) y.segment<3>(2 * n_) = offset;

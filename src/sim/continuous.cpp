@@ -20,8 +20,8 @@ int root_cb(sunrealtype t, N_Vector x, sunrealtype* g, void* ud) {
 }
 }  // namespace
 
-ContinuousModel::ContinuousModel(const Case& c, Plant& plant, HybridController& controller)
-    : case_(c), plant_(plant), ctl_(controller), p_(controller.params()) {
+ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
+    : plant_(plant), ctl_(controller), p_(controller.params()) {
   np_ = plant.state_size();
   sign_law_ = p_.law == ControllerParams::Law::kSign;
   axis_ = p_.force_axis;
@@ -53,7 +53,7 @@ void ContinuousModel::derivative(double t, const double* x, const Vec3& z, doubl
   // The feed-forward J^T f_m uses the measured force, as the sampled controller does with its
   // latest sample, so that the sampled loop tends to this model as its periods shrink.
   const Vec3 fm = measured(x);
-  last_tau_ = ctl_.position_torque(q_, qd_, Xr, Xr_d, Xr_dd, fm);
+  last_tau_ = ctl_.position_torque(q_, qd_, Xr, Xr_d, Xr_dd, fm, last_loop_);
   plant_.set_torque(last_tau_);
   plant_.rhs(x, xdot);
   for (int j = 0; j < 3; ++j) {
@@ -265,7 +265,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
   // The analysis model has its own analog W_f; the plant carries no filter state.
   Case c = c_in;
   c.measurement.filter = "digital";
-  Plant plant(c);
+  Plant plant(plant_description(c), plant_params(c));
   const RobotModel nominal(nominal_description(c));
   ControllerParams params = controller_params(c);
   params.analog_filter = true;
@@ -273,7 +273,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
   VecN q_guess(6);
   for (int i = 0; i < 6; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
   const Eigen::VectorXd yp = plant.equilibrium_state(params.f_initial.z(), q_guess);
-  ContinuousModel model(c, plant, ctl);
+  ContinuousModel model(plant, ctl);
   const int np = plant.state_size(), nx = model.size();
   Eigen::VectorXd x0 = Eigen::VectorXd::Zero(nx);
   x0.head(np) = yp;
@@ -323,8 +323,8 @@ SimulationResult simulate_continuous(const Case& c_in) {
     r.V_dot = s.h.dot(s.h_dot);
     r.dV = std::nan("");
     r.saturated = false;
-    r.dls = ctl.snapshot().dls;
-    r.tau_saturated = ctl.snapshot().saturated_joints;
+    r.dls = model.last_position_loop().dls;
+    r.tau_saturated = model.last_position_loop().saturated_joints;
     result.rows.push_back(r);
   };
   double t = 0.0;

@@ -11,8 +11,8 @@
 #include <random>
 
 #include "cvode.hpp"
-#include "vsfc/util/output.hpp"
 #include "vsfc/sim/continuous.hpp"
+#include "vsfc/util/output.hpp"
 
 namespace vsfc {
 
@@ -215,6 +215,16 @@ long simulated_ticks(const Case& c, double TP, long out_every) {
   return K;
 }
 
+ControllerInput ideal_input(Plant& plant, const double* y) {
+  const int n = plant.dof();
+  ControllerInput in;
+  in.q = Eigen::Map<const Eigen::VectorXd>(y, n);
+  in.qd = Eigen::Map<const Eigen::VectorXd>(y + n, n);
+  in.force_sample = true;
+  in.force_S = plant.sensor(y).force_S;
+  return in;
+}
+
 TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, const VecN& qd,
                         const VecN& tau) {
   TrajectoryRow r{};
@@ -232,7 +242,8 @@ TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, 
 // The sampled plant
 
 struct SampledPlant::Impl {
-  explicit Impl(const Case& c) : plant(c), params(controller_params(c)) {}
+  explicit Impl(const Case& c)
+      : plant(plant_description(c), plant_params(c)), params(controller_params(c)) {}
   Plant plant;
   ControllerParams params;
   JacobianCache jac;
@@ -427,6 +438,7 @@ SimulationResult simulate(const Case& c) {
   result.rows.reserve(static_cast<size_t>(K / out_every + 2));
 
   UpdateAnalysis update;
+  long saturated_ticks = 0, dls_ticks = 0;  // counted here, from the controller's snapshots
   RobotData pdata(plant.model());
   Eigen::VectorXd ydot_buf(plant.state_size());
   for (long k = 0; k <= K; ++k) {
@@ -437,6 +449,8 @@ SimulationResult simulate(const Case& c) {
     const double* y = sp.y();
     const VecN& tau = controller.step(in);
     sp.apply(tau);
+    if (controller.snapshot().saturated_joints) ++saturated_ticks;
+    if (controller.snapshot().dls) ++dls_ticks;
     if (controller.snapshot().force_tick && !controller.snapshot().approach)
       update = analyse_update(plant, pdata, controller, y, tk, ydot_buf);
     if (k % out_every == 0) {
@@ -463,8 +477,8 @@ SimulationResult simulate(const Case& c) {
   summary = metrics(c, result.rows);
   summary.cvode = sp.counters();
   summary.sensor_saturated_samples = sp.sensor_saturated_samples();
-  summary.torque_saturated_ticks = controller.saturated_ticks();
-  summary.dls_ticks = controller.dls_ticks();
+  summary.torque_saturated_ticks = saturated_ticks;
+  summary.dls_ticks = dls_ticks;
   summary.wall_s = wall;
   summary.rtf = c.simulate.duration_s / wall;
   result.summary = summary;

@@ -6,6 +6,17 @@
 
 namespace vsfc {
 
+std::string key_where(const std::string& file, const std::map<std::string, std::string>& origin,
+                      const std::string& key) {
+  auto it = origin.find(key);
+  if (it == origin.end()) return file.empty() ? "(command line)" : file;
+  return it->second;
+}
+
+std::string KeyOrigins::where(const std::string& key) const {
+  return key_where(file, key_origin, key);
+}
+
 std::string format_number(double v) {
   if (std::isnan(v)) return "nan";  // fmt prints the sign bit of a NaN ("-nan")
   return fmt::format("{}", v);

@@ -298,7 +298,7 @@ Loop loop_of(const Case& c, double& G_out) {
   L.divider = p.divider, L.sample_every = p.sample_every;
   L.dt_row = c.simulate.output_period_s > 0 ? c.simulate.output_period_s : L.T_P;
   // Task-space inverse inertia along the normal at the start pose, nominal model.
-  Plant plant(c);
+  Plant plant(plant_description(c), plant_params(c));
   VecN q_guess(static_cast<int>(c.simulate.q_guess_rad.size()));
   for (int i = 0; i < q_guess.size(); ++i)
     q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];

@@ -339,10 +339,10 @@ SampleResult evaluate_sample(const Case& c0, long index, const std::vector<doubl
   // the same plant (its own plant and controller objects).
   Case ca = c;
   ca.measurement.filter = "digital";
-  Plant plant(ca);
+  Plant plant(plant_description(ca), plant_params(ca));
   const RobotModel nominal(nominal_description(ca));
   HybridController ctl(nominal, p);
-  ContinuousModel model(ca, plant, ctl);
+  ContinuousModel model(plant, ctl);
   const TrajectoryRow& r0 = sim.rows.front();
   ctl.reset(ideal_input(plant, r0.y.data()));
   Eigen::VectorXd x(model.size());

@@ -37,7 +37,7 @@ BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig4_sign_continuous, "paper-fig4-sign.t
 
 struct Loop {
   Case c = load_case(kDir + "paper-fig4-sign.toml");
-  Plant plant{c};
+  Plant plant{plant_description(c), plant_params(c)};
   RobotModel nominal{nominal_description(c)};
   HybridController ctl{nominal, controller_params(c)};
   Eigen::VectorXd y, ydot;

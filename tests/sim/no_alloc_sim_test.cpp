@@ -18,7 +18,7 @@ TEST(NoAlloc, PlantRhsAndControllerStep) {
           std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml",
           {std::string("tool.sensor=") + sensor, std::string("measurement.filter=") + filter,
            "environment.tangential=coulomb"});
-      Plant plant(c);
+      Plant plant(plant_description(c), plant_params(c));
       const RobotModel nominal(nominal_description(c));
       HybridController ctl(nominal, controller_params(c));
       VecN q_guess(6);
@@ -48,14 +48,14 @@ TEST(NoAlloc, ContinuousModelRhsAndRoots) {
   Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml",
                      {"simulate.mode=continuous"});
   c.measurement.filter = "digital";
-  Plant plant(c);
+  Plant plant(plant_description(c), plant_params(c));
   const RobotModel nominal(nominal_description(c));
   ControllerParams params = controller_params(c);
   HybridController ctl(nominal, params);
   VecN q_guess(6);
   for (int i = 0; i < 6; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
   const Eigen::VectorXd yp = plant.equilibrium_state(3.0, q_guess);
-  ContinuousModel m(c, plant, ctl);
+  ContinuousModel m(plant, ctl);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(m.size()), xdot(m.size());
   x.head(plant.state_size()) = yp;
   x.tail<3>() = params.R_K.transpose() * plant.contact_force(yp.data());

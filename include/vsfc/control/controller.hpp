@@ -13,9 +13,9 @@
 //   q''* = J^-1 (a* - J' q') (damped least squares near singularities),
 //   tau = D^ q''* + C^ q' + G^ + J^T f_m (nominal model, computed by RNEA), saturated.
 #include <array>
+#include <string>
 
 #include "vsfc/dynamics/dynamics.hpp"
-#include "vsfc/case/assemble.hpp"
 
 namespace vsfc {
 
@@ -77,14 +77,17 @@ struct ControllerParams {
   bool approach = false;
   double approach_speed = 0.002, contact_threshold = 0.5;
   double T_P() const { return T_F / divider; }
+  /// "" if these parameters make a controller, else what is wrong (a case's keys are checked,
+  /// with their names and lines, where the case is assembled: case/assemble.hpp).
+  std::string invalid() const;
 };
 
-/// Reads and cross-checks the controller parameters of a case (the task frame from the
-/// environment's normal). Throws InputError naming the key.
-ControllerParams controller_params(const Case& c);
-
-/// The controller's nominal robot: the case's robot with the tool mass at the tool point.
-RobotDescription nominal_description(const Case& c);
+/// What the position loop reports besides the torque.
+struct PositionLoopSignals {
+  Vec6 task_error = Vec6::Zero();  ///< X_r - X (m) and rotation error (rad), task frame
+  bool dls = false;                ///< damped least squares was used
+  int saturated_joints = 0;        ///< joints whose torque was clipped at tau_max
+};
 
 class HybridController {
  public:
@@ -103,20 +106,18 @@ class HybridController {
 
   /// The position loop alone (resolved acceleration + computed torque + saturation) for a given
   /// task-frame reference X_r (m), X_r' (m/s), X_r'' (m/s^2) and feed-forward force (N, task
-  /// frame). `step` uses it; so does the continuous-time analysis model.
+  /// frame). `step` uses it; so does the continuous-time analysis model, inside its right-hand
+  /// side: it changes no controller state (only scratch), and reports into `out`.
   const VecN& position_torque(const VecN& q, const VecN& qd, const Vec3& Xr, const Vec3& Xr_d,
-                              const Vec3& Xr_dd, const Vec3& f_ff_K);
-  /// The switching law z(h) of axis j (N) for force error fe (N). The super-twisting law also
-  /// advances its integral state by one force period.
-  double law(int j, double h, double fe);
+                              const Vec3& Xr_dd, const Vec3& f_ff_K, PositionLoopSignals& out);
+  /// The switching law z(h) of axis j (N) for force error fe (N), a pure function. `st_v` is the
+  /// super-twisting law's integral state (N; the other laws ignore it), which step() advances.
+  double law(int j, double h, double fe, double st_v = 0.0) const;
 
   /// The stop sequence's unloading: from the next tick the desired force ramps linearly from
   /// its present value to zero over ramp_s (s; 0: at once) and stays there.
   void begin_unload(double ramp_s);
   bool unloading() const { return unload_t0_ < 1e300; }
-
-  long saturated_ticks() const { return saturated_ticks_; }
-  long dls_ticks() const { return dls_ticks_; }
 
  private:
   /// Records the signals of this tick in the snapshot and advances the tick counter.
@@ -136,9 +137,9 @@ class HybridController {
   Vec3 Xc_ = Vec3::Zero();  ///< contact reference in the task frame (0 when starting in contact)
   double V_prev_ = 0;
   VecN tau_, qdd_;
-  long saturated_ticks_ = 0, dls_ticks_ = 0;
   double unload_t0_ = 1e301, unload_ramp_ = 0;  ///< s
   Vec3 unload_from_ = Vec3::Zero();             ///< N
+  PositionLoopSignals loop_;                    ///< of this tick's position loop
 };
 
 }  // namespace vsfc

@@ -10,7 +10,7 @@
 #include <memory>
 
 #include "vsfc/dynamics/dynamics.hpp"
-#include "vsfc/case/assemble.hpp"
+#include "vsfc/plant/params.hpp"
 
 namespace vsfc {
 
@@ -27,8 +27,9 @@ class Plant {
   /// The simulator's Jacobian cache for this plant (set while a simulation runs).
   JacobianCache* jacobian_cache = nullptr;
 
-  /// Builds the plant model from the case (nominal robot + tool + mismatch keys).
-  explicit Plant(const Case& c);
+  /// The plant of robot `robot` (the simulated arm: nominal robot with the case's mismatch) with
+  /// contact, tool and sensor `p`. Throws InputError (p.validate()).
+  Plant(const RobotDescription& robot, const PlantParams& p);
 
   int dof() const { return n_; }
   int state_size() const { return nx_; }
@@ -83,7 +84,7 @@ class Plant {
   /// Compensated sensor force (sensor frame) from evaluated forces and the state derivative.
   Eigen::Vector3d sensor_from(const double* y, const Forces& F, const double* ydot);
 
-  const Case& case_;
+  PlantParams p_;
   std::unique_ptr<RobotModel> model_;
   mutable std::unique_ptr<RobotData> data_;
   int n_, nx_;
@@ -100,19 +101,10 @@ class Plant {
   Eigen::VectorXd ydot_scratch_;
 };
 
-/// What an ideal arm reports at plant state y: exact encoders, joint rates, and a force sample
-/// (the compensated sensor signal, sensor frame). For starting controllers and for analyses.
-struct ControllerInput;
-ControllerInput ideal_input(Plant& plant, const double* y);
-
 /// The task frame K in the base frame for a surface normal n (pointing into free space): z = -n
 /// (into the surface), x = the base x axis projected onto the plane (the base y axis if the
 /// surface is vertical to x), y = z x x. Plant and controller both use it.
 Eigen::Matrix3d task_frame_from_normal(const Eigen::Vector3d& surface_normal);
-
-/// The plant's robot: the nominal description with the case's mismatch applied
-/// (payload at the tool point, link mass scale, friction scale; a rigid-sensor tool is a payload).
-RobotDescription plant_description(const Case& c);
 
 /// Adds a mass (kg) centred at the tool point to the last link of a description, with inertia
 /// I_tool (kg m^2, about the tool point, tool-frame axes; zero for a point mass).

@@ -20,7 +20,7 @@ namespace vsfc {
 
 class ContinuousModel {
  public:
-  ContinuousModel(const Case& c, Plant& plant, HybridController& controller);
+  ContinuousModel(Plant& plant, HybridController& controller);
 
   int size() const { return np_ + 9; }
   int plant_size() const { return np_; }
@@ -38,6 +38,8 @@ class ContinuousModel {
     VecN tau;
   };
   void signals(double t, const double* x, Signals& s);
+  /// What the position loop reported at the latest right-hand side evaluation.
+  const PositionLoopSignals& last_position_loop() const { return last_loop_; }
 
   /// Sets the modes of the sign law at (t, x): axes with |h| <= tol slide if Filippov's test
   /// holds, the others switch by the sign of h. Returns how many axes changed mode.
@@ -63,7 +65,6 @@ class ContinuousModel {
   // z for the current modes (equivalent control on sliding axes).
   Vec3 control(double t, const double* x, Vec3* h_out = nullptr);
 
-  const Case& case_;
   Plant& plant_;
   HybridController& ctl_;
   ControllerParams p_;
@@ -73,6 +74,7 @@ class ContinuousModel {
   std::array<int, 3> mode_{kSliding, kSliding, kSliding};
   Eigen::VectorXd xdot_a_, xdot_b_, x_pert_;
   VecN q_, qd_, last_tau_;
+  PositionLoopSignals last_loop_;  ///< of the latest right-hand side (dls, saturation)
 };
 
 /// Runs simulate.mode = "continuous".

@@ -7,12 +7,17 @@
 #include <string>
 #include <vector>
 
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/plant/plant.hpp"
 
 namespace vsfc {
 
 /// One trajectory row (one position tick, or one output period). Units in the CSV header.
+/// What an ideal arm reports at plant state y: exact encoders, joint rates, and a force sample
+/// (the compensated sensor signal, sensor frame). For starting controllers and for analyses.
+ControllerInput ideal_input(Plant& plant, const double* y);
+
 struct TrajectoryRow {
   double t;
   VecN q, qd, tau;

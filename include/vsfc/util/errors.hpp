@@ -1,5 +1,6 @@
 #pragma once
 // Error types and the CLI exit-status contract.
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -26,6 +27,19 @@ class RuntimeFailure : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// Where the keys of an input came from, so that a module that validates typed parameters can
+/// name the key's file and line without knowing the case document.
+struct KeyOrigins {
+  std::string file;                               ///< the input file ("": built-in defaults)
+  std::map<std::string, std::string> key_origin;  ///< dotted key -> "file:line" or "--set"
+  /// "file:line" or "--set" for a key; the file itself (or "(command line)") when not recorded.
+  std::string where(const std::string& key) const;
+};
+
+/// The same lookup for a file and a key -> origin table held elsewhere (the case document).
+std::string key_where(const std::string& file, const std::map<std::string, std::string>& origin,
+                      const std::string& key);
 
 /// Formats a double for messages: shortest text that round-trips, "nan", "inf".
 std::string format_number(double v);

@@ -1,0 +1,254 @@
+// The assembly: the one place where a case document becomes the typed parameters of each module
+// (case/assemble.hpp). Cross-key checks that name case keys live here.
+#include "vsfc/case/assemble.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "vsfc/model/builtin.hpp"
+#include "vsfc/model/urdf.hpp"
+#include "vsfc/util/errors.hpp"
+
+namespace vsfc {
+
+namespace {
+
+Vec3 vec3(const std::vector<double>& v) {
+  return Vec3(v[0], v[1], v[2]);
+}
+
+}  // namespace
+
+Eigen::Matrix3d rpy_to_matrix(const Eigen::Vector3d& rpy) {
+  using Eigen::AngleAxisd;
+  using Eigen::Vector3d;
+  return (AngleAxisd(rpy.z(), Vector3d::UnitZ()) * AngleAxisd(rpy.y(), Vector3d::UnitY()) *
+          AngleAxisd(rpy.x(), Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+namespace {
+
+Eigen::Isometry3d pose(const Eigen::Vector3d& xyz, const Eigen::Vector3d& rpy) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = rpy_to_matrix(rpy);
+  T.translation() = xyz;
+  return T;
+}
+
+JointSpec joint_from_dh(const DhJointConfig& c, DhConvention conv, int i) {
+  JointSpec j;
+  j.name = fmt::format("joint{}", i + 1);
+  set_dh_kinematics(j, DhRow{c.d_m, c.a_m, c.alpha_rad, c.offset_rad}, conv);
+  j.link.mass_kg = c.mass_kg;
+  j.link.com_m = c.com_m;
+  j.link.inertia_kg_m2 =
+      inertia_from_6(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(c.inertia_kg_m2.data()));
+  j.rotor_inertia_kg_m2 = c.rotor_inertia_kg_m2;
+  j.gear_ratio = c.gear_ratio;
+  j.viscous_motor_N_m_s_per_rad = c.viscous_motor_N_m_s_per_rad;
+  j.coulomb_pos_motor_N_m = c.coulomb_pos_motor_N_m;
+  j.coulomb_neg_motor_N_m = c.coulomb_neg_motor_N_m;
+  j.q_min_rad = c.q_min_rad;
+  j.q_max_rad = c.q_max_rad;
+  j.qd_max_rad_s = c.qd_max_rad_s;
+  j.tau_max_N_m = c.tau_max_N_m;
+  return j;
+}
+
+}  // namespace
+
+RobotDescription robot_description(const Case& c) {
+  const RobotConfig& r = c.robot;
+  auto err = [&](const std::string& key, const std::string& what) {
+    return InputError(fmt::format("{}: {} {}", c.where(key), key, what));
+  };
+  if (r.model != "dh" && !r.joint.empty())
+    throw err("robot.joint",
+              fmt::format("is only used with robot.model = \"dh\" (model is \"{}\")", r.model));
+  if (r.model != "urdf" && !r.urdf.empty())
+    throw err("robot.urdf",
+              fmt::format("is only used with robot.model = \"urdf\" (model is \"{}\")", r.model));
+  RobotDescription d;
+  if (r.model == "dh") {
+    if (r.joint.empty()) throw err("robot.joint", "needs at least one [[robot.joint]] entry");
+    if (r.joint.size() > static_cast<size_t>(kMaxDof))
+      throw err("robot.joint",
+                fmt::format("has {} entries; allowed 1..{}", r.joint.size(), kMaxDof));
+    const DhConvention conv =
+        r.dh_convention == "modified" ? DhConvention::kModified : DhConvention::kStandard;
+    for (size_t i = 0; i < r.joint.size(); ++i)
+      d.joints.push_back(joint_from_dh(r.joint[i], conv, static_cast<int>(i)));
+    d.name = "dh";
+    d.source = c.file.empty() ? "case" : c.file;
+  } else if (r.model == "urdf") {
+    if (r.urdf.empty()) throw err("robot.urdf", "is required with robot.model = \"urdf\"");
+    try {
+      d = load_urdf(r.urdf, r.base_link, r.tip_link);  // load_case resolved relative paths
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("{}: robot.urdf: {}", c.where("robot.urdf"), e.what()));
+    }
+  } else {
+    d = builtin_description(r.model);
+  }
+  d.base = pose(r.base_xyz_m, r.base_rpy_rad) * d.base;
+  d.tool = d.tool * pose(r.tool_xyz_m, r.tool_rpy_rad);
+  d.gravity_m_s2 = r.gravity_m_s2;
+  const size_t n = d.joints.size();
+  auto per_joint = [&](const char* key, const std::vector<double>& v, auto setter) {
+    if (v.empty()) return;
+    if (v.size() != n)
+      throw err(fmt::format("robot.{}", key),
+                fmt::format("has {} entries; the robot has {} joints", v.size(), n));
+    for (size_t i = 0; i < n; ++i) setter(d.joints[i], v[i]);
+  };
+  per_joint("tau_max_N_m", r.tau_max_N_m, [](JointSpec& j, double x) { j.tau_max_N_m = x; });
+  per_joint("qd_max_rad_s", r.qd_max_rad_s, [](JointSpec& j, double x) { j.qd_max_rad_s = x; });
+  per_joint("rotor_inertia_kg_m2", r.rotor_inertia_kg_m2,
+            [](JointSpec& j, double x) { j.rotor_inertia_kg_m2 = x; });
+  per_joint("gear_ratio", r.gear_ratio, [&](JointSpec& j, double x) {
+    if (x == 0) throw err("robot.gear_ratio", "entries must be non-zero");
+    j.gear_ratio = x;
+  });
+  return d;
+}
+
+RobotDescription nominal_description(const Case& c) {
+  RobotDescription d = robot_description(c);
+  add_point_mass_at_tool(d, c.tool.mass_kg);
+  return d;
+}
+
+namespace {
+constexpr int kMaxDivider = 100000;  ///< position ticks per force period
+}  // namespace
+
+ControllerParams controller_params(const Case& c) {
+  const ControllerConfig& k = c.controller;
+  ControllerParams p;
+  p.T_F = k.force_period_s;
+  const double ratio = k.force_period_s / k.position_period_s;
+  // The ratio is checked before it is rounded: a huge one would wrap the int divider.
+  const bool whole = std::isfinite(ratio) && ratio >= 0.5 && ratio <= kMaxDivider + 0.5 &&
+                     std::abs(ratio - std::round(ratio)) <= 1e-9 * ratio;
+  if (!whole)
+    throw InputError(fmt::format(
+        "{}: controller.force_period_s = {} s is {} times controller.position_period_s = {} s "
+        "({}); allowed: a whole number from 1 to {}",
+        c.where("controller.force_period_s"), format_number(k.force_period_s), format_number(ratio),
+        format_number(k.position_period_s), c.where("controller.position_period_s"), kMaxDivider));
+  p.divider = static_cast<int>(std::lround(ratio));
+  if (k.law == "sign") p.law = ControllerParams::Law::kSign;
+  if (k.law == "cont") p.law = ControllerParams::Law::kCont;
+  if (k.law == "sat") p.law = ControllerParams::Law::kSat;
+  if (k.law == "super_twisting") p.law = ControllerParams::Law::kSuperTwisting;
+  p.force_axis = {false, false, false};
+  for (char ch : k.force_axes) {
+    // A repeated letter is a typo, not an axis twice ("xxz" meant "xyz"?).
+    if (ch < 'x' || ch > 'z' || p.force_axis[static_cast<size_t>(ch - 'x')])
+      throw InputError(fmt::format(
+          "{}: controller.force_axes = \"{}\" (allowed: the letters x, y, z, each at most once)",
+          c.where("controller.force_axes"), clip_text(k.force_axes)));
+    p.force_axis[static_cast<size_t>(ch - 'x')] = true;
+  }
+  p.Kp = Vec6(k.Kp_1_per_s2.data());
+  p.Kv = Vec6(k.Kv_1_per_s.data());
+  p.dls_manipulability = k.dls_manipulability;
+  p.dls_damping = k.dls_damping;
+  p.force_feedforward = k.force_feedforward;
+  p.T_s = vec3(k.surface_time_constant_s);
+  p.K_s = vec3(k.surface_gain);
+  p.K_i = vec3(k.integrator_gain_m_per_N_s);
+  p.T = vec3(k.filter2_time_constant_s);
+  p.u0 = vec3(k.switching_gain_N);
+  p.delta = vec3(k.cont_delta_N);
+  p.phi = vec3(k.boundary_layer_N);
+  p.k1 = vec3(k.st_k1);
+  p.k2 = vec3(k.st_k2);
+  p.R_K = task_frame_from_normal(c.environment.surface_normal);
+  p.f_initial = vec3(c.reference.initial_N);
+  const auto& segs = c.reference.segment;
+  if (segs.size() > p.segments.size())
+    throw InputError(fmt::format("{}: reference.segment has {} entries; allowed at most {}",
+                                 c.where("reference.segment"), segs.size(), p.segments.size()));
+  double end_prev = 0.0;
+  for (size_t i = 0; i < segs.size(); ++i) {
+    if (segs[i].start_s < end_prev)
+      throw InputError(fmt::format(
+          "{}: reference.segment[{}].start_s = {} s starts before the previous change ends ({} s)",
+          c.where("reference.segment"), i + 1, segs[i].start_s, end_prev));
+    p.segments[i] = {segs[i].start_s, segs[i].ramp_s, vec3(segs[i].force_N)};
+    end_prev = segs[i].start_s + segs[i].ramp_s;
+  }
+  p.num_segments = static_cast<int>(segs.size());
+  p.analog_filter = c.measurement.filter == "analog";
+  p.T_f = c.measurement.filter_time_constant_s;
+  p.sample_every = c.measurement.rate == "force" ? p.divider : 1;
+  p.approach = c.simulate.start == "approach";
+  p.approach_speed = k.approach_speed_m_s;
+  p.contact_threshold = k.contact_threshold_N;
+  return p;
+}
+
+RobotDescription plant_description(const Case& c) {
+  RobotDescription d = robot_description(c);
+  for (JointSpec& j : d.joints) {
+    j.link.mass_kg *= c.plant.link_mass_scale;
+    j.link.inertia_kg_m2 *= c.plant.link_mass_scale;
+    j.viscous_motor_N_m_s_per_rad *= c.plant.friction_scale;
+    j.coulomb_pos_motor_N_m *= c.plant.friction_scale;
+    j.coulomb_neg_motor_N_m *= c.plant.friction_scale;
+  }
+  if (c.tool.sensor == "rigid") add_point_mass_at_tool(d, c.tool.mass_kg);
+  const std::vector<double>& I = c.plant.payload_inertia_kg_m2;
+  add_point_mass_at_tool(d, c.plant.payload_mass_kg,
+                         inertia_from_6(Eigen::Matrix<double, 6, 1>(
+                             Eigen::Map<const Eigen::Matrix<double, 6, 1>>(I.data()))));
+  return d;
+}
+
+PlantParams plant_params(const Case& c) {
+  PlantParams p;
+  const EnvironmentConfig& e = c.environment;
+  ContactParams& k = p.contact;
+  k.surface_point_W_m = e.surface_point_m;
+  k.surface_normal_W = e.surface_normal;
+  k.normal = e.normal_model == "linear" ? ContactParams::Normal::kLinear
+                                        : ContactParams::Normal::kHuntCrossley;
+  k.stiffness_N_per_m = e.stiffness_N_per_m;
+  k.damping_N_s_per_m = e.damping_N_s_per_m;
+  k.hc_exponent = e.hc_exponent;
+  k.hc_damping_s_per_m = e.hc_damping_s_per_m;
+  k.tangential = e.tangential == "spring_damper" ? ContactParams::Tangential::kSpringDamper
+                 : e.tangential == "coulomb"     ? ContactParams::Tangential::kCoulomb
+                                                 : ContactParams::Tangential::kFrictionless;
+  for (size_t i = 0; i < 2; ++i) {
+    k.tangential_stiffness_N_per_m[i] = e.tangential_stiffness_N_per_m[i];
+    k.tangential_damping_N_s_per_m[i] = e.tangential_damping_N_s_per_m[i];
+  }
+  k.friction_coefficient = e.friction_coefficient;
+  k.friction_smoothing_m_s = e.friction_smoothing_m_s;
+  ToolSensorParams& t = p.tool;
+  t.sensor = c.tool.sensor == "compliant" ? ToolSensorParams::Sensor::kCompliant
+                                          : ToolSensorParams::Sensor::kRigid;
+  t.tool_mass_kg = c.tool.mass_kg;
+  t.stiffness_N_per_m = c.tool.sensor_stiffness_N_per_m;
+  t.damping_N_s_per_m = c.tool.sensor_damping_N_s_per_m;
+  t.compensate_tool_gravity = c.measurement.compensate_tool_gravity;
+  t.compensate_tool_inertia = c.measurement.compensate_tool_inertia;
+  t.analog_filter = c.measurement.filter == "analog";
+  t.filter_time_constant_s = c.measurement.filter_time_constant_s;
+  p.dynamics.friction = c.plant.friction;
+  p.dynamics.rotor_inertia = c.plant.rotor_inertia;
+  p.dynamics.coulomb_smoothing_rad_s = c.plant.coulomb_smoothing_rad_s;
+  p.singular_manipulability = c.controller.dls_manipulability;
+  p.origins = key_origins(c);
+  return p;
+}
+
+KeyOrigins key_origins(const Case& c) {
+  return KeyOrigins{c.file, c.provenance};
+}
+
+}  // namespace vsfc
