@@ -69,6 +69,8 @@ add_library(vsfc_core
   src/run/protocol.cpp
   src/run/peer.cpp
   src/run/runner.cpp
+  src/run/run_config.cpp
+  src/run/realtime.cpp
   src/util/output.cpp
   src/sim/plot.cpp
   src/util/svg.cpp

@@ -11,11 +11,12 @@
 #include <random>
 
 #include "vsfc/control/controller.hpp"
-#include "vsfc/util/errors.hpp"
 #include "vsfc/run/protocol.hpp"
-#include "vsfc/run/runner.hpp"
+#include "vsfc/run/realtime.hpp"
+#include "vsfc/run/run_config.hpp"
 #include "vsfc/run/timing.hpp"
 #include "vsfc/sim/simulator.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 

@@ -28,36 +28,6 @@
 
 namespace vsfc {
 
-uint64_t case_config_hash(const Case& c) {
-  const RobotModel m(robot_description(c));
-  const ControllerParams p = controller_params(c);
-  if (m.dof() != proto::kJoints)
-    throw InputError(
-        fmt::format("protocol v1 carries {} joints; the robot has {}", proto::kJoints, m.dof()));
-  double tau[proto::kJoints], qd[proto::kJoints];
-  for (int i = 0; i < proto::kJoints; ++i) {
-    tau[i] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
-    qd[i] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
-  }
-  return proto::config_hash(proto::kJoints, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)),
-                            p.divider, tau, qd);
-}
-
-void apply_profile(Case& c, const std::string& profile) {
-  if (profile == "strict") return;
-  if (profile != "soft")
-    throw InputError(fmt::format("--profile {}: allowed: strict, soft", profile));
-  const long ticks =
-      static_cast<long>(std::ceil(kSoftTimeout_s / controller_params(c).T_P() - 1e-9));
-  c.run.state_timeout_ticks = std::max(c.run.state_timeout_ticks, ticks);
-  c.run.command_valid_ticks = std::max(c.run.command_valid_ticks, ticks);
-  if (c.run.state_timeout_ticks > 1000 || c.run.command_valid_ticks > 1000)
-    throw InputError(fmt::format(
-        "--profile soft: {} s is {} position ticks at T_P = {} s, more than the 1000 a timeout may "
-        "have (run.state_timeout_ticks, run.command_valid_ticks)",
-        kSoftTimeout_s, ticks, controller_params(c).T_P()));
-}
-
 const char* trip_name(Trip t) {
   switch (t) {
     case Trip::kNone:
@@ -642,35 +612,6 @@ class LogWriter {
 };
 
 }  // namespace
-
-std::string apply_realtime(const std::string& mode, int prio) {
-  if (mode == "off") return "off: normal scheduling, memory not locked";
-  std::vector<std::string> failed, ok;
-  if (::mlockall(MCL_CURRENT | MCL_FUTURE) == 0)
-    ok.push_back("memory locked (mlockall)");
-  else
-    failed.push_back(fmt::format("mlockall refused ({})", std::strerror(errno)));
-  sched_param sp{};
-  sp.sched_priority = prio;
-  if (::sched_setscheduler(0, SCHED_FIFO, &sp) == 0)
-    ok.push_back(fmt::format("SCHED_FIFO priority {}", prio));
-  else
-    failed.push_back(
-        fmt::format("SCHED_FIFO priority {} refused ({})", prio, std::strerror(errno)));
-  std::ifstream rt("/sys/kernel/realtime");
-  int flag = 0;
-  const bool preempt_rt = rt && (rt >> flag) && flag == 1;
-  std::string text =
-      fmt::format("{}{}{}; kernel: {}", fmt::join(ok, ", "),
-                  ok.empty() || failed.empty() ? "" : "; ", fmt::join(failed, ", "),
-                  preempt_rt ? "PREEMPT_RT" : "not PREEMPT_RT (no /sys/kernel/realtime)");
-  if (!failed.empty() && mode == "enforce")
-    throw RuntimeFailure(fmt::format(
-        "--rt enforce: {}. Grant the user real-time rights (e.g. '@realtime - rtprio 99' and "
-        "'@realtime - memlock unlimited' in /etc/security/limits.conf) or use --rt warn",
-        fmt::join(failed, ", ")));
-  return text;
-}
 
 namespace {
 

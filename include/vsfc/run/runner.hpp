@@ -13,21 +13,11 @@
 
 #include "vsfc/case/assemble.hpp"
 #include "vsfc/run/protocol.hpp"
+#include "vsfc/run/realtime.hpp"
+#include "vsfc/run/run_config.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 namespace vsfc {
-
-/// The configuration hash of protocol v1 for a case (joint count, periods, the arm's limits).
-uint64_t case_config_hash(const Case& c);
-
-/// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for
-/// an arm): the case's run.state_timeout_ticks and run.command_valid_ticks as written (3 and 10
-/// ticks by default: 5.3 and 17.7 ms). `soft` (a host that is not real time: a laptop, a VM,
-/// CI): both raised to at least kSoftTimeout_s. The host states its timeouts in HELLO; a bridge
-/// refuses a watchdog longer than its own profile allows.
-constexpr double kSoftTimeout_s = 0.25;
-/// Applies a profile to the case's timeouts; throws InputError for an unknown name.
-void apply_profile(Case& c, const std::string& profile);
 
 /// One STATE as the loop sees it.
 struct RobotState {
@@ -132,11 +122,6 @@ struct RunReport {
 /// Runs the case on the robot. Exit-status mapping: completed 0, trip 1, link lost / peer fault
 /// 3; bad input throws InputError.
 RunReport run_robot(const Case& c, const RunOptions& o);
-
-/// --rt: enforce | warn | off. Locks memory (mlockall) and puts the calling thread under
-/// SCHED_FIFO at prio; returns what was obtained in words. enforce throws RuntimeFailure with the
-/// remedy when the system refuses.
-std::string apply_realtime(const std::string& mode, int prio);
 
 /// Test hooks called at the start and the end of every loop cycle (the allocation test arms its
 /// counter between them). Null: none.

@@ -1,0 +1,25 @@
+#pragma once
+// What a host and a bridge must agree on before a session: the configuration hash of protocol
+// v1 and the real-time profile's timeouts (docs/runner.md, docs/protocol.md). Shared by `vsfc
+// run` and `vsfc plant`.
+#include <cstdint>
+#include <string>
+
+#include "vsfc/case/case.hpp"
+
+namespace vsfc {
+
+/// The configuration hash of protocol v1 for a case (joint count, periods, the arm's limits).
+/// Throws InputError when the arm does not have protocol v1's joint count.
+uint64_t case_config_hash(const Case& c);
+
+/// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for
+/// an arm): the case's run.state_timeout_ticks and run.command_valid_ticks as written (3 and 10
+/// ticks by default: 5.3 and 17.7 ms). `soft` (a host that is not real time: a laptop, a VM,
+/// CI): both raised to at least kSoftTimeout_s. The host states its timeouts in HELLO; a bridge
+/// refuses a watchdog longer than its own profile allows.
+constexpr double kSoftTimeout_s = 0.25;
+/// Applies a profile to the case's timeouts; throws InputError for an unknown name.
+void apply_profile(Case& c, const std::string& profile);
+
+}  // namespace vsfc

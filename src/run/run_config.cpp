@@ -1,0 +1,45 @@
+// The session's configuration hash and the real-time profiles (include/vsfc/run/run_config.hpp).
+#include "vsfc/run/run_config.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "vsfc/control/controller.hpp"
+#include "vsfc/run/protocol.hpp"
+#include "vsfc/util/errors.hpp"
+
+namespace vsfc {
+
+uint64_t case_config_hash(const Case& c) {
+  const RobotModel m(robot_description(c));
+  const ControllerParams p = controller_params(c);
+  if (m.dof() != proto::kJoints)
+    throw InputError(
+        fmt::format("protocol v1 carries {} joints; the robot has {}", proto::kJoints, m.dof()));
+  double tau[proto::kJoints], qd[proto::kJoints];
+  for (int i = 0; i < proto::kJoints; ++i) {
+    tau[i] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
+    qd[i] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
+  }
+  return proto::config_hash(proto::kJoints, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)),
+                            p.divider, tau, qd);
+}
+
+void apply_profile(Case& c, const std::string& profile) {
+  if (profile == "strict") return;
+  if (profile != "soft")
+    throw InputError(fmt::format("--profile {}: allowed: strict, soft", profile));
+  const long ticks =
+      static_cast<long>(std::ceil(kSoftTimeout_s / controller_params(c).T_P() - 1e-9));
+  c.run.state_timeout_ticks = std::max(c.run.state_timeout_ticks, ticks);
+  c.run.command_valid_ticks = std::max(c.run.command_valid_ticks, ticks);
+  if (c.run.state_timeout_ticks > 1000 || c.run.command_valid_ticks > 1000)
+    throw InputError(fmt::format(
+        "--profile soft: {} s is {} position ticks at T_P = {} s, more than the 1000 a timeout may "
+        "have (run.state_timeout_ticks, run.command_valid_ticks)",
+        kSoftTimeout_s, ticks, controller_params(c).T_P()));
+}
+
+}  // namespace vsfc
