@@ -71,6 +71,11 @@ add_library(vsfc_core
   src/run/runner.cpp
   src/run/run_config.cpp
   src/run/realtime.cpp
+  src/run/port.cpp
+  src/run/sim_port.cpp
+  src/run/udp_port.cpp
+  src/run/replay_port.cpp
+  src/run/trajectory_log.cpp
   src/util/output.cpp
   src/sim/plot.cpp
   src/util/svg.cpp

@@ -22,9 +22,9 @@
 #include <thread>
 
 #include "vsfc/control/controller.hpp"
+#include "vsfc/run/timing.hpp"
 #include "vsfc/util/errors.hpp"
 #include "vsfc/util/output.hpp"
-#include "vsfc/run/timing.hpp"
 
 namespace vsfc {
 
@@ -63,433 +63,8 @@ const char* trip_name(Trip t) {
 }
 
 namespace {
-
-// ---------------------------------------------------------------------------------------------
-// Ports
-
-/// The simulate plant in process: `simulate` and `run --robot sim` differ only in pacing.
-class SimPort : public RobotPort {
- public:
-  SimPort(const Case& c, bool realtime) : sp_(c), monitor_(c), realtime_(realtime) {}
-  void open() override {}
-  bool read(RobotState& s, int64_t) override {
-    bool sat = false;
-    const ControllerInput& in = enabled_ ? sp_.measure(k_, sat) : monitor_.measure(mk_++, sat);
-    s.tick = tick_++;
-    s.q = in.q;
-    s.qd = in.qd;
-    if (in.force_sample) {
-      ++ft_;
-      for (int i = 0; i < 3; ++i) s.wrench[static_cast<size_t>(i)] = in.force_S[i];
-    }
-    s.ft_seq = ft_;
-    s.status = (enabled_ ? proto::kEnabled : proto::kMonitoring) | (sat ? proto::kFtSaturated : 0u);
-    s.rx_ns = proto::now_ns();
-    return true;
-  }
-  void enable() override { enabled_ = true; }
-  void write(const RobotCommand& cmd) override {
-    if (!enabled_) return;
-    sp_.apply(cmd.tau);
-    sp_.advance(k_++);
-  }
-  bool stop(uint32_t) override { return true; }
-  bool robot_clocked() const override { return false; }
-  std::string name() const override {
-    return realtime_ ? "sim (real time)" : "sim (as fast as possible)";
-  }
-  bool realtime() const { return realtime_; }
-
- private:
-  SampledPlant sp_, monitor_;
-  bool realtime_, enabled_ = false;
-  long k_ = 0, mk_ = 0;
-  uint64_t tick_ = 0;
-  uint32_t ft_ = 0;
-};
-
-/// Protocol v1 over UDP.
-class UdpPort : public RobotPort {
- public:
-  UdpPort(const std::string& url, const Case& c) : url_(url), c_(c) {
-    proto::parse_udp_url(url, host_, port_, "--robot");
-    hash_ = case_config_hash(c);
-    const ControllerParams p = controller_params(c);
-    TP_ns_ = static_cast<uint64_t>(std::llround(p.T_P() * 1e9));
-    divider_ = p.divider;
-  }
-  void open() override {
-    sock_.bind("0.0.0.0", 0);
-    sock_.set_peer(host_, port_);
-    proto::Packet h;
-    h.h.type = proto::Type::kHello;
-    h.hello.config_hash = hash_;
-    h.hello.divider = static_cast<uint16_t>(divider_);
-    h.hello.position_period_ns = TP_ns_;
-    h.hello.state_timeout_ticks = static_cast<uint16_t>(c_.run.state_timeout_ticks);
-    h.hello.command_valid_ticks = static_cast<uint16_t>(c_.run.command_valid_ticks);
-    const uint64_t t0 = proto::now_ns();
-    while (proto::now_ns() - t0 < 2000000000ull) {
-      send(h);
-      proto::Packet a;
-      if (wait_for(proto::Type::kHelloAck, a, 100000000, /*any_session=*/true)) {
-        if (!a.hello_ack.accepted && a.hello_ack.reason == proto::Refusal::kTimeouts)
-          throw RuntimeFailure(fmt::format(
-              "{}: the robot refused the timeouts: a command valid for {} ticks ({:.1f} ms) is "
-              "more than its watchdog allows ({} ticks); start the bridge with the same "
-              "--profile (vsfc plant --profile soft) or run with --profile strict",
-              url_, c_.run.command_valid_ticks,
-              static_cast<double>(c_.run.command_valid_ticks * TP_ns_) * 1e-6,
-              a.hello_ack.command_valid_ticks));
-        if (!a.hello_ack.accepted)
-          throw RuntimeFailure(fmt::format(
-              "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
-              "joint count, periods or limits differ",
-              url_, hash_, a.hello_ack.config_hash));
-        session_ = a.h.session;
-        return;
-      }
-    }
-    throw RuntimeFailure(fmt::format(
-        "{}: no answer to HELLO within 2 s (is the peer running?){}", url_,
-        rx_.foreign == 0 ? ""
-                         : fmt::format("; {} datagrams came from other addresses than {}, which "
-                                       "are ignored: a bridge must answer from the address it "
-                                       "listens on",
-                                       rx_.foreign, sock_.peer().text())));
-  }
-  bool read(RobotState& s, int64_t timeout_ns) override {
-    // Drain the socket and keep the newest state (stale ones are dropped, never queued).
-    uint8_t buf[proto::kMaxPacket];
-    bool got = false;
-    const uint64_t t_end =
-        proto::now_ns() + static_cast<uint64_t>(std::max<int64_t>(0, timeout_ns));
-    int drained = 0;
-    for (;;) {
-      const uint64_t now = proto::now_ns();
-      const int64_t wait = got ? 0 : static_cast<int64_t>(t_end > now ? t_end - now : 0);
-      if (!got && wait <= 0) return false;
-      if (got && ++drained > proto::kMaxDrain) return true;  // a flood: go on with the newest
-      proto::Endpoint from;
-      const long n = sock_.receive(buf, sizeof buf, wait, &from);
-      if (n < 0) {
-        if (got) return true;
-        continue;
-      }
-      proto::Packet p;
-      if (!parse(buf, static_cast<size_t>(n), from, p)) continue;
-      if (p.h.type == proto::Type::kFault) {
-        fault_ = true;
-        fault_reason_ = p.stop.reason;
-        continue;
-      }
-      if (p.h.type != proto::Type::kState) continue;
-      if (enabled_ && (p.state.status & proto::kMonitoring)) continue;  // queued before ENABLE
-      // The tick is the loop's clock: it must advance, and by no more than a sequence number may.
-      if (have_tick_ &&
-          (p.state.tick <= last_tick_ || p.state.tick - last_tick_ > proto::kMaxSeqJump)) {
-        ++rx_.jumps;
-        continue;
-      }
-      have_tick_ = true;
-      last_tick_ = p.state.tick;
-      s.tick = p.state.tick;
-      s.seq = p.h.seq;
-      s.status = p.state.status | (fault_ ? proto::kPeerFault : 0u);
-      s.fault_reason = fault_reason_;
-      s.non_finite_field = proto::first_non_finite(p, s.non_finite_index, s.non_finite_value);
-      s.ft_seq = p.state.ft_seq;
-      s.rtt_ns = p.state.rtt_ns;
-      s.q = VecN(proto::kJoints);
-      s.qd = VecN(proto::kJoints);
-      for (int i = 0; i < proto::kJoints; ++i) {
-        s.q[i] = p.state.q[static_cast<size_t>(i)];
-        s.qd[i] = p.state.qd[static_cast<size_t>(i)];
-      }
-      s.wrench = p.state.wrench;
-      s.rx_ns = proto::now_ns();
-      last_state_seq_ = p.h.seq;
-      got = true;
-    }
-  }
-  void enable() override {
-    proto::Packet e;
-    e.h.type = proto::Type::kEnable;
-    const uint64_t t0 = proto::now_ns();
-    while (proto::now_ns() - t0 < 1000000000ull) {
-      send(e);
-      proto::Packet a;
-      if (wait_for(proto::Type::kEnableAck, a, 20000000, false)) {
-        enabled_ = true;
-        return;
-      }
-    }
-    throw RuntimeFailure(fmt::format("{}: ENABLE not acknowledged within 1 s", url_));
-  }
-  void write(const RobotCommand& cmd) override {
-    proto::Packet p;
-    p.h.type = proto::Type::kCommand;
-    p.command.reply_to = last_state_seq_;
-    p.command.mode = cmd.mode;
-    p.command.valid_for_ticks = cmd.valid_for_ticks;
-    for (int i = 0; i < proto::kJoints; ++i) p.command.tau[static_cast<size_t>(i)] = cmd.tau[i];
-    send(p);
-  }
-  bool stop(uint32_t reason) override {
-    proto::Packet p;
-    p.h.type = proto::Type::kStop;
-    p.stop.reason = reason;
-    const uint64_t t0 = proto::now_ns();
-    while (proto::now_ns() - t0 < 200000000ull) {
-      send(p);
-      proto::Packet a;
-      if (wait_for(proto::Type::kStopAck, a, 20000000, false)) return true;
-    }
-    return false;
-  }
-  bool robot_clocked() const override { return true; }
-  std::string link_text() const override { return rx_.text(); }
-  std::string name() const override { return url_; }
-
- private:
-  void send(proto::Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
-  bool parse(const uint8_t* buf, size_t n, const proto::Endpoint& from, proto::Packet& p,
-             bool any_session = false) {
-    // Only the bridge's address is heard: a local process sending from another port can neither
-    // forge a state nor answer a HELLO.
-    if (!(from == sock_.peer())) return ++rx_.foreign, false;
-    const proto::ParseError e = proto::decode(buf, n, p);
-    if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
-    if (e != proto::ParseError::kOk) return ++rx_.malformed, false;
-    if (!any_session && p.h.session != session_) return ++rx_.wrong_session, false;
-    // Every packet of the session counts in the sequence (acknowledgements too).
-    return any_session || rx_.accept(p.h.seq);
-  }
-  bool wait_for(proto::Type t, proto::Packet& out, int64_t timeout_ns, bool any_session) {
-    uint8_t buf[proto::kMaxPacket];
-    const uint64_t t_end = proto::now_ns() + static_cast<uint64_t>(timeout_ns);
-    for (;;) {
-      const uint64_t now = proto::now_ns();
-      if (now >= t_end) return false;
-      proto::Endpoint from;
-      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now), &from);
-      if (n < 0) continue;
-      if (parse(buf, static_cast<size_t>(n), from, out, any_session) && out.h.type == t)
-        return true;
-    }
-  }
-
-  std::string url_, host_;
-  int port_ = 0;
-  const Case& c_;
-  uint64_t hash_ = 0, TP_ns_ = 0;
-  int divider_ = 6;
-  proto::UdpSocket sock_;
-  proto::LinkCounters rx_;
-  uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;
-  uint64_t last_tick_ = 0;
-  uint32_t fault_reason_ = 0;
-  bool enabled_ = false, fault_ = false, have_tick_ = false;
-};
-
-}  // namespace
-
-// ---------------------------------------------------------------------------------------------
-// Log reading and the replay port
-
-namespace {
-
-std::vector<std::string> split(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char ch : line) {
-    if (ch == ',') {
-      out.push_back(cur);
-      cur.clear();
-    } else if (ch != '\r') {
-      cur += ch;
-    }
-  }
-  out.push_back(cur);
-  return out;
-}
-
-struct LogTable {
-  std::vector<std::string> comments;
-  std::map<std::string, size_t> col;
-  std::vector<std::vector<double>> rows;
-  double get(size_t r, const std::string& name, double dflt = std::nan("")) const {
-    auto it = col.find(name);
-    return it == col.end() ? dflt : rows[r][it->second];
-  }
-  bool has(const std::string& name) const { return col.count(name) > 0; }
-};
-
-// A row is complete only when its newline is there: a process killed while writing its log
-// leaves a torn last row, which is dropped with a warning (everything before it is intact).
-LogTable read_table(const std::string& path, std::vector<std::string>* warnings = nullptr) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(fmt::format("{}: cannot open the log", path));
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  LogTable t;
-  bool header = false;
-  long lineno = 0;
-  for (size_t pos = 0; pos < text.size();) {
-    const size_t nl = text.find('\n', pos);
-    const bool torn = nl == std::string::npos;
-    const std::string line = text.substr(pos, torn ? std::string::npos : nl - pos);
-    pos = torn ? text.size() : nl + 1;
-    ++lineno;
-    if (line.empty() || line == "\r") continue;
-    if (torn && header) {
-      const std::string w = fmt::format(
-          "{}:{}: the last row is torn (no end of line: the run was killed while writing it); "
-          "it is ignored, the {} rows before it are read",
-          path, lineno, t.rows.size());
-      if (!warnings) throw InputError(w);
-      warnings->push_back(w);
-      break;
-    }
-    if (line[0] == '#') {
-      t.comments.push_back(line);
-      continue;
-    }
-    const std::vector<std::string> f = split(line);
-    if (!header) {
-      for (size_t i = 0; i < f.size(); ++i) t.col[f[i]] = i;
-      if (!t.has("t_s") || !t.has("q1_rad") || !t.has("h_z_N"))
-        throw InputError(fmt::format("{}:{}: not a vsfc trajectory (needs t_s, q1_rad, ..., h_z_N)",
-                                     path, lineno));
-      header = true;
-      continue;
-    }
-    if (f.size() != t.col.size())
-      throw InputError(
-          fmt::format("{}:{}: {} fields, the header has {}", path, lineno, f.size(), t.col.size()));
-    std::vector<double> v(f.size());
-    for (size_t i = 0; i < f.size(); ++i) {
-      char* end = nullptr;
-      v[i] = std::strtod(f[i].c_str(), &end);
-      if (end == f[i].c_str())
-        throw InputError(
-            fmt::format("{}:{}: field {} '{}' is not a number", path, lineno, i + 1, f[i]));
-    }
-    t.rows.push_back(std::move(v));
-  }
-  if (!header) throw InputError(fmt::format("{}: empty log", path));
-  return t;
-}
-
 const char* kAx[3] = {"x", "y", "z"};
-
-TrajectoryRow row_of(const LogTable& t, size_t r) {
-  TrajectoryRow x{};
-  x.t = t.get(r, "t_s");
-  x.q = VecN(6), x.qd = VecN(6), x.tau = VecN(6);
-  for (int i = 0; i < 6; ++i) {
-    x.q[i] = t.get(r, fmt::format("q{}_rad", i + 1));
-    x.qd[i] = t.get(r, fmt::format("qd{}_rad_s", i + 1));
-    x.tau[i] = t.get(r, fmt::format("tau{}_N_m", i + 1));
-  }
-  for (int a = 0; a < 3; ++a) {
-    x.p_tool[a] = t.get(r, fmt::format("tool_{}_m", kAx[a]));
-    x.f_true[a] = t.get(r, fmt::format("f_true_{}_N", kAx[a]));
-    x.f_meas[a] = t.get(r, fmt::format("f_meas_{}_N", kAx[a]));
-    x.f_filt[a] = t.get(r, fmt::format("f_filt_{}_N", kAx[a]));
-    x.f_d[a] = t.get(r, fmt::format("f_d_{}_N", kAx[a]));
-    x.h[a] = t.get(r, fmt::format("h_{}_N", kAx[a]));
-    x.z[a] = t.get(r, fmt::format("z_{}_N", kAx[a]));
-    x.w[a] = t.get(r, fmt::format("w_{}_N", kAx[a]));
-    x.X_f[a] = t.get(r, fmt::format("X_f_{}_m", kAx[a]));
-  }
-  x.V = t.get(r, "V_N2");
-  x.dV = t.get(r, "dV_N2");
-  x.V_dot = t.get(r, "V_dot_N2_s");
-  x.contact = t.get(r, "contact", 0) != 0;
-  x.saturated = t.get(r, "sensor_saturated", 0) != 0;
-  x.dls = t.get(r, "dls", 0) != 0;
-  x.tau_saturated = static_cast<int>(t.get(r, "tau_saturated_joints", 0));
-  return x;
-}
-
-/// A recorded run fed back through the controller; the loop compares its commands with the log.
-class ReplayPort : public RobotPort {
- public:
-  /// Reads the whole log up front, so a cycle only copies one recorded state.
-  explicit ReplayPort(const std::string& path) : path_(path) {
-    const LogTable t = read_table(path, &warnings_);
-    for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
-      if (!t.has(k))
-        throw InputError(
-            fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
-    for (size_t r = 0; r < t.rows.size(); ++r) {
-      if (t.get(r, "phase", 0) == 3) continue;  // link lost: no state arrived in that cycle
-      const TrajectoryRow row = row_of(t, r);
-      RobotState st;
-      st.tick = static_cast<uint64_t>(t.get(r, "robot_tick"));
-      st.ft_seq = static_cast<uint32_t>(t.get(r, "ft_seq"));
-      st.status = static_cast<uint32_t>(t.get(r, "status")) & ~proto::kMonitoring;
-      st.q = row.q, st.qd = row.qd;
-      for (int a = 0; a < 3; ++a)
-        st.wrench[static_cast<size_t>(a)] = t.get(r, fmt::format("wrench_S_{}_N", kAx[a]));
-      states_.push_back(st);
-      taus_.push_back(row.tau);
-    }
-  }
-  void open() override {}
-  bool read(RobotState& s, int64_t) override {
-    if (i_ >= states_.size()) return false;
-    s = states_[i_];
-    s.rx_ns = proto::now_ns();
-    logged_tau_ = taus_[i_++];
-    return true;
-  }
-  void enable() override {}
-  void write(const RobotCommand& cmd) override {
-    for (int i = 0; i < 6; ++i)
-      max_diff_ = std::max(max_diff_, std::abs(cmd.tau[i] - logged_tau_[i]));
-  }
-  bool stop(uint32_t) override { return true; }
-  bool robot_clocked() const override { return false; }
-  std::string name() const override { return "replay:" + path_; }
-  double max_diff() const { return max_diff_; }
-  const std::vector<std::string>& warnings() const { return warnings_; }
-
- private:
-  std::vector<std::string> warnings_;
-  std::string path_;
-  std::vector<RobotState> states_;
-  std::vector<VecN> taus_;
-  size_t i_ = 0;
-  VecN logged_tau_;
-  double max_diff_ = 0;
-};
-
 }  // namespace
-
-TrajectoryLog read_trajectory_log(const std::string& path) {
-  TrajectoryLog out;
-  const LogTable t = read_table(path, &out.warnings);
-  out.rows.reserve(t.rows.size());
-  for (size_t r = 0; r < t.rows.size(); ++r) {
-    out.rows.push_back(row_of(t, r));
-    if (t.has("phase")) out.phase.push_back(static_cast<int>(t.get(r, "phase")));
-  }
-  return out;
-}
-
-std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path) {
-  return read_trajectory_log(path).rows;
-}
-
-std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c) {
-  if (url == "sim") return std::make_unique<SimPort>(c, true);
-  if (url == "sim:max") return std::make_unique<SimPort>(c, false);
-  if (url.rfind("udp://", 0) == 0) return std::make_unique<UdpPort>(url, c);
-  if (url.rfind("replay:", 0) == 0) return std::make_unique<ReplayPort>(url.substr(7));
-  throw InputError(
-      fmt::format("--robot {}: expected sim, sim:max, udp://HOST:PORT or replay:LOG", url));
-}
 
 // ---------------------------------------------------------------------------------------------
 // The loop
@@ -663,7 +238,7 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
     lim.tau_max[i] = j.tau_max_N_m;
   }
   std::unique_ptr<RobotPort> port = make_port(o.robot, c);
-  auto* replay = dynamic_cast<ReplayPort*>(port.get());
+  const bool replay = port->recorded();
   RunReport rep;
   HybridController controller(nominal, params);
   RobotData fk(nominal);
@@ -769,8 +344,7 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
                                   static_cast<int64_t>((s.tick - prev_tk) * TP * 1e9)));
     prev_rx = s.rx_ns, prev_tk = s.tick;
     ++monitored;
-    if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
-        static_cast<SimPort*>(port.get())->realtime())
+    if (port->pacing() == Pacing::kHostClock)
       std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(TP * 1e9)));
     if (k >= monitor_ticks && s.ft_seq != last_ft) {
       const Vec3 f(s.wrench[0], s.wrench[1], s.wrench[2]);
@@ -857,9 +431,7 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
   const long stale_ticks = rc.stale_sensor_periods * params.divider;
   const long unload_ticks = std::lround(rc.unload_s / TP);
   uint64_t next = proto::now_ns();
-  const bool self_paced = !port->robot_clocked();
-  const bool sleep = self_paced && dynamic_cast<SimPort*>(port.get()) &&
-                     static_cast<SimPort*>(port.get())->realtime();
+  const bool sleep = port->pacing() == Pacing::kHostClock;
   const uint64_t TP_ns = static_cast<uint64_t>(std::llround(TP * 1e9));
   Trip trip = Trip::kNone;
   std::string why;
@@ -1085,12 +657,12 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
     if (replay) {
       cmd.tau = tau;
       port->write(cmd);
-      if (replay->max_diff() > o.replay_tolerance && trip == Trip::kNone) {
+      if (port->max_command_diff_N_m() > o.replay_tolerance && trip == Trip::kNone) {
         trip = Trip::kReplayMismatch;
         rep.reason = fmt::format(
             "replay: commanded torque differs from the log by {:.3g} N m at "
             "t = {:.4f} s (tolerance {:.3g} N m)",
-            replay->max_diff(), static_cast<double>(k) * TP, o.replay_tolerance);
+            port->max_command_diff_N_m(), static_cast<double>(k) * TP, o.replay_tolerance);
         unload_left = 0;
       }
     } else if (unload_left != 0) {
@@ -1157,8 +729,8 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
   }
   rep.link = port->link_text();
   if (replay) {
-    rep.replay_max_diff = replay->max_diff();
-    for (const auto& w : replay->warnings()) rep.warnings.push_back(w);
+    rep.replay_max_diff = port->max_command_diff_N_m();
+    for (const auto& w : port->warnings()) rep.warnings.push_back(w);
   }
   end_log(trip,
           trip == Trip::kNone

@@ -12,59 +12,14 @@
 #include <vector>
 
 #include "vsfc/case/assemble.hpp"
+#include "vsfc/run/port.hpp"
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/run/realtime.hpp"
 #include "vsfc/run/run_config.hpp"
+#include "vsfc/run/trajectory_log.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 namespace vsfc {
-
-/// One STATE as the loop sees it.
-struct RobotState {
-  uint64_t tick = 0;               ///< the robot's position-tick counter
-  uint32_t seq = 0;                ///< transport sequence number (0 for in-process)
-  uint32_t status = 0;             ///< proto::Status bits
-  uint32_t ft_seq = 0;             ///< force-sample counter
-  uint32_t rtt_ns = 0;             ///< round trip of the previous exchange, measured by the robot
-  VecN q, qd;                      ///< rad, rad/s
-  std::array<double, 6> wrench{};  ///< sensor frame, N and N m, as delivered
-  uint64_t rx_ns = 0;              ///< host CLOCK_MONOTONIC at receipt
-  /// The first field of the STATE that is NaN or Inf (its protocol name, e.g. "tau_applied"),
-  /// also one the loop does not use; nullptr when every field is finite.
-  const char* non_finite_field = nullptr;
-  int non_finite_index = 0;
-  double non_finite_value = 0;
-  uint32_t fault_reason = 0;  ///< the bridge's FAULT reason (proto::FaultReason), 0: none
-};
-
-struct RobotCommand {
-  proto::Mode mode = proto::Mode::kTorque;
-  VecN tau;  ///< N m
-  uint16_t valid_for_ticks = 3;
-};
-
-/// The robot as the loop sees it.
-class RobotPort {
- public:
-  virtual ~RobotPort() = default;
-  /// Connects (HELLO with the configuration hash); throws RuntimeFailure with the reason.
-  virtual void open() = 0;
-  /// Waits up to timeout_ns for the newest STATE; false on timeout.
-  virtual bool read(RobotState& s, int64_t timeout_ns) = 0;
-  /// Leaves monitoring: commands count from the next state on.
-  virtual void enable() = 0;
-  /// Sends the answer to the last state read (never retransmitted).
-  virtual void write(const RobotCommand& cmd) = 0;
-  /// Asks the robot to hold and disable; waits a bounded time for the acknowledgement.
-  virtual bool stop(uint32_t reason) = 0;
-  /// True when the robot sets the pace (a STATE per tick); false: the loop paces itself.
-  virtual bool robot_clocked() const = 0;
-  virtual std::string link_text() const { return ""; }
-  virtual std::string name() const = 0;
-};
-
-/// sim (in-process plant), sim:max (as fast as possible), udp://HOST:PORT, replay:LOG.
-std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c);
 
 /// Why the loop stopped (also the order in which the limits are checked each cycle).
 enum class Trip : int {
@@ -126,20 +81,5 @@ RunReport run_robot(const Case& c, const RunOptions& o);
 /// Test hooks called at the start and the end of every loop cycle (the allocation test arms its
 /// counter between them). Null: none.
 void set_run_cycle_hooks(void (*enter)(), void (*leave)());
-
-/// A trajectory CSV read back: simulate's output or a run log (LOG, or LOG.partial after a kill).
-struct TrajectoryLog {
-  std::vector<TrajectoryRow> rows;
-  /// A run log's phase of each row (0 running, 1 unloading, 2 holding, 3 link lost); empty for
-  /// simulate's CSV.
-  std::vector<int> phase;
-  /// A torn last row (a run killed while writing it) is dropped and said here.
-  std::vector<std::string> warnings;
-};
-/// Reads a trajectory CSV written by `simulate` or `run` (by column name). Throws InputError
-/// naming the file and line for anything but a torn last row.
-TrajectoryLog read_trajectory_log(const std::string& path);
-/// The rows only (a torn last row is dropped).
-std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path);
 
 }  // namespace vsfc
