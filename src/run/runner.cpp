@@ -22,6 +22,7 @@
 #include <thread>
 
 #include "vsfc/control/controller.hpp"
+#include "vsfc/run/run_log.hpp"
 #include "vsfc/run/timing.hpp"
 #include "vsfc/util/errors.hpp"
 #include "vsfc/util/output.hpp"
@@ -75,116 +76,6 @@ std::atomic<bool> g_stop_requested{false};
 void on_signal(int) {
   g_stop_requested = true;
 }
-
-/// One cycle's log record: the trajectory row and the runner's own columns.
-struct Record {
-  TrajectoryRow row;
-  long cycle = 0;
-  uint64_t robot_tick = 0;
-  uint32_t state_seq = 0, ft_seq = 0, status = 0;
-  std::array<double, 3> wrench{};
-  double wake_us = 0, compute_us = 0, rtt_us = 0;
-  long missed = 0;
-  int trip = 0;
-  int phase = 0;  ///< 0 running, 1 unloading, 2 holding, 3 link lost (repeats the last state)
-};
-
-std::string record_header() {
-  return trajectory_csv_header() +
-         ",cycle,robot_tick,state_seq,ft_seq,status,wrench_S_x_N,wrench_S_y_N,wrench_S_z_N,"
-         "wake_latency_us,compute_us,round_trip_us,missed_ticks,phase,trip";
-}
-
-void append_record(std::string& out, const Record& r) {
-  append_trajectory_row(out, r.row);
-  out += fmt::format(",{},{},{},{},{},{},{},{},{:.3f},{:.3f},{:.3f},{},{},{}\n", r.cycle,
-                     r.robot_tick, r.state_seq, r.ft_seq, r.status, r.wrench[0], r.wrench[1],
-                     r.wrench[2], r.wake_us, r.compute_us, r.rtt_us, r.missed, r.phase, r.trip);
-}
-
-/// The log: the loop pushes records into a preallocated single-producer single-consumer ring;
-/// a writer thread of normal priority formats them and appends them to LOG.partial (an
-/// OutputFile, Temp::Partial), handing every batch to the kernel at once (a killed process loses
-/// no row it formatted) and fsyncing every 200 ms (a crash of the machine loses at most that).
-/// A normal end renames LOG.partial to LOG; any other end leaves it, and LOG keeps the previous
-/// run.
-class LogWriter {
- public:
-  LogWriter(const std::string& path, const std::string& header_comment, size_t capacity)
-      : ring_(capacity) {
-    if (path.empty()) return;
-    out_ = std::make_unique<OutputFile>(path, "--log", OutputFile::Temp::Partial);
-    out_->write(header_comment + record_header() + "\n");
-    if (!out_->sync()) throw RuntimeFailure(fmt::format("--log {}: cannot write", path));
-    thread_ = std::thread([this] { drain(); });
-  }
-  /// Without finish() (an exception): the rows written so far stay in LOG.partial.
-  ~LogWriter() { stop_thread(); }
-  /// Real-time side: never blocks, never allocates; a full ring drops and counts.
-  void push(const Record& r) {
-    if (!out_) return;
-    const size_t h = head_.load(std::memory_order_relaxed);
-    if (h - tail_.load(std::memory_order_acquire) >= ring_.size()) {
-      ++dropped_;
-      return;
-    }
-    ring_[h % ring_.size()] = r;
-    head_.store(h + 1, std::memory_order_release);
-  }
-  long dropped() const { return dropped_; }
-  /// Drains everything, appends the trailer (a '#' line: how the run ended), syncs and renames
-  /// LOG.partial to LOG. Idempotent.
-  void finish(const std::string& trailer = "") {
-    if (!out_ || finished_) return;
-    stop_thread();
-    finished_ = true;
-    if (failed_)
-      throw RuntimeFailure(fmt::format("--log {}: writing the log failed", out_->target()));
-    out_->write(trailer);
-    out_->commit();
-  }
-  /// Where the rows are being written (LOG.partial, or LOG itself for a device or a FIFO).
-  std::string writing_path() const { return out_ ? out_->writing_path() : ""; }
-
- private:
-  void stop_thread() {
-    done_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
-  void drain() {
-    std::string buf;
-    std::FILE* f = out_->stream();
-    auto last_sync = std::chrono::steady_clock::now();
-    for (;;) {
-      const size_t h = head_.load(std::memory_order_acquire);
-      size_t t = tail_.load(std::memory_order_relaxed);
-      buf.clear();
-      while (t < h) {
-        append_record(buf, ring_[t % ring_.size()]);
-        ++t;
-        tail_.store(t, std::memory_order_release);
-      }
-      if (!buf.empty() &&
-          (std::fwrite(buf.data(), 1, buf.size(), f) != buf.size() || std::fflush(f) != 0))
-        failed_ = true;
-      const auto now = std::chrono::steady_clock::now();
-      if (now - last_sync > std::chrono::milliseconds(200)) {
-        if (!out_->sync()) failed_ = true;  // what is on disk survives a crash of the machine
-        last_sync = now;
-      }
-      if (done_ && tail_.load() == head_.load()) return;
-      if (t == h) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-  }
-
-  std::unique_ptr<OutputFile> out_;
-  std::vector<Record> ring_;
-  std::atomic<size_t> head_{0}, tail_{0};
-  std::atomic<bool> done_{false}, failed_{false};
-  bool finished_ = false;
-  long dropped_ = 0;
-  std::thread thread_;
-};
 
 }  // namespace
 
@@ -282,16 +173,13 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
 
   // What every end of the run leaves: the STOP, the log's trailer and, after a trip, the fault
   // dump (the last cycles and the same trailer), so each stop reason is written down twice.
-  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
-  std::vector<Record> last(dump_n);
-  size_t last_count = 0;
+  RecordRing last(static_cast<size_t>(rc.fault_dump_cycles));
   auto end_log = [&](Trip t, const std::string& trailer) {
     log.finish(trailer);
     rep.log_dropped = log.dropped();
     if (t == Trip::kNone || o.log.empty()) return;
-    std::string dump = header + record_header() + "\n";
-    const size_t n = std::min(last_count, dump_n);
-    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
+    std::string dump = header + run_record_header() + "\n";
+    last.append_csv(dump);
     rep.fault_dump = o.log + ".fault.csv";
     write_file_atomic(rep.fault_dump, dump + trailer);
   };
@@ -418,7 +306,7 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
   wake.reserve(static_cast<size_t>(K + 16));
   compute.reserve(static_cast<size_t>(K + 16));
   rtt.reserve(static_cast<size_t>(K + 16));
-  Record rec;
+  RunRecord rec;
   RobotCommand cmd;
   cmd.tau = VecN::Zero(6);
   cmd.valid_for_ticks = static_cast<uint16_t>(rc.command_valid_ticks);
@@ -465,7 +353,7 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
     rec.trip = static_cast<int>(trip);
     rec.phase = phase;
     log.push(rec);
-    last[last_count++ % dump_n] = rec;
+    last.push(rec);
     ++rep.cycles;
   };
   for (;; ++k) {
