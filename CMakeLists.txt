@@ -77,6 +77,7 @@ add_library(vsfc_core
   src/run/replay_port.cpp
   src/run/trajectory_log.cpp
   src/run/run_log.cpp
+  src/run/safety.cpp
   src/util/output.cpp
   src/sim/plot.cpp
   src/util/svg.cpp

@@ -29,44 +29,6 @@
 
 namespace vsfc {
 
-const char* trip_name(Trip t) {
-  switch (t) {
-    case Trip::kNone:
-      return "none";
-    case Trip::kNonFinite:
-      return "non_finite";
-    case Trip::kStaleSensor:
-      return "stale_sensor";
-    case Trip::kSensorSaturated:
-      return "sensor_saturated";
-    case Trip::kForceLimit:
-      return "force_limit";
-    case Trip::kWorkspace:
-      return "workspace";
-    case Trip::kJointLimit:
-      return "joint_limit";
-    case Trip::kJointVelocity:
-      return "joint_velocity";
-    case Trip::kTorqueLimit:
-      return "torque_limit";
-    case Trip::kTrackingError:
-      return "tracking_error";
-    case Trip::kLinkLost:
-      return "link_lost";
-    case Trip::kPeerFault:
-      return "peer_fault";
-    case Trip::kOperator:
-      return "operator_stop";
-    case Trip::kReplayMismatch:
-      return "replay_mismatch";
-  }
-  return "?";
-}
-
-namespace {
-const char* kAx[3] = {"x", "y", "z"};
-}  // namespace
-
 // ---------------------------------------------------------------------------------------------
 // The loop
 
@@ -76,15 +38,6 @@ std::atomic<bool> g_stop_requested{false};
 void on_signal(int) {
   g_stop_requested = true;
 }
-
-}  // namespace
-
-namespace {
-
-/// Joint-space and task-space limits from the case and the arm.
-struct Limits {
-  VecN q_min, q_max, qd_max, tau_max;
-};
 
 }  // namespace
 
@@ -120,14 +73,7 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
         format_number(o.replay_tolerance)));
   const double duration = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
   const long K = std::lround(duration / TP);
-  Limits lim;
-  lim.q_min = lim.q_max = lim.qd_max = lim.tau_max = VecN(6);
-  for (int i = 0; i < 6; ++i) {
-    const JointSpec& j = nominal.description().joints[static_cast<size_t>(i)];
-    lim.q_min[i] = j.q_min_rad, lim.q_max[i] = j.q_max_rad;
-    lim.qd_max[i] = j.qd_max_rad_s * rc.joint_velocity_scale;
-    lim.tau_max[i] = j.tau_max_N_m;
-  }
+  const SafetyLimits lim = safety_limits(c, nominal, params, o.profile);
   std::unique_ptr<RobotPort> port = make_port(o.robot, c);
   const bool replay = port->recorded();
   RunReport rep;
@@ -316,7 +262,6 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
   uint64_t prev_tick = 0, rx_prev = 0, tick_first = 0;
   uint32_t prev_ft = 0;
   long since_sample = 0, unload_left = -1;
-  const long stale_ticks = rc.stale_sensor_periods * params.divider;
   const long unload_ticks = std::lround(rc.unload_s / TP);
   uint64_t next = proto::now_ns();
   const bool sleep = port->pacing() == Pacing::kHostClock;
@@ -432,94 +377,14 @@ RunReport run_robot(const Case& case_in, const RunOptions& o) {
     // Missed states: the controller's clock is its tick count, so it steps over them with the
     // last measurement held (bounded by the state timeout).
     for (long m = 0; m < std::min(missed, rc.state_timeout_ticks); ++m) controller.step(in);
-    // Checks on what the robot reports, in the documented order.
-    Trip t = Trip::kNone;
-    const bool finite =
-        in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite() && !s.non_finite_field;
-    if (!finite) {
-      t = Trip::kNonFinite;
-      why = s.non_finite_field
-                ? fmt::format("NaN or Inf in the robot's STATE: {}[{}] = {}", s.non_finite_field,
-                              s.non_finite_index, format_number(s.non_finite_value))
-                : "NaN or Inf in the robot state (q, q' or the wrench)";
-    } else if (since_sample > stale_ticks) {
-      t = Trip::kStaleSensor;
-      why = fmt::format("no new force sample for {} position ticks (run.stale_sensor_periods = {})",
-                        since_sample, rc.stale_sensor_periods);
-    } else if (s.status & proto::kFtSaturated) {
-      t = Trip::kSensorSaturated;
-      why = fmt::format("the sensor reports saturation: wrench [{:.4g}, {:.4g}, {:.4g}] N",
-                        s.wrench[0], s.wrench[1], s.wrench[2]);
-    } else if (s.status &
-               (proto::kHolding | proto::kDisabled | proto::kWatchdog | proto::kPeerFault)) {
-      t = Trip::kPeerFault;
-      const bool watchdog = (s.status & proto::kWatchdog) ||
-                            s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kWatchdog);
-      watchdog_trip = watchdog;
-      why = fmt::format(
-          "the robot holds or disabled itself (status {:#x}){}", s.status,
-          watchdog
-              ? fmt::format(": its watchdog tripped (no valid command for {} ticks, {:.1f} "
-                            "ms, the {} profile's command validity)",
-                            rc.command_valid_ticks, rc.command_valid_ticks * TP * 1e3, o.profile)
-          : s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kBadCommand)
-              ? ": it rejected a command (FAULT 2)"
-          : s.fault_reason != 0 ? fmt::format(": FAULT {}", s.fault_reason)
-                                : std::string());
-    }
-    const VecN& tau = finite ? controller.step(in) : cmd.tau;
-    const ControllerSnapshot& snap = controller.snapshot();
-    if (t == Trip::kNone) {
-      const Vec3 p = params.R_K.transpose() * p_tool - p0;
-      int j = 0;
-      if (!tau.allFinite()) {
-        t = Trip::kNonFinite;
-        why = "NaN or Inf in the commanded torque";
-      } else if (snap.f_m.cwiseAbs().maxCoeff(&j) > rc.force_limit_N) {
-        t = Trip::kForceLimit;
-        why = fmt::format("|f_{}| = {:.4g} N > run.force_limit_N = {} N", kAx[j], snap.f_m[j],
-                          rc.force_limit_N);
-      } else if ((p.cwiseAbs() - Vec3(rc.workspace_half_size_m.data())).maxCoeff(&j) > 0) {
-        t = Trip::kWorkspace;
-        why = fmt::format(
-            "tool {:.4g} m from its start along task {} (run.workspace_half_size_m "
-            "= {} m)",
-            p[j], kAx[j], rc.workspace_half_size_m[static_cast<size_t>(j)]);
-      } else {
-        for (int i = 0; i < 6 && t == Trip::kNone && rc.check_joint_limits; ++i) {
-          // Angles are compared modulo 2 pi: a revolute joint's encoder may count from another
-          // turn than the model's limits (Corke's PUMA 560 nominal pose has q3 = pi, outside
-          // [-225, 45] deg unless read as -pi).
-          const double span = lim.q_max[i] - lim.q_min[i];
-          double qi = s.q[i];
-          if (std::isfinite(span) && span < 2 * M_PI)
-            qi = lim.q_min[i] +
-                 std::fmod(std::fmod(qi - lim.q_min[i], 2 * M_PI) + 2 * M_PI, 2 * M_PI);
-          if (qi < lim.q_min[i] || qi > lim.q_max[i]) {
-            t = Trip::kJointLimit;
-            why = fmt::format("q{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1, s.q[i],
-                              lim.q_min[i], lim.q_max[i]);
-          }
-        }
-        for (int i = 0; i < 6 && t == Trip::kNone; ++i) {
-          if (std::abs(s.qd[i]) > lim.qd_max[i]) {
-            t = Trip::kJointVelocity;
-            why = fmt::format("|q{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1, std::abs(s.qd[i]),
-                              lim.qd_max[i]);
-          }
-        }
-        if (t == Trip::kNone && snap.saturated_joints > 0) {
-          t = Trip::kTorqueLimit;
-          why = fmt::format("{} joint torques at their limit", snap.saturated_joints);
-        }
-        if (t == Trip::kNone &&
-            snap.task_error.head<3>().cwiseAbs().maxCoeff(&j) > rc.tracking_error_max_m) {
-          t = Trip::kTrackingError;
-          why = fmt::format("|X_r - X| along task {} = {:.4g} m > run.tracking_error_max_m = {} m",
-                            kAx[j], snap.task_error[j], rc.tracking_error_max_m);
-        }
-      }
-    }
+    // The limits, in the documented order (the robot's report first, then the command).
+    const VecN& tau = state_finite(s, in.force_S) ? controller.step(in) : cmd.tau;
+    const Vec3 p = params.R_K.transpose() * p_tool - p0;
+    SafetyVerdict v =
+        check_safety({s, in.force_S, tau, p, since_sample}, controller.snapshot(), lim);
+    Trip t = v.trip;
+    if (t == Trip::kPeerFault) watchdog_trip = v.watchdog;
+    if (t != Trip::kNone) why = std::move(v.reason);
     if (t == Trip::kNone && g_stop_requested && trip == Trip::kNone) {
       t = Trip::kOperator;
       why = "operator stop (SIGINT or SIGTERM)";

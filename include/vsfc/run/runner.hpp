@@ -16,29 +16,11 @@
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/run/realtime.hpp"
 #include "vsfc/run/run_config.hpp"
+#include "vsfc/run/safety.hpp"
 #include "vsfc/run/trajectory_log.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 namespace vsfc {
-
-/// Why the loop stopped (also the order in which the limits are checked each cycle).
-enum class Trip : int {
-  kNone = 0,
-  kNonFinite = 1,        ///< NaN or Inf in the state or the command
-  kStaleSensor = 2,      ///< no new force sample for run.stale_sensor_periods force periods
-  kSensorSaturated = 3,  ///< the sensor reports its range
-  kForceLimit = 4,       ///< |f| above run.force_limit_N
-  kWorkspace = 5,        ///< the tool left the run.workspace_half_size_m box
-  kJointLimit = 6,       ///< q outside the arm's joint limits
-  kJointVelocity = 7,    ///< |q'| above run.joint_velocity_scale x qd_max
-  kTorqueLimit = 8,      ///< the controller asked for more than tau_max
-  kTrackingError = 9,    ///< |X_r - X| above run.tracking_error_max_m
-  kLinkLost = 10,        ///< no STATE for run.state_timeout_ticks ticks
-  kPeerFault = 11,       ///< the robot reports a fault, holds or disabled itself
-  kOperator = 12,        ///< Ctrl-C / SIGTERM
-  kReplayMismatch = 13,  ///< replay: a command differs from the logged one
-};
-const char* trip_name(Trip t);
 
 struct RunOptions {
   std::string robot = "sim";
