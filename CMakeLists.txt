@@ -78,6 +78,7 @@ add_library(vsfc_core
   src/run/trajectory_log.cpp
   src/run/run_log.cpp
   src/run/safety.cpp
+  src/run/calibration.cpp
   src/util/output.cpp
   src/sim/plot.cpp
   src/util/svg.cpp
