@@ -5,9 +5,12 @@
 // `simulate` uses, stepped with what the robot reports (encoders, joint rates, the sensor's
 // wrench) and nothing else. A RobotPort is the robot: in process (sim), over protocol v1
 // (udp://HOST:PORT) or a recorded log (replay:LOG).
-#include <array>
+//
+// The loop's parts have headers of their own, included here for the CLI and the tests: port.hpp
+// (the robot), safety.hpp (the limits, Trip), run_config.hpp and realtime.hpp (shared with `vsfc
+// plant`), trajectory_log.hpp (reading a log back); calibration.hpp, stop_sequence.hpp and
+// run_log.hpp are the loop's own.
 #include <cstdint>
-#include <memory>
 #include <string>
 #include <vector>
 
