@@ -70,6 +70,16 @@ add_library(vsfc_core
   src/run/protocol.cpp
   src/run/peer.cpp
   src/run/runner.cpp
+  src/run/run_config.cpp
+  src/run/realtime.cpp
+  src/run/port.cpp
+  src/run/sim_port.cpp
+  src/run/udp_port.cpp
+  src/run/replay_port.cpp
+  src/run/trajectory_log.cpp
+  src/run/run_log.cpp
+  src/run/safety.cpp
+  src/run/calibration.cpp
   src/util/output.cpp
   src/sim/plot.cpp
   src/util/svg.cpp

@@ -1,528 +1,29 @@
-// `vsfc run`: ports, the real-time loop, limits, the stop sequence and the log
-// (include/vsfc/run/runner.hpp).
+// `vsfc run`: the real-time loop (include/vsfc/run/runner.hpp). Shaped as libfranka's control
+// loop: setup, monitoring, calibration, ENABLE, the cycle loop, the stop. The ports, the limits,
+// the calibration, the stop sequence and the log are units of their own (port.hpp, safety.hpp,
+// calibration.hpp, stop_sequence.hpp, run_log.hpp).
 #include "vsfc/run/runner.hpp"
 
 #include <fmt/format.h>
-#include <sched.h>
-#include <sys/mman.h>
-#include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
-#include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <csignal>
-#include <cstring>
-#include <ctime>
 #include <exception>
-#include <fstream>
-#include <iterator>
-#include <map>
 #include <memory>
-#include <sstream>
 #include <thread>
 
 #include "vsfc/control/controller.hpp"
+#include "vsfc/run/calibration.hpp"
+#include "vsfc/run/run_log.hpp"
+#include "vsfc/run/stop_sequence.hpp"
+#include "vsfc/run/timing.hpp"
 #include "vsfc/util/errors.hpp"
 #include "vsfc/util/output.hpp"
-#include "vsfc/run/timing.hpp"
 
 namespace vsfc {
-
-uint64_t case_config_hash(const Case& c) {
-  const RobotModel m(robot_description(c));
-  const ControllerParams p = controller_params(c);
-  if (m.dof() != proto::kJoints)
-    throw InputError(
-        fmt::format("protocol v1 carries {} joints; the robot has {}", proto::kJoints, m.dof()));
-  double tau[proto::kJoints], qd[proto::kJoints];
-  for (int i = 0; i < proto::kJoints; ++i) {
-    tau[i] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
-    qd[i] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
-  }
-  return proto::config_hash(proto::kJoints, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)),
-                            p.divider, tau, qd);
-}
-
-void apply_profile(Case& c, const std::string& profile) {
-  if (profile == "strict") return;
-  if (profile != "soft")
-    throw InputError(fmt::format("--profile {}: allowed: strict, soft", profile));
-  const long ticks =
-      static_cast<long>(std::ceil(kSoftTimeout_s / controller_params(c).T_P() - 1e-9));
-  c.run.state_timeout_ticks = std::max(c.run.state_timeout_ticks, ticks);
-  c.run.command_valid_ticks = std::max(c.run.command_valid_ticks, ticks);
-  if (c.run.state_timeout_ticks > 1000 || c.run.command_valid_ticks > 1000)
-    throw InputError(fmt::format(
-        "--profile soft: {} s is {} position ticks at T_P = {} s, more than the 1000 a timeout may "
-        "have (run.state_timeout_ticks, run.command_valid_ticks)",
-        kSoftTimeout_s, ticks, controller_params(c).T_P()));
-}
-
-const char* trip_name(Trip t) {
-  switch (t) {
-    case Trip::kNone:
-      return "none";
-    case Trip::kNonFinite:
-      return "non_finite";
-    case Trip::kStaleSensor:
-      return "stale_sensor";
-    case Trip::kSensorSaturated:
-      return "sensor_saturated";
-    case Trip::kForceLimit:
-      return "force_limit";
-    case Trip::kWorkspace:
-      return "workspace";
-    case Trip::kJointLimit:
-      return "joint_limit";
-    case Trip::kJointVelocity:
-      return "joint_velocity";
-    case Trip::kTorqueLimit:
-      return "torque_limit";
-    case Trip::kTrackingError:
-      return "tracking_error";
-    case Trip::kLinkLost:
-      return "link_lost";
-    case Trip::kPeerFault:
-      return "peer_fault";
-    case Trip::kOperator:
-      return "operator_stop";
-    case Trip::kReplayMismatch:
-      return "replay_mismatch";
-  }
-  return "?";
-}
-
-namespace {
-
-// ---------------------------------------------------------------------------------------------
-// Ports
-
-/// The simulate plant in process: `simulate` and `run --robot sim` differ only in pacing.
-class SimPort : public RobotPort {
- public:
-  SimPort(const Case& c, bool realtime) : sp_(c), monitor_(c), realtime_(realtime) {}
-  void open() override {}
-  bool read(RobotState& s, int64_t) override {
-    bool sat = false;
-    const ControllerInput& in = enabled_ ? sp_.measure(k_, sat) : monitor_.measure(mk_++, sat);
-    s.tick = tick_++;
-    s.q = in.q;
-    s.qd = in.qd;
-    if (in.force_sample) {
-      ++ft_;
-      for (int i = 0; i < 3; ++i) s.wrench[static_cast<size_t>(i)] = in.force_S[i];
-    }
-    s.ft_seq = ft_;
-    s.status = (enabled_ ? proto::kEnabled : proto::kMonitoring) | (sat ? proto::kFtSaturated : 0u);
-    s.rx_ns = proto::now_ns();
-    return true;
-  }
-  void enable() override { enabled_ = true; }
-  void write(const RobotCommand& cmd) override {
-    if (!enabled_) return;
-    sp_.apply(cmd.tau);
-    sp_.advance(k_++);
-  }
-  bool stop(uint32_t) override { return true; }
-  bool robot_clocked() const override { return false; }
-  std::string name() const override {
-    return realtime_ ? "sim (real time)" : "sim (as fast as possible)";
-  }
-  bool realtime() const { return realtime_; }
-
- private:
-  SampledPlant sp_, monitor_;
-  bool realtime_, enabled_ = false;
-  long k_ = 0, mk_ = 0;
-  uint64_t tick_ = 0;
-  uint32_t ft_ = 0;
-};
-
-/// Protocol v1 over UDP.
-class UdpPort : public RobotPort {
- public:
-  UdpPort(const std::string& url, const Case& c) : url_(url), c_(c) {
-    proto::parse_udp_url(url, host_, port_, "--robot");
-    hash_ = case_config_hash(c);
-    const ControllerParams p = controller_params(c);
-    TP_ns_ = static_cast<uint64_t>(std::llround(p.T_P() * 1e9));
-    divider_ = p.divider;
-  }
-  void open() override {
-    sock_.bind("0.0.0.0", 0);
-    sock_.set_peer(host_, port_);
-    proto::Packet h;
-    h.h.type = proto::Type::kHello;
-    h.hello.config_hash = hash_;
-    h.hello.divider = static_cast<uint16_t>(divider_);
-    h.hello.position_period_ns = TP_ns_;
-    h.hello.state_timeout_ticks = static_cast<uint16_t>(c_.run.state_timeout_ticks);
-    h.hello.command_valid_ticks = static_cast<uint16_t>(c_.run.command_valid_ticks);
-    const uint64_t t0 = proto::now_ns();
-    while (proto::now_ns() - t0 < 2000000000ull) {
-      send(h);
-      proto::Packet a;
-      if (wait_for(proto::Type::kHelloAck, a, 100000000, /*any_session=*/true)) {
-        if (!a.hello_ack.accepted && a.hello_ack.reason == proto::Refusal::kTimeouts)
-          throw RuntimeFailure(fmt::format(
-              "{}: the robot refused the timeouts: a command valid for {} ticks ({:.1f} ms) is "
-              "more than its watchdog allows ({} ticks); start the bridge with the same "
-              "--profile (vsfc plant --profile soft) or run with --profile strict",
-              url_, c_.run.command_valid_ticks,
-              static_cast<double>(c_.run.command_valid_ticks * TP_ns_) * 1e-6,
-              a.hello_ack.command_valid_ticks));
-        if (!a.hello_ack.accepted)
-          throw RuntimeFailure(fmt::format(
-              "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
-              "joint count, periods or limits differ",
-              url_, hash_, a.hello_ack.config_hash));
-        session_ = a.h.session;
-        return;
-      }
-    }
-    throw RuntimeFailure(fmt::format(
-        "{}: no answer to HELLO within 2 s (is the peer running?){}", url_,
-        rx_.foreign == 0 ? ""
-                         : fmt::format("; {} datagrams came from other addresses than {}, which "
-                                       "are ignored: a bridge must answer from the address it "
-                                       "listens on",
-                                       rx_.foreign, sock_.peer().text())));
-  }
-  bool read(RobotState& s, int64_t timeout_ns) override {
-    // Drain the socket and keep the newest state (stale ones are dropped, never queued).
-    uint8_t buf[proto::kMaxPacket];
-    bool got = false;
-    const uint64_t t_end =
-        proto::now_ns() + static_cast<uint64_t>(std::max<int64_t>(0, timeout_ns));
-    int drained = 0;
-    for (;;) {
-      const uint64_t now = proto::now_ns();
-      const int64_t wait = got ? 0 : static_cast<int64_t>(t_end > now ? t_end - now : 0);
-      if (!got && wait <= 0) return false;
-      if (got && ++drained > proto::kMaxDrain) return true;  // a flood: go on with the newest
-      proto::Endpoint from;
-      const long n = sock_.receive(buf, sizeof buf, wait, &from);
-      if (n < 0) {
-        if (got) return true;
-        continue;
-      }
-      proto::Packet p;
-      if (!parse(buf, static_cast<size_t>(n), from, p)) continue;
-      if (p.h.type == proto::Type::kFault) {
-        fault_ = true;
-        fault_reason_ = p.stop.reason;
-        continue;
-      }
-      if (p.h.type != proto::Type::kState) continue;
-      if (enabled_ && (p.state.status & proto::kMonitoring)) continue;  // queued before ENABLE
-      // The tick is the loop's clock: it must advance, and by no more than a sequence number may.
-      if (have_tick_ &&
-          (p.state.tick <= last_tick_ || p.state.tick - last_tick_ > proto::kMaxSeqJump)) {
-        ++rx_.jumps;
-        continue;
-      }
-      have_tick_ = true;
-      last_tick_ = p.state.tick;
-      s.tick = p.state.tick;
-      s.seq = p.h.seq;
-      s.status = p.state.status | (fault_ ? proto::kPeerFault : 0u);
-      s.fault_reason = fault_reason_;
-      s.non_finite_field = proto::first_non_finite(p, s.non_finite_index, s.non_finite_value);
-      s.ft_seq = p.state.ft_seq;
-      s.rtt_ns = p.state.rtt_ns;
-      s.q = VecN(proto::kJoints);
-      s.qd = VecN(proto::kJoints);
-      for (int i = 0; i < proto::kJoints; ++i) {
-        s.q[i] = p.state.q[static_cast<size_t>(i)];
-        s.qd[i] = p.state.qd[static_cast<size_t>(i)];
-      }
-      s.wrench = p.state.wrench;
-      s.rx_ns = proto::now_ns();
-      last_state_seq_ = p.h.seq;
-      got = true;
-    }
-  }
-  void enable() override {
-    proto::Packet e;
-    e.h.type = proto::Type::kEnable;
-    const uint64_t t0 = proto::now_ns();
-    while (proto::now_ns() - t0 < 1000000000ull) {
-      send(e);
-      proto::Packet a;
-      if (wait_for(proto::Type::kEnableAck, a, 20000000, false)) {
-        enabled_ = true;
-        return;
-      }
-    }
-    throw RuntimeFailure(fmt::format("{}: ENABLE not acknowledged within 1 s", url_));
-  }
-  void write(const RobotCommand& cmd) override {
-    proto::Packet p;
-    p.h.type = proto::Type::kCommand;
-    p.command.reply_to = last_state_seq_;
-    p.command.mode = cmd.mode;
-    p.command.valid_for_ticks = cmd.valid_for_ticks;
-    for (int i = 0; i < proto::kJoints; ++i) p.command.tau[static_cast<size_t>(i)] = cmd.tau[i];
-    send(p);
-  }
-  bool stop(uint32_t reason) override {
-    proto::Packet p;
-    p.h.type = proto::Type::kStop;
-    p.stop.reason = reason;
-    const uint64_t t0 = proto::now_ns();
-    while (proto::now_ns() - t0 < 200000000ull) {
-      send(p);
-      proto::Packet a;
-      if (wait_for(proto::Type::kStopAck, a, 20000000, false)) return true;
-    }
-    return false;
-  }
-  bool robot_clocked() const override { return true; }
-  std::string link_text() const override { return rx_.text(); }
-  std::string name() const override { return url_; }
-
- private:
-  void send(proto::Packet& p) { sock_.send_packet(p, session_, tx_seq_, rx_); }
-  bool parse(const uint8_t* buf, size_t n, const proto::Endpoint& from, proto::Packet& p,
-             bool any_session = false) {
-    // Only the bridge's address is heard: a local process sending from another port can neither
-    // forge a state nor answer a HELLO.
-    if (!(from == sock_.peer())) return ++rx_.foreign, false;
-    const proto::ParseError e = proto::decode(buf, n, p);
-    if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
-    if (e != proto::ParseError::kOk) return ++rx_.malformed, false;
-    if (!any_session && p.h.session != session_) return ++rx_.wrong_session, false;
-    // Every packet of the session counts in the sequence (acknowledgements too).
-    return any_session || rx_.accept(p.h.seq);
-  }
-  bool wait_for(proto::Type t, proto::Packet& out, int64_t timeout_ns, bool any_session) {
-    uint8_t buf[proto::kMaxPacket];
-    const uint64_t t_end = proto::now_ns() + static_cast<uint64_t>(timeout_ns);
-    for (;;) {
-      const uint64_t now = proto::now_ns();
-      if (now >= t_end) return false;
-      proto::Endpoint from;
-      const long n = sock_.receive(buf, sizeof buf, static_cast<int64_t>(t_end - now), &from);
-      if (n < 0) continue;
-      if (parse(buf, static_cast<size_t>(n), from, out, any_session) && out.h.type == t)
-        return true;
-    }
-  }
-
-  std::string url_, host_;
-  int port_ = 0;
-  const Case& c_;
-  uint64_t hash_ = 0, TP_ns_ = 0;
-  int divider_ = 6;
-  proto::UdpSocket sock_;
-  proto::LinkCounters rx_;
-  uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;
-  uint64_t last_tick_ = 0;
-  uint32_t fault_reason_ = 0;
-  bool enabled_ = false, fault_ = false, have_tick_ = false;
-};
-
-}  // namespace
-
-// ---------------------------------------------------------------------------------------------
-// Log reading and the replay port
-
-namespace {
-
-std::vector<std::string> split(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char ch : line) {
-    if (ch == ',') {
-      out.push_back(cur);
-      cur.clear();
-    } else if (ch != '\r') {
-      cur += ch;
-    }
-  }
-  out.push_back(cur);
-  return out;
-}
-
-struct LogTable {
-  std::vector<std::string> comments;
-  std::map<std::string, size_t> col;
-  std::vector<std::vector<double>> rows;
-  double get(size_t r, const std::string& name, double dflt = std::nan("")) const {
-    auto it = col.find(name);
-    return it == col.end() ? dflt : rows[r][it->second];
-  }
-  bool has(const std::string& name) const { return col.count(name) > 0; }
-};
-
-// A row is complete only when its newline is there: a process killed while writing its log
-// leaves a torn last row, which is dropped with a warning (everything before it is intact).
-LogTable read_table(const std::string& path, std::vector<std::string>* warnings = nullptr) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(fmt::format("{}: cannot open the log", path));
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  LogTable t;
-  bool header = false;
-  long lineno = 0;
-  for (size_t pos = 0; pos < text.size();) {
-    const size_t nl = text.find('\n', pos);
-    const bool torn = nl == std::string::npos;
-    const std::string line = text.substr(pos, torn ? std::string::npos : nl - pos);
-    pos = torn ? text.size() : nl + 1;
-    ++lineno;
-    if (line.empty() || line == "\r") continue;
-    if (torn && header) {
-      const std::string w = fmt::format(
-          "{}:{}: the last row is torn (no end of line: the run was killed while writing it); "
-          "it is ignored, the {} rows before it are read",
-          path, lineno, t.rows.size());
-      if (!warnings) throw InputError(w);
-      warnings->push_back(w);
-      break;
-    }
-    if (line[0] == '#') {
-      t.comments.push_back(line);
-      continue;
-    }
-    const std::vector<std::string> f = split(line);
-    if (!header) {
-      for (size_t i = 0; i < f.size(); ++i) t.col[f[i]] = i;
-      if (!t.has("t_s") || !t.has("q1_rad") || !t.has("h_z_N"))
-        throw InputError(fmt::format("{}:{}: not a vsfc trajectory (needs t_s, q1_rad, ..., h_z_N)",
-                                     path, lineno));
-      header = true;
-      continue;
-    }
-    if (f.size() != t.col.size())
-      throw InputError(
-          fmt::format("{}:{}: {} fields, the header has {}", path, lineno, f.size(), t.col.size()));
-    std::vector<double> v(f.size());
-    for (size_t i = 0; i < f.size(); ++i) {
-      char* end = nullptr;
-      v[i] = std::strtod(f[i].c_str(), &end);
-      if (end == f[i].c_str())
-        throw InputError(
-            fmt::format("{}:{}: field {} '{}' is not a number", path, lineno, i + 1, f[i]));
-    }
-    t.rows.push_back(std::move(v));
-  }
-  if (!header) throw InputError(fmt::format("{}: empty log", path));
-  return t;
-}
-
-const char* kAx[3] = {"x", "y", "z"};
-
-TrajectoryRow row_of(const LogTable& t, size_t r) {
-  TrajectoryRow x{};
-  x.t = t.get(r, "t_s");
-  x.q = VecN(6), x.qd = VecN(6), x.tau = VecN(6);
-  for (int i = 0; i < 6; ++i) {
-    x.q[i] = t.get(r, fmt::format("q{}_rad", i + 1));
-    x.qd[i] = t.get(r, fmt::format("qd{}_rad_s", i + 1));
-    x.tau[i] = t.get(r, fmt::format("tau{}_N_m", i + 1));
-  }
-  for (int a = 0; a < 3; ++a) {
-    x.p_tool[a] = t.get(r, fmt::format("tool_{}_m", kAx[a]));
-    x.f_true[a] = t.get(r, fmt::format("f_true_{}_N", kAx[a]));
-    x.f_meas[a] = t.get(r, fmt::format("f_meas_{}_N", kAx[a]));
-    x.f_filt[a] = t.get(r, fmt::format("f_filt_{}_N", kAx[a]));
-    x.f_d[a] = t.get(r, fmt::format("f_d_{}_N", kAx[a]));
-    x.h[a] = t.get(r, fmt::format("h_{}_N", kAx[a]));
-    x.z[a] = t.get(r, fmt::format("z_{}_N", kAx[a]));
-    x.w[a] = t.get(r, fmt::format("w_{}_N", kAx[a]));
-    x.X_f[a] = t.get(r, fmt::format("X_f_{}_m", kAx[a]));
-  }
-  x.V = t.get(r, "V_N2");
-  x.dV = t.get(r, "dV_N2");
-  x.V_dot = t.get(r, "V_dot_N2_s");
-  x.contact = t.get(r, "contact", 0) != 0;
-  x.saturated = t.get(r, "sensor_saturated", 0) != 0;
-  x.dls = t.get(r, "dls", 0) != 0;
-  x.tau_saturated = static_cast<int>(t.get(r, "tau_saturated_joints", 0));
-  return x;
-}
-
-/// A recorded run fed back through the controller; the loop compares its commands with the log.
-class ReplayPort : public RobotPort {
- public:
-  /// Reads the whole log up front, so a cycle only copies one recorded state.
-  explicit ReplayPort(const std::string& path) : path_(path) {
-    const LogTable t = read_table(path, &warnings_);
-    for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
-      if (!t.has(k))
-        throw InputError(
-            fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
-    for (size_t r = 0; r < t.rows.size(); ++r) {
-      if (t.get(r, "phase", 0) == 3) continue;  // link lost: no state arrived in that cycle
-      const TrajectoryRow row = row_of(t, r);
-      RobotState st;
-      st.tick = static_cast<uint64_t>(t.get(r, "robot_tick"));
-      st.ft_seq = static_cast<uint32_t>(t.get(r, "ft_seq"));
-      st.status = static_cast<uint32_t>(t.get(r, "status")) & ~proto::kMonitoring;
-      st.q = row.q, st.qd = row.qd;
-      for (int a = 0; a < 3; ++a)
-        st.wrench[static_cast<size_t>(a)] = t.get(r, fmt::format("wrench_S_{}_N", kAx[a]));
-      states_.push_back(st);
-      taus_.push_back(row.tau);
-    }
-  }
-  void open() override {}
-  bool read(RobotState& s, int64_t) override {
-    if (i_ >= states_.size()) return false;
-    s = states_[i_];
-    s.rx_ns = proto::now_ns();
-    logged_tau_ = taus_[i_++];
-    return true;
-  }
-  void enable() override {}
-  void write(const RobotCommand& cmd) override {
-    for (int i = 0; i < 6; ++i)
-      max_diff_ = std::max(max_diff_, std::abs(cmd.tau[i] - logged_tau_[i]));
-  }
-  bool stop(uint32_t) override { return true; }
-  bool robot_clocked() const override { return false; }
-  std::string name() const override { return "replay:" + path_; }
-  double max_diff() const { return max_diff_; }
-  const std::vector<std::string>& warnings() const { return warnings_; }
-
- private:
-  std::vector<std::string> warnings_;
-  std::string path_;
-  std::vector<RobotState> states_;
-  std::vector<VecN> taus_;
-  size_t i_ = 0;
-  VecN logged_tau_;
-  double max_diff_ = 0;
-};
-
-}  // namespace
-
-TrajectoryLog read_trajectory_log(const std::string& path) {
-  TrajectoryLog out;
-  const LogTable t = read_table(path, &out.warnings);
-  out.rows.reserve(t.rows.size());
-  for (size_t r = 0; r < t.rows.size(); ++r) {
-    out.rows.push_back(row_of(t, r));
-    if (t.has("phase")) out.phase.push_back(static_cast<int>(t.get(r, "phase")));
-  }
-  return out;
-}
-
-std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path) {
-  return read_trajectory_log(path).rows;
-}
-
-std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c) {
-  if (url == "sim") return std::make_unique<SimPort>(c, true);
-  if (url == "sim:max") return std::make_unique<SimPort>(c, false);
-  if (url.rfind("udp://", 0) == 0) return std::make_unique<UdpPort>(url, c);
-  if (url.rfind("replay:", 0) == 0) return std::make_unique<ReplayPort>(url.substr(7));
-  throw InputError(
-      fmt::format("--robot {}: expected sim, sim:max, udp://HOST:PORT or replay:LOG", url));
-}
-
-// ---------------------------------------------------------------------------------------------
-// The loop
 
 namespace {
 
@@ -531,700 +32,568 @@ void on_signal(int) {
   g_stop_requested = true;
 }
 
-/// One cycle's log record: the trajectory row and the runner's own columns.
-struct Record {
-  TrajectoryRow row;
-  long cycle = 0;
-  uint64_t robot_tick = 0;
-  uint32_t state_seq = 0, ft_seq = 0, status = 0;
-  std::array<double, 3> wrench{};
-  double wake_us = 0, compute_us = 0, rtt_us = 0;
-  long missed = 0;
-  int trip = 0;
-  int phase = 0;  ///< 0 running, 1 unloading, 2 holding, 3 link lost (repeats the last state)
-};
-
-std::string record_header() {
-  return trajectory_csv_header() +
-         ",cycle,robot_tick,state_seq,ft_seq,status,wrench_S_x_N,wrench_S_y_N,wrench_S_z_N,"
-         "wake_latency_us,compute_us,round_trip_us,missed_ticks,phase,trip";
-}
-
-void append_record(std::string& out, const Record& r) {
-  append_trajectory_row(out, r.row);
-  out += fmt::format(",{},{},{},{},{},{},{},{},{:.3f},{:.3f},{:.3f},{},{},{}\n", r.cycle,
-                     r.robot_tick, r.state_seq, r.ft_seq, r.status, r.wrench[0], r.wrench[1],
-                     r.wrench[2], r.wake_us, r.compute_us, r.rtt_us, r.missed, r.phase, r.trip);
-}
-
-/// The log: the loop pushes records into a preallocated single-producer single-consumer ring;
-/// a writer thread of normal priority formats them and appends them to LOG.partial (an
-/// OutputFile, Temp::Partial), handing every batch to the kernel at once (a killed process loses
-/// no row it formatted) and fsyncing every 200 ms (a crash of the machine loses at most that).
-/// A normal end renames LOG.partial to LOG; any other end leaves it, and LOG keeps the previous
-/// run.
-class LogWriter {
- public:
-  LogWriter(const std::string& path, const std::string& header_comment, size_t capacity)
-      : ring_(capacity) {
-    if (path.empty()) return;
-    out_ = std::make_unique<OutputFile>(path, "--log", OutputFile::Temp::Partial);
-    out_->write(header_comment + record_header() + "\n");
-    if (!out_->sync()) throw RuntimeFailure(fmt::format("--log {}: cannot write", path));
-    thread_ = std::thread([this] { drain(); });
-  }
-  /// Without finish() (an exception): the rows written so far stay in LOG.partial.
-  ~LogWriter() { stop_thread(); }
-  /// Real-time side: never blocks, never allocates; a full ring drops and counts.
-  void push(const Record& r) {
-    if (!out_) return;
-    const size_t h = head_.load(std::memory_order_relaxed);
-    if (h - tail_.load(std::memory_order_acquire) >= ring_.size()) {
-      ++dropped_;
-      return;
-    }
-    ring_[h % ring_.size()] = r;
-    head_.store(h + 1, std::memory_order_release);
-  }
-  long dropped() const { return dropped_; }
-  /// Drains everything, appends the trailer (a '#' line: how the run ended), syncs and renames
-  /// LOG.partial to LOG. Idempotent.
-  void finish(const std::string& trailer = "") {
-    if (!out_ || finished_) return;
-    stop_thread();
-    finished_ = true;
-    if (failed_)
-      throw RuntimeFailure(fmt::format("--log {}: writing the log failed", out_->target()));
-    out_->write(trailer);
-    out_->commit();
-  }
-  /// Where the rows are being written (LOG.partial, or LOG itself for a device or a FIFO).
-  std::string writing_path() const { return out_ ? out_->writing_path() : ""; }
-
- private:
-  void stop_thread() {
-    done_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
-  void drain() {
-    std::string buf;
-    std::FILE* f = out_->stream();
-    auto last_sync = std::chrono::steady_clock::now();
-    for (;;) {
-      const size_t h = head_.load(std::memory_order_acquire);
-      size_t t = tail_.load(std::memory_order_relaxed);
-      buf.clear();
-      while (t < h) {
-        append_record(buf, ring_[t % ring_.size()]);
-        ++t;
-        tail_.store(t, std::memory_order_release);
-      }
-      if (!buf.empty() &&
-          (std::fwrite(buf.data(), 1, buf.size(), f) != buf.size() || std::fflush(f) != 0))
-        failed_ = true;
-      const auto now = std::chrono::steady_clock::now();
-      if (now - last_sync > std::chrono::milliseconds(200)) {
-        if (!out_->sync()) failed_ = true;  // what is on disk survives a crash of the machine
-        last_sync = now;
-      }
-      if (done_ && tail_.load() == head_.load()) return;
-      if (t == h) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-  }
-
-  std::unique_ptr<OutputFile> out_;
-  std::vector<Record> ring_;
-  std::atomic<size_t> head_{0}, tail_{0};
-  std::atomic<bool> done_{false}, failed_{false};
-  bool finished_ = false;
-  long dropped_ = 0;
-  std::thread thread_;
-};
-
-}  // namespace
-
-std::string apply_realtime(const std::string& mode, int prio) {
-  if (mode == "off") return "off: normal scheduling, memory not locked";
-  std::vector<std::string> failed, ok;
-  if (::mlockall(MCL_CURRENT | MCL_FUTURE) == 0)
-    ok.push_back("memory locked (mlockall)");
-  else
-    failed.push_back(fmt::format("mlockall refused ({})", std::strerror(errno)));
-  sched_param sp{};
-  sp.sched_priority = prio;
-  if (::sched_setscheduler(0, SCHED_FIFO, &sp) == 0)
-    ok.push_back(fmt::format("SCHED_FIFO priority {}", prio));
-  else
-    failed.push_back(
-        fmt::format("SCHED_FIFO priority {} refused ({})", prio, std::strerror(errno)));
-  std::ifstream rt("/sys/kernel/realtime");
-  int flag = 0;
-  const bool preempt_rt = rt && (rt >> flag) && flag == 1;
-  std::string text =
-      fmt::format("{}{}{}; kernel: {}", fmt::join(ok, ", "),
-                  ok.empty() || failed.empty() ? "" : "; ", fmt::join(failed, ", "),
-                  preempt_rt ? "PREEMPT_RT" : "not PREEMPT_RT (no /sys/kernel/realtime)");
-  if (!failed.empty() && mode == "enforce")
-    throw RuntimeFailure(fmt::format(
-        "--rt enforce: {}. Grant the user real-time rights (e.g. '@realtime - rtprio 99' and "
-        "'@realtime - memlock unlimited' in /etc/security/limits.conf) or use --rt warn",
-        fmt::join(failed, ", ")));
-  return text;
-}
-
-namespace {
-
-/// Joint-space and task-space limits from the case and the arm.
-struct Limits {
-  VecN q_min, q_max, qd_max, tau_max;
-};
-
-}  // namespace
-
-namespace {
 void (*g_enter)() = nullptr;
 void (*g_leave)() = nullptr;
-}  // namespace
-void set_run_cycle_hooks(void (*enter)(), void (*leave)()) {
-  g_enter = enter;
-  g_leave = leave;
-}
 
-RunReport run_robot(const Case& case_in, const RunOptions& o) {
-  Case c = case_in;  // with the profile's timeouts
-  apply_profile(c, o.profile);
-  if (o.rt != "enforce" && o.rt != "warn" && o.rt != "off")
-    throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", o.rt));
-  const ControllerParams params = controller_params(c);
-  const RobotModel nominal(nominal_description(c));
-  if (nominal.dof() != 6) throw InputError("vsfc run drives 6-joint arms");
-  const RunConfig& rc = c.run;
-  const double TP = params.T_P();
-  // o.duration_s < 0: the case's; otherwise the range of simulate.duration_s, (0, 3600] s: the
-  // loop reserves its timing samples for the whole run (24 bytes a cycle) before it starts.
-  if (!(o.duration_s < 0) && !(o.duration_s > 0 && o.duration_s <= 3600))
-    throw InputError(
-        fmt::format("--duration {}: allowed (0.0, 3600.0] s (the range of simulate.duration_s)",
-                    format_number(o.duration_s)));
-  if (!(o.replay_tolerance >= 0 && std::isfinite(o.replay_tolerance)))
-    throw InputError(fmt::format(
-        "--replay-tolerance {}: allowed [0.0, inf) N m, a finite number (NaN, inf or a negative "
-        "tolerance would disable the replay check)",
-        format_number(o.replay_tolerance)));
-  const double duration = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
-  const long K = std::lround(duration / TP);
-  Limits lim;
-  lim.q_min = lim.q_max = lim.qd_max = lim.tau_max = VecN(6);
-  for (int i = 0; i < 6; ++i) {
-    const JointSpec& j = nominal.description().joints[static_cast<size_t>(i)];
-    lim.q_min[i] = j.q_min_rad, lim.q_max[i] = j.q_max_rad;
-    lim.qd_max[i] = j.qd_max_rad_s * rc.joint_velocity_scale;
-    lim.tau_max[i] = j.tau_max_N_m;
+// The case with the profile's timeouts and what the run derives from it, checked in this order
+// before anything is connected.
+struct Setup {
+  Setup(const Case& case_in, const RunOptions& o)
+      : c(profiled(case_in, o)), params(controller_params(c)), nominal(nominal_description(c)) {
+    if (nominal.dof() != 6) throw InputError("vsfc run drives 6-joint arms");
+    // o.duration_s < 0: the case's; otherwise the range of simulate.duration_s, (0, 3600] s: the
+    // loop reserves its timing samples for the whole run (24 bytes a cycle) before it starts.
+    if (!(o.duration_s < 0) && !(o.duration_s > 0 && o.duration_s <= 3600))
+      throw InputError(
+          fmt::format("--duration {}: allowed (0.0, 3600.0] s (the range of simulate.duration_s)",
+                      format_number(o.duration_s)));
+    if (!(o.replay_tolerance >= 0 && std::isfinite(o.replay_tolerance)))
+      throw InputError(fmt::format(
+          "--replay-tolerance {}: allowed [0.0, inf) N m, a finite number (NaN, inf or a negative "
+          "tolerance would disable the replay check)",
+          format_number(o.replay_tolerance)));
+    duration_s = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
+    K = std::lround(duration_s / params.T_P());
   }
-  std::unique_ptr<RobotPort> port = make_port(o.robot, c);
-  auto* replay = dynamic_cast<ReplayPort*>(port.get());
-  RunReport rep;
-  HybridController controller(nominal, params);
-  RobotData fk(nominal);
-  const bool uncompensated = !c.measurement.compensate_tool_gravity;
-  const double m_tool = c.tool.mass_kg;
+  static Case profiled(const Case& case_in, const RunOptions& o) {
+    Case c = case_in;
+    apply_profile(c, o.profile);
+    if (o.rt != "enforce" && o.rt != "warn" && o.rt != "off")
+      throw InputError(fmt::format("--rt {}: allowed: enforce, warn, off", o.rt));
+    return c;
+  }
 
-  port->open();
-  // Whatever fails from here on (ENABLE not acknowledged, a log that cannot be written), the
-  // bridge is told to hold and disable rather than left waiting.
-  struct StopOnThrow {
-    RobotPort& port;
-    ~StopOnThrow() {
-      if (std::uncaught_exceptions() > 0) port.stop(0);
-    }
-  } stop_on_throw{*port};
-  const std::string header = fmt::format(
-      "# vsfc run: case={} robot={} duration_s={} T_P_s={} config_hash={:016x}\n",
-      c.file.empty() ? "(embedded)" : c.file, port->name(), duration, TP, case_config_hash(c));
-  // The ring holds up to 16384 records (29 s at the paper's T_P; about 1 kB each): a writer
-  // stalled longer drops rows, counted. Nothing grows while the loop runs.
-  LogWriter log(o.log, header, static_cast<size_t>(std::min<long>(K + 16, 1 << 14)));
-  // The real-time settings apply to this thread only: the log writer already runs.
-  rep.rt_obtained = apply_realtime(o.rt, static_cast<int>(rc.rt_priority));
-  g_stop_requested = false;
-  auto old_int = std::signal(SIGINT, on_signal);
-  auto old_term = std::signal(SIGTERM, on_signal);
-  struct RestoreSignals {
-    decltype(old_int) i, t;
-    ~RestoreSignals() {
-      std::signal(SIGINT, i);
-      std::signal(SIGTERM, t);
-    }
-  } restore{old_int, old_term};
+  Case c;
+  ControllerParams params;
+  RobotModel nominal;
+  double duration_s = 0;
+  long K = 0;  ///< position ticks to run
+};
 
-  // Tool load predicted at q in the sensor frame (zero when the sensor unit compensates it).
-  auto tool_load_S = [&](const VecN& q) {
-    if (!uncompensated) return Vec3(Vec3::Zero());
-    forward_kinematics(nominal, fk, q);
-    return Vec3(-(fk.T_tool.linear().transpose() * (m_tool * nominal.gravity())));
-  };
+// Connects on construction; whatever fails from then on (ENABLE not acknowledged, a log that
+// cannot be written), the bridge is told to hold and disable rather than left waiting.
+struct OpenPort {
+  explicit OpenPort(RobotPort& p) : port(p) { port.open(); }
+  ~OpenPort() {
+    if (std::uncaught_exceptions() > 0) port.stop(0);
+  }
+  RobotPort& port;
+};
 
+// SIGINT and SIGTERM ask for an operator stop while the run lasts.
+struct SignalGuard {
+  SignalGuard() {
+    g_stop_requested = false;
+    old_int = std::signal(SIGINT, on_signal);
+    old_term = std::signal(SIGTERM, on_signal);
+  }
+  ~SignalGuard() {
+    std::signal(SIGINT, old_int);
+    std::signal(SIGTERM, old_term);
+  }
+  void (*old_int)(int) = nullptr;
+  void (*old_term)(int) = nullptr;
+};
+
+class Run {
+ public:
+  Run(const Case& case_in, const RunOptions& o);
+  /// Monitoring before ENABLE: the link must deliver finite states; collects the calibration's
+  /// samples. False: it stopped the run (the report says why).
+  bool monitor();
+  /// The bias from the monitoring's samples; throws RuntimeFailure when it refuses.
+  void calibrate();
+  RunReport dry_run();
+  const RunReport& report() const { return rep_; }
+  void enable();
+  /// One cycle of the loop; false when the loop ends.
+  bool cycle();
+  /// The stop: STOP, the report's numbers, the log's trailer and the fault dump.
+  RunReport stop();
+
+ private:
+  Vec3 tool_load_S(const VecN& q);
+  void end_log(Trip t, const std::string& trailer);
+  void stop_before_enable(Trip t, std::string why);
+  [[noreturn]] void refuse(const std::string& why);
+  void report_jitter(const LatencyStats& jitter);
+  uint64_t pace();
+  int64_t wake_latency(uint64_t t_rx, uint64_t sched) const;
+  long take_state();
+  void check(const VecN& tau);
+  void command(const VecN& tau);
+  void account(int64_t lat, int64_t comp);
+  void lose_link();
+  void log_cycle(const VecN& tau_row, uint64_t tick, double wake_us, double compute_us, long missed,
+                 int phase);
+
+  const RunOptions& o_;
+  const Setup setup_;
+  const Case& c_ = setup_.c;
+  const RunConfig& rc_ = setup_.c.run;
+  const ControllerParams& params_ = setup_.params;
+  const RobotModel& nominal_ = setup_.nominal;
+  const double TP_ = params_.T_P();
+  const uint64_t TP_ns_ = static_cast<uint64_t>(std::llround(TP_ * 1e9));
+  const SafetyLimits lim_;
+  std::unique_ptr<RobotPort> port_;
+  RunReport rep_;
+  HybridController controller_;
+  RobotData fk_;
+  const bool uncompensated_ = !c_.measurement.compensate_tool_gravity;
+  const double m_tool_ = c_.tool.mass_kg;
+  OpenPort open_;
+  const std::string header_;
+  LogWriter log_;
+  const std::string rt_obtained_;  // the real-time settings apply to this thread only
+  SignalGuard signals_;
   // What every end of the run leaves: the STOP, the log's trailer and, after a trip, the fault
   // dump (the last cycles and the same trailer), so each stop reason is written down twice.
-  const size_t dump_n = static_cast<size_t>(rc.fault_dump_cycles);
-  std::vector<Record> last(dump_n);
-  size_t last_count = 0;
-  auto end_log = [&](Trip t, const std::string& trailer) {
-    log.finish(trailer);
-    rep.log_dropped = log.dropped();
-    if (t == Trip::kNone || o.log.empty()) return;
-    std::string dump = header + record_header() + "\n";
-    const size_t n = std::min(last_count, dump_n);
-    for (size_t i = last_count - n; i < last_count; ++i) append_record(dump, last[i % dump_n]);
-    rep.fault_dump = o.log + ".fault.csv";
-    write_file_atomic(rep.fault_dump, dump + trailer);
-  };
-  // A stop before ENABLE: nothing moved; the bridge is told (it must not wait for ENABLE).
-  auto stop_before_enable = [&](Trip t, std::string why) {
-    port->stop(static_cast<uint32_t>(t));
-    rep.trip = t;
-    rep.reason = std::move(why);
-    rep.link = port->link_text();
-    end_log(t, fmt::format("# end: {} ({}) while monitoring, never enabled: {}\n", trip_name(t),
-                           static_cast<int>(t), rep.reason));
-    return rep;
-  };
+  RecordRing last_;
 
-  // Monitoring: the link, then the bias calibration (still, out of contact).
-  RobotState s;
-  const int64_t timeout_ns = static_cast<int64_t>(rc.state_timeout_ticks * TP * 1e9);
-  long monitored = 0;
-  const long monitor_ticks = std::max(1L, std::lround(o.monitor_s / TP));
+  // Monitoring and calibration.
+  RobotState s_;  // the newest state (monitoring's last one until the loop reads)
+  const int64_t timeout_ns_ = static_cast<int64_t>(rc_.state_timeout_ticks * TP_ * 1e9);
+  const bool can_calibrate_ = c_.simulate.start == "approach" && !port_->recorded();
+  long monitored_ = 0;
+  BiasCalibration calibration_;
+  Vec3 bias_ = Vec3::Zero();
+
+  // The loop.
+  LatencyStats wake_, compute_, rtt_;
+  RunRecord rec_;
+  RobotCommand cmd_;
+  ControllerInput in_;
+  Vec3 p_tool_ = Vec3::Zero(), p0_ = Vec3::Zero();  // tool point (base frame), its start (task)
+  uint64_t prev_tick_ = 0, rx_prev_ = 0, tick_first_ = 0, next_ = 0;
+  uint32_t prev_ft_ = 0;
+  long since_sample_ = 0;
+  StopSequence stop_{std::lround(rc_.unload_s / TP_)};
+  const bool sleep_ = port_->pacing() == Pacing::kHostClock;
+  std::string why_;             // the latest trip's reason
+  bool watchdog_trip_ = false;  // a peer_fault because the robot's watchdog tripped
+  long k_ = 0;
+};
+
+Run::Run(const Case& case_in, const RunOptions& o)
+    : o_(o),
+      setup_(case_in, o),
+      lim_(safety_limits(c_, nominal_, params_, o.profile)),
+      port_(make_port(o.robot, c_)),
+      controller_(nominal_, params_),
+      fk_(nominal_),
+      open_(*port_),
+      header_(
+          fmt::format("# vsfc run: case={} robot={} duration_s={} T_P_s={} config_hash={:016x}\n",
+                      c_.file.empty() ? "(embedded)" : c_.file, port_->name(), setup_.duration_s,
+                      TP_, case_config_hash(c_))),
+      // The ring holds up to 16384 records (29 s at the paper's T_P; about 1 kB each): a writer
+      // stalled longer drops rows, counted. Nothing grows while the loop runs.
+      log_(o.log, header_, static_cast<size_t>(std::min<long>(setup_.K + 16, 1 << 14))),
+      rt_obtained_(apply_realtime(o.rt, static_cast<int>(rc_.rt_priority))),
+      last_(static_cast<size_t>(rc_.fault_dump_cycles)) {
+  rep_.rt_obtained = rt_obtained_;
+}
+
+// Tool load predicted at q in the sensor frame (zero when the sensor unit compensates it).
+Vec3 Run::tool_load_S(const VecN& q) {
+  if (!uncompensated_) return Vec3(Vec3::Zero());
+  forward_kinematics(nominal_, fk_, q);
+  return Vec3(-(fk_.T_tool.linear().transpose() * (m_tool_ * nominal_.gravity())));
+}
+
+void Run::end_log(Trip t, const std::string& trailer) {
+  log_.finish(trailer);
+  rep_.log_dropped = log_.dropped();
+  if (t == Trip::kNone || o_.log.empty()) return;
+  std::string dump = header_ + run_record_header() + "\n";
+  last_.append_csv(dump);
+  rep_.fault_dump = o_.log + ".fault.csv";
+  write_file_atomic(rep_.fault_dump, dump + trailer);
+}
+
+// A stop before ENABLE: nothing moved; the bridge is told (it must not wait for ENABLE).
+void Run::stop_before_enable(Trip t, std::string why) {
+  port_->stop(static_cast<uint32_t>(t));
+  rep_.trip = t;
+  rep_.reason = std::move(why);
+  rep_.link = port_->link_text();
+  end_log(t, fmt::format("# end: {} ({}) while monitoring, never enabled: {}\n", trip_name(t),
+                         static_cast<int>(t), rep_.reason));
+}
+
+void Run::refuse(const std::string& why) {
+  port_->stop(0);
+  end_log(Trip::kNone, fmt::format("# end: refused before ENABLE: {}\n", why));
+  throw RuntimeFailure(why);
+}
+
+bool Run::monitor() {
+  const long monitor_ticks = std::max(1L, std::lround(o_.monitor_s / TP_));
   // Monitoring waits longer for a state than the loop does (the bridge may still be starting its
   // stream), but no longer than kMaxSeqJump allows a gap to be.
   const int64_t monitor_wait_ns = std::max<int64_t>(
-      timeout_ns, std::min<int64_t>(200000000, static_cast<int64_t>(500 * TP * 1e9)));
-  const long cal_ticks = std::lround(rc.calibrate_s / TP);
-  const bool can_calibrate = c.simulate.start == "approach" && !replay;
-  Vec3 sum = Vec3::Zero(), sum2 = Vec3::Zero(), bias = Vec3::Zero();
-  double max_rate = 0;
-  long samples = 0;
-  uint32_t last_ft = 0;
-  const long total_monitor = monitor_ticks + (can_calibrate ? cal_ticks : 0);
+      timeout_ns_, std::min<int64_t>(200000000, static_cast<int64_t>(500 * TP_ * 1e9)));
+  const long cal_ticks = std::lround(rc_.calibrate_s / TP_);
+  const long total_monitor = monitor_ticks + (can_calibrate_ ? cal_ticks : 0);
   // The link's period jitter while monitoring: what the profile's timeouts must absorb.
-  LatencyStats monitor_jitter;
-  monitor_jitter.reserve(static_cast<size_t>(total_monitor + 1));
+  LatencyStats jitter;
+  jitter.reserve(static_cast<size_t>(total_monitor + 1));
   uint64_t prev_rx = 0, prev_tk = 0;
-  for (long k = 0; k < total_monitor && !replay; ++k) {
-    if (!port->read(s, monitor_wait_ns))
-      return stop_before_enable(
-          Trip::kLinkLost, fmt::format("no STATE for {:.1f} ms while monitoring ({} received)",
-                                       static_cast<double>(monitor_wait_ns) * 1e-6, monitored));
-    if (s.non_finite_field || !s.q.allFinite() || !s.qd.allFinite())
-      return stop_before_enable(
+  uint32_t last_ft = 0;
+  for (long k = 0; k < total_monitor && !port_->recorded(); ++k) {
+    if (!port_->read(s_, monitor_wait_ns)) {
+      stop_before_enable(Trip::kLinkLost,
+                         fmt::format("no STATE for {:.1f} ms while monitoring ({} received)",
+                                     static_cast<double>(monitor_wait_ns) * 1e-6, monitored_));
+      return false;
+    }
+    if (s_.non_finite_field || !s_.q.allFinite() || !s_.qd.allFinite()) {
+      stop_before_enable(
           Trip::kNonFinite,
-          s.non_finite_field
+          s_.non_finite_field
               ? fmt::format("NaN or Inf in the robot's STATE while monitoring: {}[{}] = {}",
-                            s.non_finite_field, s.non_finite_index,
-                            format_number(s.non_finite_value))
+                            s_.non_finite_field, s_.non_finite_index,
+                            format_number(s_.non_finite_value))
               : "NaN or Inf in the robot state while monitoring");
-    if (port->robot_clocked() && monitored > 0 && s.tick > prev_tk)
-      monitor_jitter.add(std::abs(static_cast<int64_t>(s.rx_ns - prev_rx) -
-                                  static_cast<int64_t>((s.tick - prev_tk) * TP * 1e9)));
-    prev_rx = s.rx_ns, prev_tk = s.tick;
-    ++monitored;
-    if (!port->robot_clocked() && dynamic_cast<SimPort*>(port.get()) &&
-        static_cast<SimPort*>(port.get())->realtime())
-      std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(TP * 1e9)));
-    if (k >= monitor_ticks && s.ft_seq != last_ft) {
-      const Vec3 f(s.wrench[0], s.wrench[1], s.wrench[2]);
-      const Vec3 x = f - tool_load_S(s.q);
-      sum += x, sum2 += x.cwiseProduct(x), ++samples;
-      max_rate = std::max(max_rate, s.qd.cwiseAbs().maxCoeff());
+      return false;
     }
-    last_ft = s.ft_seq;
+    if (port_->robot_clocked() && monitored_ > 0 && s_.tick > prev_tk)
+      jitter.add(std::abs(static_cast<int64_t>(s_.rx_ns - prev_rx) -
+                          static_cast<int64_t>((s_.tick - prev_tk) * TP_ * 1e9)));
+    prev_rx = s_.rx_ns, prev_tk = s_.tick;
+    ++monitored_;
+    if (port_->pacing() == Pacing::kHostClock)
+      std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(TP_ * 1e9)));
+    if (k >= monitor_ticks && s_.ft_seq != last_ft)
+      calibration_.add(Vec3(s_.wrench[0], s_.wrench[1], s_.wrench[2]) - tool_load_S(s_.q), s_.qd);
+    last_ft = s_.ft_seq;
   }
-  if (monitor_jitter.count() > 0) {
-    const double max_ms = static_cast<double>(monitor_jitter.max()) * 1e-6;
-    const double limit_ms = static_cast<double>(timeout_ns) * 1e-6;
-    rep.preflight = fmt::format(
-        "monitoring: {} states, period jitter p99 {:.0f} us, max {:.2f} ms (state timeout {} "
-        "ticks = {:.1f} ms, {} profile)",
-        monitored, static_cast<double>(monitor_jitter.percentile(99)) * 1e-3, max_ms,
-        rc.state_timeout_ticks, limit_ms, o.profile);
-    if (max_ms > 0.5 * limit_ms) {
-      rep.preflight += fmt::format(
-          "; the jitter is more than half the timeout: this host (or the bridge's) is not real "
-          "time{}",
-          o.profile == "strict"
-              ? fmt::format(", and a run will likely stop by link_lost; against a simulated plant "
-                            "use --profile soft on both sides ({:.0f} ms timeouts)",
-                            kSoftTimeout_s * 1e3)
-              : "");
-      if (o.note) o.note(rep.preflight);
-    }
-  }
-  auto refuse = [&](const std::string& why) {
-    port->stop(0);
-    end_log(Trip::kNone, fmt::format("# end: refused before ENABLE: {}\n", why));
-    throw RuntimeFailure(why);
-  };
-  if (can_calibrate) {
-    if (samples < 2) refuse("bias calibration: fewer than 2 force samples while monitoring");
-    bias = sum / static_cast<double>(samples);
-    const Vec3 sd =
-        (sum2 / static_cast<double>(samples) - bias.cwiseProduct(bias)).cwiseMax(0).cwiseSqrt();
-    if (!(sd.maxCoeff() <= rc.calibrate_noise_max_N && max_rate <= rc.calibrate_still_rad_s))
-      refuse(fmt::format(
-          "bias calibration refused: force standard deviation [{:.4g}, {:.4g}, {:.4g}] N (at most "
-          "run.calibrate_noise_max_N = {} N), largest joint rate {:.3g} rad/s (at most "
-          "run.calibrate_still_rad_s = {} rad/s): the arm must be still and out of contact",
-          sd[0], sd[1], sd[2], rc.calibrate_noise_max_N, max_rate, rc.calibrate_still_rad_s,
-          rc.calibrate_still_rad_s));
-    rep.calibration = fmt::format(
-        "bias [{:.4f}, {:.4f}, {:.4f}] N from {} samples over {:.2f} s (std [{:.3g}, {:.3g}, "
-        "{:.3g}] N), tool load model: {}",
-        bias[0], bias[1], bias[2], samples, rc.calibrate_s, sd[0], sd[1], sd[2],
-        uncompensated ? fmt::format("{} kg removed by vsfc", m_tool) : "removed by the sensor");
-  } else {
-    rep.calibration = replay
-                          ? "replay: the logged wrench is used as recorded"
-                          : "skipped: the case starts in contact (simulate.start = \"contact\"), "
-                            "where bias and contact force cannot be told apart; zero bias is "
-                            "assumed. On an arm, calibrate before touching (start = approach)";
-  }
-  if (o.dry_run) {
-    port->stop(0);
-    rep.completed = true;
-    rep.reason = fmt::format("dry run: {} states monitored, never enabled", monitored);
-    rep.link = port->link_text();
-    end_log(Trip::kNone, "# end: " + rep.reason + "\n");
-    return rep;
-  }
+  report_jitter(jitter);
+  return true;
+}
 
-  // The loop.
-  port->enable();
-  LatencyStats wake, compute, rtt;
-  wake.reserve(static_cast<size_t>(K + 16));
-  compute.reserve(static_cast<size_t>(K + 16));
-  rtt.reserve(static_cast<size_t>(K + 16));
-  Record rec;
-  RobotCommand cmd;
-  cmd.tau = VecN::Zero(6);
-  cmd.valid_for_ticks = static_cast<uint16_t>(rc.command_valid_ticks);
-  ControllerInput in;
-  in.q = VecN::Zero(6), in.qd = VecN::Zero(6);
-  Vec3 p0 = Vec3::Zero();
-  uint64_t prev_tick = 0, rx_prev = 0, tick_first = 0;
-  uint32_t prev_ft = 0;
-  long since_sample = 0, unload_left = -1;
-  const long stale_ticks = rc.stale_sensor_periods * params.divider;
-  const long unload_ticks = std::lround(rc.unload_s / TP);
-  uint64_t next = proto::now_ns();
-  const bool self_paced = !port->robot_clocked();
-  const bool sleep = self_paced && dynamic_cast<SimPort*>(port.get()) &&
-                     static_cast<SimPort*>(port.get())->realtime();
-  const uint64_t TP_ns = static_cast<uint64_t>(std::llround(TP * 1e9));
-  Trip trip = Trip::kNone;
-  std::string why;
-  bool watchdog_trip = false;  // a peer_fault because the robot's watchdog tripped
-  long k = 0;
-  // One cycle's log record (and its copy in the fault ring). Time is the robot's clock.
-  auto log_cycle = [&](const RobotState& st, const Vec3& p_tool, const VecN& tau_row, uint64_t tick,
-                       double wake_us, double compute_us, long missed, int phase) {
-    const ControllerSnapshot& snap = controller.snapshot();
-    TrajectoryRow& r = rec.row;
-    r.t = static_cast<double>(tick - tick_first) * TP;
-    r.q = st.q, r.qd = st.qd, r.tau = tau_row;
-    r.p_tool = p_tool;
-    r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
-    set_force_loop_columns(r, snap);
-    r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
-    r.contact = snap.f_m.z() > params.contact_threshold;
-    r.saturated = (st.status & proto::kFtSaturated) != 0;
-    r.dls = snap.dls;
-    r.tau_saturated = snap.saturated_joints;
-    rec.cycle = k;
-    rec.robot_tick = tick;
-    rec.state_seq = st.seq;
-    rec.ft_seq = st.ft_seq;
-    rec.status = st.status;
-    rec.wrench = {st.wrench[0], st.wrench[1], st.wrench[2]};
-    rec.wake_us = wake_us;
-    rec.compute_us = compute_us;
-    rec.rtt_us = static_cast<double>(st.rtt_ns) * 1e-3;
-    rec.missed = missed;
-    rec.trip = static_cast<int>(trip);
-    rec.phase = phase;
-    log.push(rec);
-    last[last_count++ % dump_n] = rec;
-    ++rep.cycles;
-  };
-  for (;; ++k) {
-    if (g_enter) g_enter();
-    if (sleep) {
-      const uint64_t now = proto::now_ns();
-      if (now > next + TP_ns) {  // late: skip the slots, never burst
-        const uint64_t m = (now - next) / TP_ns;
-        rep.missed_slots += static_cast<long>(m);
-        next += m * TP_ns;
-      }
-      proto::sleep_until(next);
-    }
-    const uint64_t sched = next;
-    next += TP_ns;
-    if (!port->read(s, timeout_ns)) {
-      // The loop ends here: what follows (the reason, the last row) is the stop, not a cycle.
-      if (g_leave) g_leave();
-      if (replay) break;  // the end of the recording
-      const double silence_ms =
-          k > 0 ? static_cast<double>(proto::now_ns() - rx_prev) * 1e-6 : timeout_ns * 1e-6;
-      const std::string lost = fmt::format(
-          "no STATE for {} ticks ({:.1f} ms, the {} profile's state timeout; {:.1f} ms since the "
-          "last one) after robot tick {}",
-          rc.state_timeout_ticks, rc.state_timeout_ticks * TP * 1e3, o.profile, silence_ms,
-          k > 0 ? prev_tick : s.tick);
-      if (trip == Trip::kNone) {
-        trip = Trip::kLinkLost;
-        rep.reason = why = lost;
-        rep.t_end_s = k > 0 ? static_cast<double>(prev_tick - tick_first) * TP : 0;
-      } else {
-        rep.reason += "; then, during the stop sequence, " + lost;
-      }
-      // The trace of the loss: a row (phase 3) at the tick where the timeout expired, repeating
-      // the last state (the link gave nothing newer), commanding nothing.
-      if (k == 0) {
-        tick_first = s.tick;
-        prev_tick = s.tick;
-        in.q = s.q, in.qd = s.qd, in.force_sample = true;
-        in.force_S = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]) - bias - tool_load_S(s.q);
-        controller.reset(in);
-      }
-      forward_kinematics(nominal, fk, s.q);
-      log_cycle(s, Vec3(fk.T_tool.translation()), VecN(VecN::Zero(6)),
-                prev_tick + static_cast<uint64_t>(rc.state_timeout_ticks), silence_ms * 1e3, 0,
-                rc.state_timeout_ticks - 1, 3);
-      break;
-    }
-    const uint64_t t_rx = proto::now_ns();
-    // Wake latency: against this loop's schedule; robot-clocked, the period jitter (the time
-    // since the previous state against the robot ticks between them).
-    const int64_t lat = sleep ? static_cast<int64_t>(t_rx - sched)
-                        : port->robot_clocked() && k > 0
-                            ? static_cast<int64_t>(t_rx - rx_prev) -
-                                  static_cast<int64_t>((s.tick - prev_tick) * TP_ns)
-                            : 0;
-    rx_prev = t_rx;
-    if (k == 0) tick_first = s.tick;
-    const long missed = k == 0 ? 0 : static_cast<long>(s.tick - prev_tick) - 1;
-    rep.missed_slots += std::max(0L, missed);
-    prev_tick = s.tick;
-    in.q = s.q;
-    in.qd = s.qd;
-    in.force_sample = k == 0 || s.ft_seq != prev_ft;
-    prev_ft = s.ft_seq;
-    since_sample = in.force_sample ? 0 : since_sample + 1;
-    // The tool pose at the measured angles, once per cycle: the tool load, the workspace check
-    // and the log use it.
-    forward_kinematics(nominal, fk, s.q);
-    const Vec3 p_tool = fk.T_tool.translation();
-    in.force_S = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]) - bias - tool_load_S(s.q);
-    if (k == 0) {
-      controller.reset(in);
-      p0 = params.R_K.transpose() * p_tool;
-    }
-    // Missed states: the controller's clock is its tick count, so it steps over them with the
-    // last measurement held (bounded by the state timeout).
-    for (long m = 0; m < std::min(missed, rc.state_timeout_ticks); ++m) controller.step(in);
-    // Checks on what the robot reports, in the documented order.
-    Trip t = Trip::kNone;
-    const bool finite =
-        in.q.allFinite() && in.qd.allFinite() && in.force_S.allFinite() && !s.non_finite_field;
-    if (!finite) {
-      t = Trip::kNonFinite;
-      why = s.non_finite_field
-                ? fmt::format("NaN or Inf in the robot's STATE: {}[{}] = {}", s.non_finite_field,
-                              s.non_finite_index, format_number(s.non_finite_value))
-                : "NaN or Inf in the robot state (q, q' or the wrench)";
-    } else if (since_sample > stale_ticks) {
-      t = Trip::kStaleSensor;
-      why = fmt::format("no new force sample for {} position ticks (run.stale_sensor_periods = {})",
-                        since_sample, rc.stale_sensor_periods);
-    } else if (s.status & proto::kFtSaturated) {
-      t = Trip::kSensorSaturated;
-      why = fmt::format("the sensor reports saturation: wrench [{:.4g}, {:.4g}, {:.4g}] N",
-                        s.wrench[0], s.wrench[1], s.wrench[2]);
-    } else if (s.status &
-               (proto::kHolding | proto::kDisabled | proto::kWatchdog | proto::kPeerFault)) {
-      t = Trip::kPeerFault;
-      const bool watchdog = (s.status & proto::kWatchdog) ||
-                            s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kWatchdog);
-      watchdog_trip = watchdog;
-      why = fmt::format(
-          "the robot holds or disabled itself (status {:#x}){}", s.status,
-          watchdog
-              ? fmt::format(": its watchdog tripped (no valid command for {} ticks, {:.1f} "
-                            "ms, the {} profile's command validity)",
-                            rc.command_valid_ticks, rc.command_valid_ticks * TP * 1e3, o.profile)
-          : s.fault_reason == static_cast<uint32_t>(proto::FaultReason::kBadCommand)
-              ? ": it rejected a command (FAULT 2)"
-          : s.fault_reason != 0 ? fmt::format(": FAULT {}", s.fault_reason)
-                                : std::string());
-    }
-    const VecN& tau = finite ? controller.step(in) : cmd.tau;
-    const ControllerSnapshot& snap = controller.snapshot();
-    if (t == Trip::kNone) {
-      const Vec3 p = params.R_K.transpose() * p_tool - p0;
-      int j = 0;
-      if (!tau.allFinite()) {
-        t = Trip::kNonFinite;
-        why = "NaN or Inf in the commanded torque";
-      } else if (snap.f_m.cwiseAbs().maxCoeff(&j) > rc.force_limit_N) {
-        t = Trip::kForceLimit;
-        why = fmt::format("|f_{}| = {:.4g} N > run.force_limit_N = {} N", kAx[j], snap.f_m[j],
-                          rc.force_limit_N);
-      } else if ((p.cwiseAbs() - Vec3(rc.workspace_half_size_m.data())).maxCoeff(&j) > 0) {
-        t = Trip::kWorkspace;
-        why = fmt::format(
-            "tool {:.4g} m from its start along task {} (run.workspace_half_size_m "
-            "= {} m)",
-            p[j], kAx[j], rc.workspace_half_size_m[static_cast<size_t>(j)]);
-      } else {
-        for (int i = 0; i < 6 && t == Trip::kNone && rc.check_joint_limits; ++i) {
-          // Angles are compared modulo 2 pi: a revolute joint's encoder may count from another
-          // turn than the model's limits (Corke's PUMA 560 nominal pose has q3 = pi, outside
-          // [-225, 45] deg unless read as -pi).
-          const double span = lim.q_max[i] - lim.q_min[i];
-          double qi = s.q[i];
-          if (std::isfinite(span) && span < 2 * M_PI)
-            qi = lim.q_min[i] +
-                 std::fmod(std::fmod(qi - lim.q_min[i], 2 * M_PI) + 2 * M_PI, 2 * M_PI);
-          if (qi < lim.q_min[i] || qi > lim.q_max[i]) {
-            t = Trip::kJointLimit;
-            why = fmt::format("q{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1, s.q[i],
-                              lim.q_min[i], lim.q_max[i]);
-          }
-        }
-        for (int i = 0; i < 6 && t == Trip::kNone; ++i) {
-          if (std::abs(s.qd[i]) > lim.qd_max[i]) {
-            t = Trip::kJointVelocity;
-            why = fmt::format("|q{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1, std::abs(s.qd[i]),
-                              lim.qd_max[i]);
-          }
-        }
-        if (t == Trip::kNone && snap.saturated_joints > 0) {
-          t = Trip::kTorqueLimit;
-          why = fmt::format("{} joint torques at their limit", snap.saturated_joints);
-        }
-        if (t == Trip::kNone &&
-            snap.task_error.head<3>().cwiseAbs().maxCoeff(&j) > rc.tracking_error_max_m) {
-          t = Trip::kTrackingError;
-          why = fmt::format("|X_r - X| along task {} = {:.4g} m > run.tracking_error_max_m = {} m",
-                            kAx[j], snap.task_error[j], rc.tracking_error_max_m);
-        }
-      }
-    }
-    if (t == Trip::kNone && g_stop_requested && trip == Trip::kNone) {
-      t = Trip::kOperator;
-      why = "operator stop (SIGINT or SIGTERM)";
-    }
-    // A trip starts the stop sequence: with a healthy sensor and link the controller unloads
-    // the contact (force reference ramped to zero), then the robot holds and disables; with a
-    // sensor, link or robot fault it holds and disables at once.
-    const bool sensor_fault = t == Trip::kNonFinite || t == Trip::kStaleSensor ||
-                              t == Trip::kSensorSaturated || t == Trip::kPeerFault;
-    if (trip == Trip::kNone && t != Trip::kNone) {
-      trip = t;
-      rep.reason = why;
-      rep.t_end_s = static_cast<double>(k) * TP;
-      if (!sensor_fault && unload_ticks > 0) {
-        controller.begin_unload(rc.unload_s);
-        unload_left = unload_ticks + 3;  // the last cycles command zero force
-      } else {
-        unload_left = 0;
-      }
-    } else if (trip != Trip::kNone && sensor_fault) {
-      unload_left = 0;  // the sensor failed while unloading: hold at once
-    }
-    if (replay) {
-      cmd.tau = tau;
-      port->write(cmd);
-      if (replay->max_diff() > o.replay_tolerance && trip == Trip::kNone) {
-        trip = Trip::kReplayMismatch;
-        rep.reason = fmt::format(
-            "replay: commanded torque differs from the log by {:.3g} N m at "
-            "t = {:.4f} s (tolerance {:.3g} N m)",
-            replay->max_diff(), static_cast<double>(k) * TP, o.replay_tolerance);
-        unload_left = 0;
-      }
-    } else if (unload_left != 0) {
-      cmd.mode = proto::Mode::kTorque;
-      cmd.tau = tau;
-      port->write(cmd);
-    } else {
-      cmd.mode = proto::Mode::kHold;
-      port->write(cmd);
-    }
-    const uint64_t t_done = proto::now_ns();
-    const int64_t comp = static_cast<int64_t>(t_done - t_rx);
-    if (comp > static_cast<int64_t>(rc.deadline_fraction * static_cast<double>(TP_ns)))
-      ++rep.deadline_misses;
-    if (trip == Trip::kNone) {
-      wake.add(std::abs(lat));
-      compute.add(comp);
-      if (s.rtt_ns > 0) rtt.add(s.rtt_ns);
-    }
-    log_cycle(s, p_tool, cmd.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau, s.tick,
-              static_cast<double>(lat) * 1e-3, static_cast<double>(comp) * 1e-3,
-              std::max(0L, missed),
-              trip == Trip::kNone ? 0
-              : unload_left != 0  ? 1
-                                  : 2);
-    if (g_leave) g_leave();
-    if (trip != Trip::kNone) {
-      if (unload_left > 0 && --unload_left > 0) continue;
-      break;
-    }
-    if (k >= K) break;
+// What monitoring measured of the link, and advice when it does not fit the profile.
+void Run::report_jitter(const LatencyStats& jitter) {
+  if (jitter.count() == 0) return;
+  const double max_ms = static_cast<double>(jitter.max()) * 1e-6;
+  const double limit_ms = static_cast<double>(timeout_ns_) * 1e-6;
+  rep_.preflight = fmt::format(
+      "monitoring: {} states, period jitter p99 {:.0f} us, max {:.2f} ms (state timeout {} "
+      "ticks = {:.1f} ms, {} profile)",
+      monitored_, static_cast<double>(jitter.percentile(99)) * 1e-3, max_ms,
+      rc_.state_timeout_ticks, limit_ms, o_.profile);
+  if (max_ms > 0.5 * limit_ms) {
+    rep_.preflight += fmt::format(
+        "; the jitter is more than half the timeout: this host (or the bridge's) is not real "
+        "time{}",
+        o_.profile == "strict"
+            ? fmt::format(", and a run will likely stop by link_lost; against a simulated plant "
+                          "use --profile soft on both sides ({:.0f} ms timeouts)",
+                          kSoftTimeout_s * 1e3)
+            : "");
+    if (o_.note) o_.note(rep_.preflight);
   }
-  // Stop: the robot holds and disables; never an automatic resume.
-  const bool acked = port->stop(static_cast<uint32_t>(trip));
-  rep.trip = trip;
+}
+
+void Run::calibrate() {
+  if (!can_calibrate_) {
+    rep_.calibration = port_->recorded()
+                           ? "replay: the logged wrench is used as recorded"
+                           : "skipped: the case starts in contact (simulate.start = \"contact\"), "
+                             "where bias and contact force cannot be told apart; zero bias is "
+                             "assumed. On an arm, calibrate before touching (start = approach)";
+    return;
+  }
+  const BiasCalibration::Result r =
+      calibration_.finish(rc_.calibrate_noise_max_N, rc_.calibrate_still_rad_s);
+  if (!r.ok) refuse(r.refusal);
+  bias_ = r.bias;
+  rep_.calibration = fmt::format(
+      "bias [{:.4f}, {:.4f}, {:.4f}] N from {} samples over {:.2f} s (std [{:.3g}, {:.3g}, "
+      "{:.3g}] N), tool load model: {}",
+      bias_[0], bias_[1], bias_[2], calibration_.samples(), rc_.calibrate_s, r.sd[0], r.sd[1],
+      r.sd[2],
+      uncompensated_ ? fmt::format("{} kg removed by vsfc", m_tool_) : "removed by the sensor");
+}
+
+RunReport Run::dry_run() {
+  port_->stop(0);
+  rep_.completed = true;
+  rep_.reason = fmt::format("dry run: {} states monitored, never enabled", monitored_);
+  rep_.link = port_->link_text();
+  end_log(Trip::kNone, "# end: " + rep_.reason + "\n");
+  return rep_;
+}
+
+void Run::enable() {
+  port_->enable();
+  // Everything the loop stores is reserved before its first cycle.
+  wake_.reserve(static_cast<size_t>(setup_.K + 16));
+  compute_.reserve(static_cast<size_t>(setup_.K + 16));
+  rtt_.reserve(static_cast<size_t>(setup_.K + 16));
+  cmd_.tau = VecN::Zero(6);
+  cmd_.valid_for_ticks = static_cast<uint16_t>(rc_.command_valid_ticks);
+  in_.q = VecN::Zero(6), in_.qd = VecN::Zero(6);
+  next_ = proto::now_ns();
+}
+
+// Self-paced in real time: sleeps to the absolute schedule; late, it skips the slots, never
+// bursts. Returns this cycle's scheduled time.
+uint64_t Run::pace() {
+  if (sleep_) {
+    const uint64_t now = proto::now_ns();
+    if (now > next_ + TP_ns_) {
+      const uint64_t m = (now - next_) / TP_ns_;
+      rep_.missed_slots += static_cast<long>(m);
+      next_ += m * TP_ns_;
+    }
+    proto::sleep_until(next_);
+  }
+  const uint64_t sched = next_;
+  next_ += TP_ns_;
+  return sched;
+}
+
+// Wake latency: against this loop's schedule; robot-clocked, the period jitter (the time since
+// the previous state against the robot ticks between them).
+int64_t Run::wake_latency(uint64_t t_rx, uint64_t sched) const {
+  return sleep_ ? static_cast<int64_t>(t_rx - sched)
+         : port_->robot_clocked() && k_ > 0
+             ? static_cast<int64_t>(t_rx - rx_prev_) -
+                   static_cast<int64_t>((s_.tick - prev_tick_) * TP_ns_)
+             : 0;
+}
+
+// The controller's input from the new state; returns the robot ticks missed before it.
+long Run::take_state() {
+  if (k_ == 0) tick_first_ = s_.tick;
+  const long missed = k_ == 0 ? 0 : static_cast<long>(s_.tick - prev_tick_) - 1;
+  rep_.missed_slots += std::max(0L, missed);
+  prev_tick_ = s_.tick;
+  in_.q = s_.q;
+  in_.qd = s_.qd;
+  in_.force_sample = k_ == 0 || s_.ft_seq != prev_ft_;
+  prev_ft_ = s_.ft_seq;
+  since_sample_ = in_.force_sample ? 0 : since_sample_ + 1;
+  // The tool pose at the measured angles, once per cycle: the tool load, the workspace check
+  // and the log use it.
+  forward_kinematics(nominal_, fk_, s_.q);
+  p_tool_ = fk_.T_tool.translation();
+  in_.force_S = Vec3(s_.wrench[0], s_.wrench[1], s_.wrench[2]) - bias_ - tool_load_S(s_.q);
+  if (k_ == 0) {
+    controller_.reset(in_);
+    p0_ = params_.R_K.transpose() * p_tool_;
+  }
+  // Missed states: the controller's clock is its tick count, so it steps over them with the
+  // last measurement held (bounded by the state timeout).
+  for (long m = 0; m < std::min(missed, rc_.state_timeout_ticks); ++m) controller_.step(in_);
+  return missed;
+}
+
+// The limits, then the operator; a trip starts the stop sequence: with a healthy sensor and link
+// the controller unloads the contact (force reference ramped to zero), then the robot holds and
+// disables; with a sensor, link or robot fault it holds and disables at once.
+void Run::check(const VecN& tau) {
+  const Vec3 p = params_.R_K.transpose() * p_tool_ - p0_;
+  SafetyVerdict v =
+      check_safety({s_, in_.force_S, tau, p, since_sample_}, controller_.snapshot(), lim_);
+  if (v.trip == Trip::kNone && g_stop_requested && !stop_.tripped())
+    v = {Trip::kOperator, "operator stop (SIGINT or SIGTERM)"};
+  if (v.trip == Trip::kPeerFault) watchdog_trip_ = v.watchdog;
+  if (v.trip != Trip::kNone) why_ = std::move(v.reason);
+  if (stop_.report(v.trip)) {
+    rep_.reason = why_;
+    rep_.t_end_s = static_cast<double>(k_) * TP_;
+    if (stop_.unloading()) controller_.begin_unload(rc_.unload_s);
+  }
+}
+
+// The answer to the state: a recording gets every command to compare; a robot the torque while
+// running or unloading, else HOLD.
+void Run::command(const VecN& tau) {
+  if (port_->recorded()) {
+    cmd_.tau = tau;
+    port_->write(cmd_);
+    if (port_->max_command_diff_N_m() > o_.replay_tolerance && stop_.hold(Trip::kReplayMismatch))
+      rep_.reason = fmt::format(
+          "replay: commanded torque differs from the log by {:.3g} N m at "
+          "t = {:.4f} s (tolerance {:.3g} N m)",
+          port_->max_command_diff_N_m(), static_cast<double>(k_) * TP_, o_.replay_tolerance);
+  } else if (stop_.commands_torque()) {
+    cmd_.mode = proto::Mode::kTorque;
+    cmd_.tau = tau;
+    port_->write(cmd_);
+  } else {
+    cmd_.mode = proto::Mode::kHold;
+    port_->write(cmd_);
+  }
+}
+
+// Deadline and timing samples (of the running phase only).
+void Run::account(int64_t lat, int64_t comp) {
+  if (comp > static_cast<int64_t>(rc_.deadline_fraction * static_cast<double>(TP_ns_)))
+    ++rep_.deadline_misses;
+  if (!stop_.tripped()) {
+    wake_.add(std::abs(lat));
+    compute_.add(comp);
+    if (s_.rtt_ns > 0) rtt_.add(s_.rtt_ns);
+  }
+}
+
+bool Run::cycle() {
+  if (g_enter) g_enter();
+  const uint64_t sched = pace();
+  if (!port_->read(s_, timeout_ns_)) {
+    // The loop ends here: what follows (the reason, the last row) is the stop, not a cycle.
+    if (g_leave) g_leave();
+    if (!port_->recorded()) lose_link();  // a recording's end is the end of the run
+    return false;
+  }
+  const uint64_t t_rx = proto::now_ns();
+  const int64_t lat = wake_latency(t_rx, sched);
+  rx_prev_ = t_rx;
+  const long missed = take_state();
+  const VecN& tau = state_finite(s_, in_.force_S) ? controller_.step(in_) : cmd_.tau;
+  check(tau);
+  command(tau);
+  const int64_t comp = static_cast<int64_t>(proto::now_ns() - t_rx);
+  account(lat, comp);
+  log_cycle(cmd_.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau, s_.tick,
+            static_cast<double>(lat) * 1e-3, static_cast<double>(comp) * 1e-3, std::max(0L, missed),
+            stop_.phase());
+  if (g_leave) g_leave();
+  if (stop_.tripped() ? !stop_.next_cycle() : k_ >= setup_.K) return false;
+  ++k_;
+  return true;
+}
+
+// No state within the timeout: the link is lost (or, in a stop sequence, adds to its reason).
+void Run::lose_link() {
+  const double silence_ms = k_ > 0 ? static_cast<double>(proto::now_ns() - rx_prev_) * 1e-6
+                                   : static_cast<double>(timeout_ns_) * 1e-6;
+  const std::string lost = fmt::format(
+      "no STATE for {} ticks ({:.1f} ms, the {} profile's state timeout; {:.1f} ms since the "
+      "last one) after robot tick {}",
+      rc_.state_timeout_ticks, rc_.state_timeout_ticks * TP_ * 1e3, o_.profile, silence_ms,
+      k_ > 0 ? prev_tick_ : s_.tick);
+  if (stop_.hold(Trip::kLinkLost)) {
+    rep_.reason = why_ = lost;
+    rep_.t_end_s = k_ > 0 ? static_cast<double>(prev_tick_ - tick_first_) * TP_ : 0;
+  } else {
+    rep_.reason += "; then, during the stop sequence, " + lost;
+  }
+  // The trace of the loss: a row (phase 3) at the tick where the timeout expired, repeating the
+  // last state (the link gave nothing newer), commanding nothing.
+  if (k_ == 0) {
+    tick_first_ = s_.tick;
+    prev_tick_ = s_.tick;
+    in_.q = s_.q, in_.qd = s_.qd, in_.force_sample = true;
+    in_.force_S = Vec3(s_.wrench[0], s_.wrench[1], s_.wrench[2]) - bias_ - tool_load_S(s_.q);
+    controller_.reset(in_);
+  }
+  forward_kinematics(nominal_, fk_, s_.q);
+  p_tool_ = fk_.T_tool.translation();
+  log_cycle(VecN(VecN::Zero(6)), prev_tick_ + static_cast<uint64_t>(rc_.state_timeout_ticks),
+            silence_ms * 1e3, 0, rc_.state_timeout_ticks - 1, 3);
+}
+
+// One cycle's log record (and its copy in the fault ring). Time is the robot's clock.
+void Run::log_cycle(const VecN& tau_row, uint64_t tick, double wake_us, double compute_us,
+                    long missed, int phase) {
+  const ControllerSnapshot& snap = controller_.snapshot();
+  TrajectoryRow& r = rec_.row;
+  r.t = static_cast<double>(tick - tick_first_) * TP_;
+  r.q = s_.q, r.qd = s_.qd, r.tau = tau_row;
+  r.p_tool = p_tool_;
+  r.f_true = Vec3::Constant(std::nan(""));  // the robot does not know the true force
+  set_force_loop_columns(r, snap);
+  r.V = snap.V, r.dV = snap.dV, r.V_dot = std::nan("");
+  r.contact = snap.f_m.z() > params_.contact_threshold;
+  r.saturated = (s_.status & proto::kFtSaturated) != 0;
+  r.dls = snap.dls;
+  r.tau_saturated = snap.saturated_joints;
+  rec_.cycle = k_;
+  rec_.robot_tick = tick;
+  rec_.state_seq = s_.seq;
+  rec_.ft_seq = s_.ft_seq;
+  rec_.status = s_.status;
+  rec_.wrench = {s_.wrench[0], s_.wrench[1], s_.wrench[2]};
+  rec_.wake_us = wake_us;
+  rec_.compute_us = compute_us;
+  rec_.rtt_us = static_cast<double>(s_.rtt_ns) * 1e-3;
+  rec_.missed = missed;
+  rec_.trip = static_cast<int>(stop_.trip());
+  rec_.phase = phase;
+  log_.push(rec_);
+  last_.push(rec_);
+  ++rep_.cycles;
+}
+
+RunReport Run::stop() {
+  // The robot holds and disables; never an automatic resume.
+  const Trip trip = stop_.trip();
+  const bool acked = port_->stop(static_cast<uint32_t>(trip));
+  rep_.trip = trip;
   if (trip == Trip::kNone) {
-    rep.completed = true;
-    rep.t_end_s = static_cast<double>(k) * TP;
-  } else if (rep.reason.empty()) {
-    rep.reason = why;
+    rep_.completed = true;
+    rep_.t_end_s = static_cast<double>(k_) * TP_;
+  } else if (rep_.reason.empty()) {
+    rep_.reason = why_;
   }
   if (!acked && trip != Trip::kLinkLost)
-    rep.reason += (rep.reason.empty() ? "" : "; ") + std::string("STOP not acknowledged");
-  rep.wake_p50_ns = wake.percentile(50), rep.wake_p99_ns = wake.percentile(99);
-  rep.wake_max_ns = wake.max();
-  rep.wake_histogram = wake.histogram();
-  rep.compute_p50_ns = compute.percentile(50), rep.compute_p99_ns = compute.percentile(99);
-  rep.compute_max_ns = compute.max();
-  rep.rtt_p50_ns = rtt.percentile(50), rep.rtt_p99_ns = rtt.percentile(99);
-  rep.rtt_max_ns = rtt.max();
+    rep_.reason += (rep_.reason.empty() ? "" : "; ") + std::string("STOP not acknowledged");
+  rep_.wake_p50_ns = wake_.percentile(50), rep_.wake_p99_ns = wake_.percentile(99);
+  rep_.wake_max_ns = wake_.max();
+  rep_.wake_histogram = wake_.histogram();
+  rep_.compute_p50_ns = compute_.percentile(50), rep_.compute_p99_ns = compute_.percentile(99);
+  rep_.compute_max_ns = compute_.max();
+  rep_.rtt_p50_ns = rtt_.percentile(50), rep_.rtt_p99_ns = rtt_.percentile(99);
+  rep_.rtt_max_ns = rtt_.max();
   // A timing limit tripped: say what the link measured, so the stop can be told from jitter.
-  if (rep.trip == Trip::kLinkLost || (rep.trip == Trip::kPeerFault && watchdog_trip)) {
-    rep.reason += fmt::format(
+  if (trip == Trip::kLinkLost || (trip == Trip::kPeerFault && watchdog_trip_)) {
+    rep_.reason += fmt::format(
         "; measured over {} cycles: period jitter p99 {:.0f} us, max {:.2f} ms; compute p99 {:.0f} "
         "us; round trip (robot) p99 {:.0f} us, max {:.2f} ms{}",
-        wake.count(), static_cast<double>(rep.wake_p99_ns) * 1e-3,
-        static_cast<double>(rep.wake_max_ns) * 1e-6, static_cast<double>(rep.compute_p99_ns) * 1e-3,
-        static_cast<double>(rep.rtt_p99_ns) * 1e-3, static_cast<double>(rep.rtt_max_ns) * 1e-6,
-        o.profile == "strict" && port->robot_clocked()
+        wake_.count(), static_cast<double>(rep_.wake_p99_ns) * 1e-3,
+        static_cast<double>(rep_.wake_max_ns) * 1e-6,
+        static_cast<double>(rep_.compute_p99_ns) * 1e-3,
+        static_cast<double>(rep_.rtt_p99_ns) * 1e-3, static_cast<double>(rep_.rtt_max_ns) * 1e-6,
+        o_.profile == "strict" && port_->robot_clocked()
             ? fmt::format("; on a host that is not real time use --profile soft on both sides "
                           "({:.0f} ms timeouts, docs/runner.md)",
                           kSoftTimeout_s * 1e3)
             : "");
   }
-  rep.link = port->link_text();
-  if (replay) {
-    rep.replay_max_diff = replay->max_diff();
-    for (const auto& w : replay->warnings()) rep.warnings.push_back(w);
+  rep_.link = port_->link_text();
+  if (port_->recorded()) {
+    rep_.replay_max_diff = port_->max_command_diff_N_m();
+    for (const auto& w : port_->warnings()) rep_.warnings.push_back(w);
   }
-  end_log(trip,
-          trip == Trip::kNone
-              ? fmt::format("# end: completed, {} cycles, t = {:.4f} s\n", rep.cycles, rep.t_end_s)
-              : fmt::format("# end: {} ({}) at t = {:.4f} s: {}\n", trip_name(trip),
-                            static_cast<int>(trip), rep.t_end_s, rep.reason));
-  return rep;
+  end_log(trip, trip == Trip::kNone
+                    ? fmt::format("# end: completed, {} cycles, t = {:.4f} s\n", rep_.cycles,
+                                  rep_.t_end_s)
+                    : fmt::format("# end: {} ({}) at t = {:.4f} s: {}\n", trip_name(trip),
+                                  static_cast<int>(trip), rep_.t_end_s, rep_.reason));
+  return rep_;
+}
+
+}  // namespace
+
+void set_run_cycle_hooks(void (*enter)(), void (*leave)()) {
+  g_enter = enter;
+  g_leave = leave;
+}
+
+RunReport run_robot(const Case& c, const RunOptions& o) {
+  Run run(c, o);                            // checks, connects, opens the log, real time, signals
+  if (!run.monitor()) return run.report();  // stopped before ENABLE
+  run.calibrate();
+  if (o.dry_run) return run.dry_run();
+  run.enable();
+  while (run.cycle()) {
+  }
+  return run.stop();
 }
 
 }  // namespace vsfc

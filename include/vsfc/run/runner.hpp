@@ -5,95 +5,25 @@
 // `simulate` uses, stepped with what the robot reports (encoders, joint rates, the sensor's
 // wrench) and nothing else. A RobotPort is the robot: in process (sim), over protocol v1
 // (udp://HOST:PORT) or a recorded log (replay:LOG).
-#include <array>
+//
+// The loop's parts have headers of their own, included here for the CLI and the tests: port.hpp
+// (the robot), safety.hpp (the limits, Trip), run_config.hpp and realtime.hpp (shared with `vsfc
+// plant`), trajectory_log.hpp (reading a log back); calibration.hpp, stop_sequence.hpp and
+// run_log.hpp are the loop's own.
 #include <cstdint>
-#include <memory>
 #include <string>
 #include <vector>
 
 #include "vsfc/case/assemble.hpp"
+#include "vsfc/run/port.hpp"
 #include "vsfc/run/protocol.hpp"
+#include "vsfc/run/realtime.hpp"
+#include "vsfc/run/run_config.hpp"
+#include "vsfc/run/safety.hpp"
+#include "vsfc/run/trajectory_log.hpp"
 #include "vsfc/sim/simulator.hpp"
 
 namespace vsfc {
-
-/// The configuration hash of protocol v1 for a case (joint count, periods, the arm's limits).
-uint64_t case_config_hash(const Case& c);
-
-/// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for
-/// an arm): the case's run.state_timeout_ticks and run.command_valid_ticks as written (3 and 10
-/// ticks by default: 5.3 and 17.7 ms). `soft` (a host that is not real time: a laptop, a VM,
-/// CI): both raised to at least kSoftTimeout_s. The host states its timeouts in HELLO; a bridge
-/// refuses a watchdog longer than its own profile allows.
-constexpr double kSoftTimeout_s = 0.25;
-/// Applies a profile to the case's timeouts; throws InputError for an unknown name.
-void apply_profile(Case& c, const std::string& profile);
-
-/// One STATE as the loop sees it.
-struct RobotState {
-  uint64_t tick = 0;               ///< the robot's position-tick counter
-  uint32_t seq = 0;                ///< transport sequence number (0 for in-process)
-  uint32_t status = 0;             ///< proto::Status bits
-  uint32_t ft_seq = 0;             ///< force-sample counter
-  uint32_t rtt_ns = 0;             ///< round trip of the previous exchange, measured by the robot
-  VecN q, qd;                      ///< rad, rad/s
-  std::array<double, 6> wrench{};  ///< sensor frame, N and N m, as delivered
-  uint64_t rx_ns = 0;              ///< host CLOCK_MONOTONIC at receipt
-  /// The first field of the STATE that is NaN or Inf (its protocol name, e.g. "tau_applied"),
-  /// also one the loop does not use; nullptr when every field is finite.
-  const char* non_finite_field = nullptr;
-  int non_finite_index = 0;
-  double non_finite_value = 0;
-  uint32_t fault_reason = 0;  ///< the bridge's FAULT reason (proto::FaultReason), 0: none
-};
-
-struct RobotCommand {
-  proto::Mode mode = proto::Mode::kTorque;
-  VecN tau;  ///< N m
-  uint16_t valid_for_ticks = 3;
-};
-
-/// The robot as the loop sees it.
-class RobotPort {
- public:
-  virtual ~RobotPort() = default;
-  /// Connects (HELLO with the configuration hash); throws RuntimeFailure with the reason.
-  virtual void open() = 0;
-  /// Waits up to timeout_ns for the newest STATE; false on timeout.
-  virtual bool read(RobotState& s, int64_t timeout_ns) = 0;
-  /// Leaves monitoring: commands count from the next state on.
-  virtual void enable() = 0;
-  /// Sends the answer to the last state read (never retransmitted).
-  virtual void write(const RobotCommand& cmd) = 0;
-  /// Asks the robot to hold and disable; waits a bounded time for the acknowledgement.
-  virtual bool stop(uint32_t reason) = 0;
-  /// True when the robot sets the pace (a STATE per tick); false: the loop paces itself.
-  virtual bool robot_clocked() const = 0;
-  virtual std::string link_text() const { return ""; }
-  virtual std::string name() const = 0;
-};
-
-/// sim (in-process plant), sim:max (as fast as possible), udp://HOST:PORT, replay:LOG.
-std::unique_ptr<RobotPort> make_port(const std::string& url, const Case& c);
-
-/// Why the loop stopped (also the order in which the limits are checked each cycle).
-enum class Trip : int {
-  kNone = 0,
-  kNonFinite = 1,        ///< NaN or Inf in the state or the command
-  kStaleSensor = 2,      ///< no new force sample for run.stale_sensor_periods force periods
-  kSensorSaturated = 3,  ///< the sensor reports its range
-  kForceLimit = 4,       ///< |f| above run.force_limit_N
-  kWorkspace = 5,        ///< the tool left the run.workspace_half_size_m box
-  kJointLimit = 6,       ///< q outside the arm's joint limits
-  kJointVelocity = 7,    ///< |q'| above run.joint_velocity_scale x qd_max
-  kTorqueLimit = 8,      ///< the controller asked for more than tau_max
-  kTrackingError = 9,    ///< |X_r - X| above run.tracking_error_max_m
-  kLinkLost = 10,        ///< no STATE for run.state_timeout_ticks ticks
-  kPeerFault = 11,       ///< the robot reports a fault, holds or disabled itself
-  kOperator = 12,        ///< Ctrl-C / SIGTERM
-  kReplayMismatch = 13,  ///< replay: a command differs from the logged one
-};
-const char* trip_name(Trip t);
 
 struct RunOptions {
   std::string robot = "sim";
@@ -133,28 +63,8 @@ struct RunReport {
 /// 3; bad input throws InputError.
 RunReport run_robot(const Case& c, const RunOptions& o);
 
-/// --rt: enforce | warn | off. Locks memory (mlockall) and puts the calling thread under
-/// SCHED_FIFO at prio; returns what was obtained in words. enforce throws RuntimeFailure with the
-/// remedy when the system refuses.
-std::string apply_realtime(const std::string& mode, int prio);
-
 /// Test hooks called at the start and the end of every loop cycle (the allocation test arms its
 /// counter between them). Null: none.
 void set_run_cycle_hooks(void (*enter)(), void (*leave)());
-
-/// A trajectory CSV read back: simulate's output or a run log (LOG, or LOG.partial after a kill).
-struct TrajectoryLog {
-  std::vector<TrajectoryRow> rows;
-  /// A run log's phase of each row (0 running, 1 unloading, 2 holding, 3 link lost); empty for
-  /// simulate's CSV.
-  std::vector<int> phase;
-  /// A torn last row (a run killed while writing it) is dropped and said here.
-  std::vector<std::string> warnings;
-};
-/// Reads a trajectory CSV written by `simulate` or `run` (by column name). Throws InputError
-/// naming the file and line for anything but a torn last row.
-TrajectoryLog read_trajectory_log(const std::string& path);
-/// The rows only (a torn last row is dropped).
-std::vector<TrajectoryRow> read_trajectory_csv(const std::string& path);
 
 }  // namespace vsfc
