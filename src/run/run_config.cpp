@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/util/errors.hpp"

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "backends.hpp"
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/run/run_config.hpp"
 #include "vsfc/util/errors.hpp"
