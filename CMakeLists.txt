@@ -61,6 +61,7 @@ add_library(vsfc_core
   src/io/optimize_sections.cpp
   src/io/run_sections.cpp
   src/plant/plant.cpp
+  src/plant/sensor_chain.cpp
   src/control/controller.cpp
   src/sim/simulator.cpp
   src/sim/continuous.cpp

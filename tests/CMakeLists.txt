@@ -40,6 +40,7 @@ vsfc_test(test_no_alloc dynamics/no_alloc_test.cpp sim/no_alloc_sim_test.cpp run
 target_link_libraries(test_no_alloc PRIVATE Threads::Threads)
 vsfc_test(test_optimize optimize/optimize_test.cpp)
 vsfc_test(test_protocol run/protocol_test.cpp fuzz/packet_fuzz.cpp)
+vsfc_test(test_sensor_chain plant/sensor_chain_test.cpp common/alloc_counter.cpp)
 vsfc_test(test_run_units run/safety_test.cpp run/calibration_test.cpp run/stop_sequence_test.cpp)
 vsfc_test_target(test_runner run/runner_test.cpp run/bridge_test.cpp)
 target_link_libraries(test_runner PRIVATE Threads::Threads)

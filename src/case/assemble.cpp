@@ -247,6 +247,67 @@ PlantParams plant_params(const Case& c) {
   return p;
 }
 
+long whole_multiple(double value, double period, const std::string& key, const Case& c,
+                    const char* of, long min_count, long max_count) {
+  // Every count derived from a case value is checked here, where it is derived: a ratio that is
+  // not finite, rounds below min_count or exceeds max_count would wrap, divide by zero or size a
+  // buffer without bound further on.
+  const double r = value / period;
+  const auto allowed = [&] {
+    return fmt::format("allowed: {} to {} times {} = {} s", min_count, max_count, of,
+                       format_number(period));
+  };
+  if (!std::isfinite(r) || r > static_cast<double>(max_count) + 0.5)
+    throw InputError(fmt::format("{}: {} = {} s is {} times {}; {}", c.where(key), key,
+                                 format_number(value), format_number(r), of, allowed()));
+  const long k = std::lround(r);
+  if (k < min_count)
+    throw InputError(fmt::format("{}: {} = {} s rounds to {} times {}; {}", c.where(key), key,
+                                 format_number(value), k, of, allowed()));
+  if (std::abs(r - static_cast<double>(k)) > 1e-9 * std::max(1.0, r))
+    throw InputError(fmt::format("{}: {} = {} s is not a whole multiple of {} = {} s", c.where(key),
+                                 key, format_number(value), of, format_number(period)));
+  return k;
+}
+
+long simulated_ticks(const Case& c, double TP, long out_every) {
+  const double r = c.simulate.duration_s / TP;
+  if (!std::isfinite(r) || r > static_cast<double>(kMaxTicks))
+    throw InputError(fmt::format(
+        "{}: simulate.duration_s = {} s is {} position periods of {} s; allowed at most {} "
+        "(shorten the run or lengthen controller.position_period_s)",
+        c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(r),
+        format_number(TP), kMaxTicks));
+  const long K = std::lround(r);
+  if (K < 1)
+    throw InputError(fmt::format(
+        "{}: simulate.duration_s = {} s is shorter than one position period ({} s); allowed: at "
+        "least one period",
+        c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(TP)));
+  if (K / std::max(1L, out_every) + 1 > kMaxRows)
+    throw InputError(fmt::format(
+        "{}: simulate.duration_s = {} s would record {} trajectory rows (one every {} s); allowed "
+        "at most {} (set simulate.output_period_s to a larger multiple of the position period)",
+        c.where("simulate.duration_s"), format_number(c.simulate.duration_s),
+        K / std::max(1L, out_every) + 1, format_number(TP * static_cast<double>(out_every)),
+        kMaxRows));
+  return K;
+}
+
+SensorChainParams sensor_chain_params(const Case& c, double sample_period_s) {
+  const MeasurementConfig& m = c.measurement;
+  SensorChainParams p;
+  p.bias_S_N = Vec3(m.bias_N[0], m.bias_N[1], m.bias_N[2]);
+  p.noise_std_N = m.noise_std_N;
+  p.noise_seed = static_cast<uint64_t>(m.noise_seed);
+  p.quantisation_N = m.quantisation_N;
+  p.range_N = m.range_N;
+  p.delay_samples = static_cast<int>(whole_multiple(m.delay_s, sample_period_s, "measurement.delay_s",
+                                                    c, "the sensor sampling period", 0,
+                                                    kMaxDelaySamples));
+  return p;
+}
+
 KeyOrigins key_origins(const Case& c) {
   return KeyOrigins{c.file, c.provenance};
 }

@@ -8,7 +8,6 @@
 #include <deque>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <random>
 
 #include "cvode.hpp"
 #include "vsfc/sim/continuous.hpp"
@@ -77,43 +76,6 @@ std::string state_text(const double* y, int n) {
   return s;
 }
 
-/// The force sensor's sampling chain: bias, noise, quantisation, saturation, delay.
-class SensorChain {
- public:
-  SensorChain(const MeasurementConfig& m, int delay_samples)
-      : m_(m),
-        rng_(static_cast<uint64_t>(m.noise_seed)),
-        delay_(delay_samples),
-        buffer_(static_cast<size_t>(delay_samples) + 1) {}
-  Vec3 sample(const Vec3& force_S, bool& saturated) {
-    Vec3 f = force_S + Vec3(m_.bias_N[0], m_.bias_N[1], m_.bias_N[2]);
-    if (m_.noise_std_N > 0)
-      for (int i = 0; i < 3; ++i) f[i] += m_.noise_std_N * normal_(rng_);
-    if (m_.quantisation_N > 0)
-      for (int i = 0; i < 3; ++i) f[i] = m_.quantisation_N * std::round(f[i] / m_.quantisation_N);
-    saturated = false;
-    for (int i = 0; i < 3; ++i)
-      if (std::abs(f[i]) > m_.range_N) {
-        f[i] = std::copysign(m_.range_N, f[i]);
-        saturated = true;
-      }
-    // A ring of delay_ + 1 samples, allocated once: the sample from delay_ samples ago (the
-    // first one until then).
-    if (count_ == 0) std::fill(buffer_.begin(), buffer_.end(), f);
-    buffer_[static_cast<size_t>(count_ % (delay_ + 1))] = f;
-    ++count_;
-    return buffer_[static_cast<size_t>((count_ > delay_ ? count_ - 1 - delay_ : 0) % (delay_ + 1))];
-  }
-
- private:
-  const MeasurementConfig& m_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
-  int delay_;
-  long count_ = 0;
-  std::vector<Vec3> buffer_;
-};
-
 /// Analysis quantities just after a force-loop update (one-sided, t_k+), all from the plant's
 /// right-hand side with the new held torque: V' = h^T h' in the continuous-time form of h
 /// (docs/theory.md, with the controller's h, w, z and filtered force, the true contact force
@@ -168,53 +130,6 @@ UpdateAnalysis analyse_update(Plant& plant, RobotData& pdata, const HybridContro
 
 }  // namespace
 
-long whole_multiple(double value, double period, const std::string& key, const Case& c,
-                    const char* of, long min_count, long max_count) {
-  // Every count derived from a case value is checked here, where it is derived: a ratio that is
-  // not finite, rounds below min_count or exceeds max_count would wrap, divide by zero or size a
-  // buffer without bound further on.
-  const double r = value / period;
-  const auto allowed = [&] {
-    return fmt::format("allowed: {} to {} times {} = {} s", min_count, max_count, of,
-                       format_number(period));
-  };
-  if (!std::isfinite(r) || r > static_cast<double>(max_count) + 0.5)
-    throw InputError(fmt::format("{}: {} = {} s is {} times {}; {}", c.where(key), key,
-                                 format_number(value), format_number(r), of, allowed()));
-  const long k = std::lround(r);
-  if (k < min_count)
-    throw InputError(fmt::format("{}: {} = {} s rounds to {} times {}; {}", c.where(key), key,
-                                 format_number(value), k, of, allowed()));
-  if (std::abs(r - static_cast<double>(k)) > 1e-9 * std::max(1.0, r))
-    throw InputError(fmt::format("{}: {} = {} s is not a whole multiple of {} = {} s", c.where(key),
-                                 key, format_number(value), of, format_number(period)));
-  return k;
-}
-
-long simulated_ticks(const Case& c, double TP, long out_every) {
-  const double r = c.simulate.duration_s / TP;
-  if (!std::isfinite(r) || r > static_cast<double>(kMaxTicks))
-    throw InputError(fmt::format(
-        "{}: simulate.duration_s = {} s is {} position periods of {} s; allowed at most {} "
-        "(shorten the run or lengthen controller.position_period_s)",
-        c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(r),
-        format_number(TP), kMaxTicks));
-  const long K = std::lround(r);
-  if (K < 1)
-    throw InputError(fmt::format(
-        "{}: simulate.duration_s = {} s is shorter than one position period ({} s); allowed: at "
-        "least one period",
-        c.where("simulate.duration_s"), format_number(c.simulate.duration_s), format_number(TP)));
-  if (K / std::max(1L, out_every) + 1 > kMaxRows)
-    throw InputError(fmt::format(
-        "{}: simulate.duration_s = {} s would record {} trajectory rows (one every {} s); allowed "
-        "at most {} (set simulate.output_period_s to a larger multiple of the position period)",
-        c.where("simulate.duration_s"), format_number(c.simulate.duration_s),
-        K / std::max(1L, out_every) + 1, format_number(TP * static_cast<double>(out_every)),
-        kMaxRows));
-  return K;
-}
-
 ControllerInput ideal_input(Plant& plant, const double* y) {
   const int n = plant.dof();
   ControllerInput in;
@@ -263,9 +178,7 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   if (n != 6) throw InputError("vsfc simulates 6-joint arms");
   m.n = n;
   m.TP = m.params.T_P();
-  const int delay_samples = static_cast<int>(
-      whole_multiple(c.measurement.delay_s, m.TP * m.params.sample_every, "measurement.delay_s", c,
-                     "the sensor sampling period", 0, kMaxDelaySamples));
+  const SensorChainParams chain = sensor_chain_params(c, m.TP * m.params.sample_every);
   if (c.simulate.q_guess_rad.size() != static_cast<size_t>(n))
     throw InputError(fmt::format("{}: simulate.q_guess_rad has {} entries; the robot has {} joints",
                                  c.where("simulate.q_guess_rad"), c.simulate.q_guess_rad.size(),
@@ -292,7 +205,7 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   plant.jacobian_cache = &m.jac;
   m.cv = std::make_unique<Cvode>(&plant, rhs_cb, root_cb, Plant::kNumRoots, y0, atol,
                                  c.simulate.rtol, jac_cb);
-  m.chain = std::make_unique<SensorChain>(c.measurement, delay_samples);
+  m.chain = std::make_unique<SensorChain>(chain);
   m.enc = c.measurement.encoder_resolution_rad;
   m.in.q = VecN::Zero(n);
   m.in.qd = VecN::Zero(n);

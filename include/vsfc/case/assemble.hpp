@@ -1,8 +1,11 @@
 #pragma once
 // The one place where a case document becomes the typed parameters of each module.
+#include <string>
+
 #include "vsfc/case/case.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/plant/plant.hpp"
+#include "vsfc/plant/sensor_chain.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -26,6 +29,26 @@ RobotDescription plant_description(const Case& c);
 
 /// Contact, tool and sensor electronics, and the simulated arm's dynamics options of a case.
 PlantParams plant_params(const Case& c);
+
+/// Bounds of the counts derived from case values (ticks, rows, delay samples): beyond them a
+/// run would take hours or memory without bound, so they are input errors (exit 2).
+inline constexpr long kMaxTicks = 100'000'000;     ///< position ticks of one simulation
+inline constexpr long kMaxRows = 2'500'000;        ///< trajectory rows kept in memory (~1.7 GB)
+inline constexpr long kMaxDelaySamples = 100'000;  ///< sensor delay, in sensor samples
+
+/// value / period as a whole count in [min_count, max_count]; throws InputError naming `key`
+/// (its file and line), the value and the allowed range otherwise (not finite, out of range,
+/// or not a whole multiple within 1e-9). `of` names the period in the message.
+long whole_multiple(double value, double period, const std::string& key, const Case& c,
+                    const char* of, long min_count, long max_count);
+
+/// Position ticks of simulate.duration_s at period TP, checked against kMaxTicks and (with one
+/// row every `out_every` ticks) kMaxRows.
+long simulated_ticks(const Case& c, double TP, long out_every);
+
+/// The force sensor's sampling chain of a case: bias, noise, quantisation, range, and the delay
+/// as a whole number of sensor samples of `sample_period_s` (checked: whole_multiple).
+SensorChainParams sensor_chain_params(const Case& c, double sample_period_s);
 
 /// Where the case's keys came from, for modules that name keys in their messages.
 KeyOrigins key_origins(const Case& c);

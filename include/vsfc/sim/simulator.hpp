@@ -138,22 +138,6 @@ class SampledPlant {
 /// time, CVODE's flag name and the state for an integrator failure (exit 3).
 SimulationResult simulate(const Case& c);
 
-/// Bounds of the counts derived from case values (ticks, rows, delay samples): beyond them a
-/// run would take hours or memory without bound, so they are input errors (exit 2).
-inline constexpr long kMaxTicks = 100'000'000;     ///< position ticks of one simulation
-inline constexpr long kMaxRows = 2'500'000;        ///< trajectory rows kept in memory (~1.7 GB)
-inline constexpr long kMaxDelaySamples = 100'000;  ///< sensor delay, in sensor samples
-
-/// value / period as a whole count in [min_count, max_count]; throws InputError naming `key`
-/// (its file and line), the value and the allowed range otherwise (not finite, out of range,
-/// or not a whole multiple within 1e-9). `of` names the period in the message.
-long whole_multiple(double value, double period, const std::string& key, const Case& c,
-                    const char* of, long min_count, long max_count);
-
-/// Position ticks of simulate.duration_s at period TP, checked against kMaxTicks and (with one
-/// row every `out_every` ticks) kMaxRows.
-long simulated_ticks(const Case& c, double TP, long out_every);
-
 /// The spec's settling band (N) for a step of step_N (N): spec.band_N, or band_pct of the step.
 double spec_band_N(const Case& c, double step_N);
 /// Computes the summary metrics of a trajectory (settling on the true force through W_f).
