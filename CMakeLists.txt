@@ -23,7 +23,8 @@ if(VSFC_BUILD_FUZZERS)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# Every dependency comes from a Debian package and its own CMake config.
+# Every dependency comes from a Debian package and its own CMake config. cmake/vsfcConfig.cmake.in
+# finds the same ones for a program that uses the installed libraries: keep the two in step.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -31,8 +32,11 @@ find_package(tomlplusplus REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(urdfdom REQUIRED)
 # tinyxml comes with urdfdom (liburdfdom-dev depends on it): the URDF numbers are checked in the
-# XML because urdfdom silently drops elements it cannot read.
+# XML because urdfdom silently drops elements it cannot read. It has no CMake config: an imported
+# target, so that the exported package names a target rather than this machine's file path.
 find_library(VSFC_TINYXML tinyxml REQUIRED)
+add_library(vsfc::tinyxml UNKNOWN IMPORTED)
+set_target_properties(vsfc::tinyxml PROPERTIES IMPORTED_LOCATION ${VSFC_TINYXML})
 find_package(SUNDIALS 6 REQUIRED)
 find_package(NLopt REQUIRED)
 if(TARGET NLopt::nlopt_cxx)
@@ -40,54 +44,89 @@ if(TARGET NLopt::nlopt_cxx)
 else()
   set(VSFC_NLOPT NLopt::nlopt)
 endif()
+set(VSFC_SUNDIALS SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
+    SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)
 
-set(VSFC_WARNINGS -Wall -Wextra -Wpedantic)
+include(GNUInstallDirs)
+include(cmake/VsfcModule.cmake)
 
-configure_file(include/vsfc/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/vsfc/version.hpp @ONLY)
+# The modules, bottom to top (docs/building.md): a module may use only the ones declared before
+# it. Adding or moving a source is a change to one SOURCES line. util is below every other module
+# and each of them lists it, since errors and files are everyone's.
+#
+# UPWARD marks today's layering slips, which the refactor on main removes (scripts/check-layers.py
+# lists the same ones as KNOWN). None of them closes a cycle, so no two modules had to be merged:
+#   plant, control, run -> case: their public headers include vsfc/case/assemble.hpp (the case
+#     document) to build their parameters from a Case;
+#   plant, control, run -> io: they call robot_description(const Case&), declared in
+#     vsfc/case/assemble.hpp but defined in src/io/robot_section.cpp;
+#   sim -> case: simulate(const Case&) and its helpers take the case document and call
+#     Case::where; sim gets the header only through control's and plant's, so the include check
+#     (scripts/check-layers.py) cannot name it, but without this edge sim does not compile once
+#     control and plant stop including the case document.
+#   io -> toml++ is PUBLIC (LIBS) because include/vsfc/io/schema.hpp includes <toml++/toml.h>;
+#     it becomes PRIVATE_LIBS once toml++ stays inside src/io/.
+vsfc_add_module(NAME util
+  SOURCES src/util/errors.cpp src/util/input.cpp src/util/output.cpp src/util/svg.cpp
+          src/util/interrupt.cpp)
+vsfc_add_module(NAME model
+  SOURCES src/model/robot_model.cpp src/model/builtin.cpp src/model/urdf.cpp
+  DEPS util
+  PRIVATE_LIBS urdfdom::urdfdom_model vsfc::tinyxml)
+vsfc_add_module(NAME dynamics
+  SOURCES src/dynamics/kinematics.cpp src/dynamics/dynamics.cpp
+  DEPS model util)
+vsfc_add_module(NAME plant
+  SOURCES src/plant/plant.cpp
+  DEPS dynamics util
+  UPWARD case io)
+vsfc_add_module(NAME control
+  SOURCES src/control/controller.cpp
+  DEPS dynamics util
+  PRIVATE_DEPS plant
+  UPWARD case io)
+vsfc_add_module(NAME sim
+  SOURCES src/sim/simulator.cpp src/sim/continuous.cpp src/sim/plot.cpp
+  DEPS control plant util
+  UPWARD case
+  PRIVATE_LIBS ${VSFC_SUNDIALS} nlohmann_json::nlohmann_json)
+vsfc_add_module(NAME run
+  SOURCES src/run/protocol.cpp src/run/peer.cpp src/run/runner.cpp
+  DEPS sim util
+  PRIVATE_DEPS control
+  UPWARD case io)
+vsfc_add_module(NAME case
+  SOURCES src/case/case.cpp
+  DEPS model util)
+vsfc_add_module(NAME io
+  SOURCES src/io/case.cpp src/io/schema.cpp src/io/flags.cpp src/io/robot_section.cpp
+          src/io/sim_sections.cpp src/io/verify_sections.cpp src/io/optimize_sections.cpp
+          src/io/run_sections.cpp
+  DEPS case model util
+  LIBS tomlplusplus::tomlplusplus)
+vsfc_add_module(NAME verify
+  SOURCES src/verify/verify.cpp src/verify/certificate.cpp
+  DEPS sim case util
+  PRIVATE_DEPS io control plant
+  PRIVATE_LIBS nlohmann_json::nlohmann_json ${VSFC_NLOPT})
+vsfc_add_module(NAME optimize
+  SOURCES src/optimize/optimize.cpp
+  DEPS verify case util
+  PRIVATE_DEPS io control
+  PRIVATE_LIBS ${VSFC_NLOPT})
 
-add_library(vsfc_core
-  src/model/robot_model.cpp
-  src/model/builtin.cpp
-  src/model/urdf.cpp
-  src/dynamics/kinematics.cpp
-  src/dynamics/dynamics.cpp
-  src/util/errors.cpp
-  src/io/case.cpp
-  src/case/case.cpp
-  src/io/robot_section.cpp
-  src/io/sim_sections.cpp
-  src/io/verify_sections.cpp
-  src/io/optimize_sections.cpp
-  src/io/run_sections.cpp
-  src/plant/plant.cpp
-  src/control/controller.cpp
-  src/sim/simulator.cpp
-  src/sim/continuous.cpp
-  src/verify/verify.cpp
-  src/verify/certificate.cpp
-  src/optimize/optimize.cpp
-  src/run/protocol.cpp
-  src/run/peer.cpp
-  src/run/runner.cpp
-  src/util/output.cpp
-  src/sim/plot.cpp
-  src/util/svg.cpp
-  src/util/input.cpp
-  src/io/schema.cpp
-  src/io/flags.cpp
-  src/util/interrupt.cpp
-)
-target_include_directories(vsfc_core PUBLIC
-  ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(vsfc_core
-  PUBLIC Eigen3::Eigen fmt::fmt tomlplusplus::tomlplusplus
-  PRIVATE urdfdom::urdfdom_model ${VSFC_TINYXML} SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
-          SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
-          nlohmann_json::nlohmann_json ${VSFC_NLOPT})
-target_compile_options(vsfc_core PRIVATE ${VSFC_WARNINGS})
-# Eigen checks every heap allocation against a switch the no-allocation tests turn off. The
-# check costs one branch per allocation and there are none in the hot paths.
-target_compile_definitions(vsfc_core PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+# vsfc/version.hpp sits beside util's headers: every module may include it.
+configure_file(include/vsfc/version.hpp.in ${PROJECT_BINARY_DIR}/module-include/util/vsfc/version.hpp
+               @ONLY)
+
+# One name for all modules, for tests/, tests/bench/ and the fuzzers (and vsfc::core outside).
+add_library(vsfc_core INTERFACE)
+get_property(VSFC_MODULE_NAMES GLOBAL PROPERTY VSFC_MODULES)
+foreach(module IN LISTS VSFC_MODULE_NAMES)
+  target_link_libraries(vsfc_core INTERFACE vsfc_${module})
+endforeach()
+add_library(vsfc::core ALIAS vsfc_core)
+set_target_properties(vsfc_core PROPERTIES EXPORT_NAME core)
 
 # The embedded default case of `vsfc simulate` is the paper's Fig. 4 case file itself.
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/cases/paper-fig4-sign.toml VSFC_DEFAULT_CASE)

@@ -47,3 +47,6 @@ gtest_discover_tests(test_runner DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE
 
 # The case reader under seeded mutations of every shipped case (the libFuzzer target's contract).
 vsfc_test(test_case_fuzz fuzz/case_mutation_test.cpp fuzz/case_fuzz.cpp)
+# It mutates the TOML itself: toml++ directly, not through io (whose use of it is to be private).
+target_link_libraries(test_case_fuzz PRIVATE tomlplusplus::tomlplusplus)
+
