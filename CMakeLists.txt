@@ -146,6 +146,27 @@ target_include_directories(vsfc PRIVATE cli ${CMAKE_CURRENT_BINARY_DIR}/generate
 target_link_libraries(vsfc PRIVATE vsfc_core CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(vsfc PRIVATE ${VSFC_WARNINGS})
 
+# cmake --install build --prefix P: the tool in bin/, the public headers, the module libraries
+# and a CMake package, so that find_package(vsfc) gives vsfc::control, vsfc::dynamics, ...,
+# vsfc::core (examples/ uses it).
+install(TARGETS vsfc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/vsfc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
+install(FILES ${PROJECT_BINARY_DIR}/module-include/util/vsfc/version.hpp
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/vsfc)
+list(TRANSFORM VSFC_MODULE_NAMES PREPEND vsfc_ OUTPUT_VARIABLE VSFC_MODULE_TARGETS)
+install(TARGETS ${VSFC_MODULE_TARGETS} vsfc_core EXPORT vsfcTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+set(VSFC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vsfc)
+install(EXPORT vsfcTargets NAMESPACE vsfc:: DESTINATION ${VSFC_CMAKE_DIR})
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/vsfcConfig.cmake.in ${PROJECT_BINARY_DIR}/vsfcConfig.cmake
+                              INSTALL_DESTINATION ${VSFC_CMAKE_DIR})
+# 0.x: a minor version may break the API, so only the same minor version is compatible.
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/vsfcConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/vsfcConfig.cmake ${PROJECT_BINARY_DIR}/vsfcConfigVersion.cmake
+        DESTINATION ${VSFC_CMAKE_DIR})
+
 if(VSFC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
