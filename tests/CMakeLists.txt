@@ -50,3 +50,10 @@ vsfc_test(test_case_fuzz fuzz/case_mutation_test.cpp fuzz/case_fuzz.cpp)
 # It mutates the TOML itself: toml++ directly, not through io (whose use of it is to be private).
 target_link_libraries(test_case_fuzz PRIVATE tomlplusplus::tomlplusplus)
 
+# The module layering of every #include in include/, src/ and cli/ (scripts/check-layers.py),
+# and the script's own test on fake trees.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME LayerRules
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check-layers.py --root ${PROJECT_SOURCE_DIR})
+add_test(NAME LayerRulesSelfTest
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/test_check_layers.py)
