@@ -7,6 +7,7 @@
 #   scripts/behaviour-check.sh BASE_REF [NEW_VSFC]
 #     BASE_REF  a git ref; built (vsfc target only, Release) in a temporary worktree
 #     NEW_VSFC  the binary under test (default: build/vsfc of this checkout, rebuilt)
+#   BASE_VSFC=path  use that binary for BASE_REF instead of building it (a cached base build)
 # Exit status 0: identical; 1: a difference (printed); 2: usage or build error.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -15,12 +16,16 @@ jobs=$(nproc)
 work=$(mktemp -d /tmp/vsfc-behaviour.XXXXXX)
 trap 'git -C "$root" worktree remove --force "$work/src" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
 
-git -C "$root" worktree add --detach "$work/src" "$base_ref" >/dev/null 2>&1 ||
-  { echo "behaviour-check: cannot check out $base_ref" >&2; exit 2; }
-cmake -S "$work/src" -B "$work/build" -DCMAKE_BUILD_TYPE=Release -DVSFC_BUILD_TESTS=OFF \
-  -DVSFC_BUILD_BENCH=OFF >/dev/null && cmake --build "$work/build" --target vsfc -j"$jobs" >/dev/null ||
-  { echo "behaviour-check: building $base_ref failed" >&2; exit 2; }
-base_vsfc=$work/build/vsfc
+if [[ -n ${BASE_VSFC:-} ]]; then
+  base_vsfc=$BASE_VSFC
+else
+  git -C "$root" worktree add --detach "$work/src" "$base_ref" >/dev/null 2>&1 ||
+    { echo "behaviour-check: cannot check out $base_ref" >&2; exit 2; }
+  cmake -S "$work/src" -B "$work/build" -DCMAKE_BUILD_TYPE=Release -DVSFC_BUILD_TESTS=OFF \
+    -DVSFC_BUILD_BENCH=OFF >/dev/null && cmake --build "$work/build" --target vsfc -j"$jobs" >/dev/null ||
+    { echo "behaviour-check: building $base_ref failed" >&2; exit 2; }
+  base_vsfc=$work/build/vsfc
+fi
 if [[ $# -ge 2 ]]; then
   new_vsfc=$2
 else
