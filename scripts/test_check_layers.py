@@ -82,7 +82,7 @@ class CheckLayers(unittest.TestCase):
         self.assertIn("unknown module 'gui'", out)
 
     def test_cmake_order_must_match(self):
-        order = ["util", "model", "dynamics", "plant", "control", "sim", "run", "case", "io",
+        order = ["util", "model", "dynamics", "plant", "control", "case", "sim", "run", "io",
                  "verify", "optimize"]
         good = "".join(f"vsfc_add_module(NAME {m}\n  SOURCES x)\n" for m in order)
         self.assertEqual(self.run_check(self.tree({"CMakeLists.txt": good}))[0], 0)
