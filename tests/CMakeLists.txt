@@ -48,3 +48,8 @@ gtest_discover_tests(test_runner DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE
 
 # The case reader under seeded mutations of every shipped case (the libFuzzer target's contract).
 vsfc_test(test_case_fuzz fuzz/case_mutation_test.cpp fuzz/case_fuzz.cpp)
+
+# The controller and the plant on their own, from typed parameters (alloc_counter: step() and
+# rhs() are checked for heap allocations; it counts only while a guard is armed).
+vsfc_test(test_control control/controller_test.cpp common/alloc_counter.cpp)
+vsfc_test(test_plant plant/plant_test.cpp common/alloc_counter.cpp)
