@@ -549,6 +549,23 @@ TEST_F(ControllerTest, InvalidParametersAreNamedAndRefused) {
   EXPECT_EQ(p.invalid(), "");
 }
 
+TEST_F(ControllerTest, ZeroBoundaryLayerOrDeltaIsNotRefusedAndGivesNaNAtHZero) {
+  // KNOWN GAP (asserts today's behaviour): the case schema requires phi > 0 and delta > 0
+  // (src/io/sim_sections.cpp), but ControllerParams::invalid() does not check them, so typed
+  // parameters built by hand (not through case/assemble) with phi = 0 (sat law) or delta = 0
+  // (cont law) make a controller whose law returns 0/0 = NaN on the sliding surface h = 0.
+  // Update this test when invalid() refuses them.
+  ControllerParams p = paper_params();
+  p.law = ControllerParams::Law::kSat;
+  p.phi = Vec3::Zero();
+  EXPECT_EQ(p.invalid(), "");
+  EXPECT_TRUE(std::isnan(HybridController(model_, p).law(0, 0.0, 1.0)));
+  p.law = ControllerParams::Law::kCont;
+  p.delta = Vec3::Zero();
+  EXPECT_EQ(p.invalid(), "");
+  EXPECT_TRUE(std::isnan(HybridController(model_, p).law(0, 0.0, 0.0)));
+}
+
 TEST_F(ControllerTest, RefusesArmWithoutSixJoints) {
   RobotDescription d = puma560_description();
   d.joints.pop_back();
