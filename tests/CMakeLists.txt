@@ -59,3 +59,8 @@ add_test(NAME LayerRules
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check-layers.py --root ${PROJECT_SOURCE_DIR})
 add_test(NAME LayerRulesSelfTest
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/test_check_layers.py)
+
+# The controller and the plant on their own, from typed parameters (alloc_counter: step() and
+# rhs() are checked for heap allocations; it counts only while a guard is armed).
+vsfc_test(test_control control/controller_test.cpp common/alloc_counter.cpp)
+vsfc_test(test_plant plant/plant_test.cpp common/alloc_counter.cpp)

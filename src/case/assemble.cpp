@@ -60,6 +60,12 @@ JointSpec joint_from_dh(const DhJointConfig& c, DhConvention conv, int i) {
 }  // namespace
 
 RobotDescription robot_description(const Case& c) {
+  if (c.built_robot && c.built_robot->file == c.file && c.built_robot->config == c.robot)
+    return c.built_robot->description;
+  return build_robot_description(c);
+}
+
+RobotDescription build_robot_description(const Case& c) {
   const RobotConfig& r = c.robot;
   auto err = [&](const std::string& key, const std::string& what) {
     return InputError(fmt::format("{}: {} {}", c.where(key), key, what));

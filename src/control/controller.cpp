@@ -23,9 +23,15 @@ std::string ControllerParams::invalid() const {
   if (num_segments < 0 || num_segments > static_cast<int>(segments.size()))
     return fmt::format("num_segments = {} must be 0 to {}", num_segments, segments.size());
   if (!analog_filter && !(T_f > 0)) return fmt::format("T_f = {} s must be > 0", T_f);
-  for (int j = 0; j < 3; ++j)
-    if (force_axis[static_cast<size_t>(j)] && !(T[j] > 0))
-      return fmt::format("T[{}] = {} s must be > 0", j, T[j]);
+  for (int j = 0; j < 3; ++j) {
+    if (!force_axis[static_cast<size_t>(j)]) continue;
+    if (!(T[j] > 0)) return fmt::format("T[{}] = {} s must be > 0", j, T[j]);
+    // The laws divide by these: zero would give 0/0 on the surface h = 0.
+    if (law == Law::kSat && !(phi[j] > 0))
+      return fmt::format("phi[{}] = {} N must be > 0", j, phi[j]);
+    if (law == Law::kCont && !(delta[j] > 0))
+      return fmt::format("delta[{}] = {} N must be > 0", j, delta[j]);
+  }
   return "";
 }
 

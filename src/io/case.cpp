@@ -112,8 +112,10 @@ Case read_table(toml::table& root, const std::string& file, const std::vector<st
         c.where("environment.surface_normal"), format_number(c.environment.surface_normal.x()),
         format_number(c.environment.surface_normal.y()),
         format_number(c.environment.surface_normal.z())));
-  // Cross-key checks happen where the model is built, so that every subcommand sees them.
-  (void)robot_description(c);
+  // Cross-key checks happen where the model is built, so that every subcommand sees them; the
+  // robot is kept, so that no module reads the URDF again.
+  c.built_robot = std::make_shared<const Case::BuiltRobot>(
+      Case::BuiltRobot{c.file, c.robot, build_robot_description(c)});
   return c;
 }
 

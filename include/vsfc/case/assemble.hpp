@@ -10,8 +10,11 @@
 
 namespace vsfc {
 
-/// Builds the robot a case describes; throws InputError naming the key for inconsistencies.
+/// The robot a case describes: the one built when the case was read (Case::built_robot) while
+/// it still matches, else built now. Throws InputError naming the key for inconsistencies.
 RobotDescription robot_description(const Case& c);
+/// Builds it from the [robot] section (reads a URDF file), ignoring Case::built_robot.
+RobotDescription build_robot_description(const Case& c);
 
 /// Rotation from roll-pitch-yaw about fixed x, y, z axes (URDF convention: Rz(y) Ry(p) Rx(r)).
 Eigen::Matrix3d rpy_to_matrix(const Eigen::Vector3d& rpy);

@@ -3,6 +3,7 @@
 // io/ reads and writes it (TOML, with the schema each struct lists in visit()), and
 // case/assemble.hpp turns it into the typed parameters of each module.
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,7 @@ struct DhJointConfig {
 
   template <class V>
   void visit(V& v);
+  bool operator==(const DhJointConfig&) const = default;
 };
 
 /// [robot]: which arm, where it stands, what it carries as fixed tool.
@@ -43,6 +45,7 @@ struct RobotConfig {
 
   template <class V>
   void visit(V& v);
+  bool operator==(const RobotConfig&) const = default;
 };
 
 /// A whole case. `file` is the path it was read from ("" for built-in defaults).
@@ -62,6 +65,16 @@ struct Case {
   OptimizeConfig optimize;
   RunConfig run;
   std::map<std::string, std::string> provenance;  ///< key -> "file:line" or "--set"
+
+  /// The robot that `robot` describes, built once when the case is read, so that a URDF is read
+  /// once (a FIFO, or a file that changes meanwhile, is not read again by each module). The
+  /// assembly uses it only while `file` and `robot` are still what it was built from.
+  struct BuiltRobot {
+    std::string file;
+    RobotConfig config;
+    RobotDescription description;
+  };
+  std::shared_ptr<const BuiltRobot> built_robot;
 
   template <class V>
   void visit(V& v) {

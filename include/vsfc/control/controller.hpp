@@ -107,7 +107,8 @@ class HybridController {
   /// The position loop alone (resolved acceleration + computed torque + saturation) for a given
   /// task-frame reference X_r (m), X_r' (m/s), X_r'' (m/s^2) and feed-forward force (N, task
   /// frame). `step` uses it; so does the continuous-time analysis model, inside its right-hand
-  /// side: it changes no controller state (only scratch), and reports into `out`.
+  /// side: it changes no controller state (only scratch), and reports into `out`. The returned
+  /// reference is the buffer step() returns: copy the held torque before calling this.
   const VecN& position_torque(const VecN& q, const VecN& qd, const Vec3& Xr, const Vec3& Xr_d,
                               const Vec3& Xr_dd, const Vec3& f_ff_K, PositionLoopSignals& out);
   /// The switching law z(h) of axis j (N) for force error fe (N), a pure function. `st_v` is the
