@@ -686,5 +686,26 @@ TEST(Cli, OutputsThatCannotBeWrittenAreRefusedOrReported) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Cli, AUrdfIsReadOnceSoAFifoUrdfWorks) {
+  // The case's robot is built once when the case is read (Case::built_robot): simulate, plant and
+  // controller do not read the URDF again. Before, the second open of a FIFO blocked for ever.
+  const std::string dir = testing::TempDir() + "vsfc_fifo_urdf";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string fifo = dir + "/arm.urdf";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::string src = std::string(VSFC_SOURCE_DIR);
+  // One writer, once. A vsfc that opened the FIFO again would block: the guard kills it after
+  // 60 s, so the test fails instead of hanging.
+  const Result r =
+      run("simulate " + src + "/cases/puma560-urdf.toml --no-plot --set robot.urdf='\"" + fifo +
+          "\"' --set simulate.duration_s=0.05 & pid=$!; (timeout 30 cat " + src +
+          "/tests/data/puma560.urdf > " + fifo +
+          "); (sleep 60; kill $pid) >/dev/null 2>&1 & g=$!; wait $pid; s=$?; kill $g; exit $s");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("CVODE"), std::string::npos) << r.out;
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace vsfc
