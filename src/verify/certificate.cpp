@@ -1,5 +1,4 @@
 #include "vsfc/verify/certificate.hpp"
-#include "vsfc/util/errors.hpp"
 
 #include <fmt/format.h>
 
@@ -7,11 +6,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <memory>
 #include <thread>
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "vsfc/control/controller.hpp"
 #include "vsfc/plant/plant.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 
@@ -289,7 +290,9 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   return R;
 }
 
-Loop loop_of(const Case& c, double& G_out) {
+/// The reduced loop of a case; G_out: the task-space inverse inertia along the normal (1/kg).
+/// `nominal_in`: the controller's nominal model of c when the caller has it built.
+Loop loop_of(const Case& c, double& G_out, const RobotModel* nominal_in = nullptr) {
   const ControllerParams p = controller_params(c);
   Loop L;
   const int z = 2;
@@ -303,7 +306,9 @@ Loop loop_of(const Case& c, double& G_out) {
   for (int i = 0; i < q_guess.size(); ++i)
     q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
   const Eigen::VectorXd y = plant.equilibrium_state(p.f_initial.z(), q_guess);
-  const RobotModel nominal(nominal_description(c));
+  std::unique_ptr<const RobotModel> own;
+  if (!nominal_in) own = std::make_unique<const RobotModel>(nominal_description(c));
+  const RobotModel& nominal = nominal_in ? *nominal_in : *own;
   RobotData data(nominal);
   const VecN q = y.head(nominal.dof());
   const MatN D = crba(nominal, data, q);
@@ -423,30 +428,13 @@ std::string Certificate::summary() const {
   return s;
 }
 
-Certificate certify(const Case& c0) {
-  Certificate cert;
-  Case c = c0;
-  c.simulate.duration_s = spec_duration_s(c0);
-  cert.not_applicable = assumptions_broken(c);
-  const ControllerParams p = controller_params(c);
-  cert.w_bound_N = p.u0[2];
-  cert.assumptions = {
-      "contact axis (task z) of the sampled loop as simulated: force period T_F, position "
-      "period T_P, zero-order holds, the digital filter, T_s = T_f",
-      "rigid sensor, linear contact law f = K_e x + D_e x' in contact, frictionless surface",
-      "exact nominal model (no joint friction, payload or mass error); within a hold the arm "
-      "moves as m X'' = m a_j - (f(t) - f(t_sample)) with m = 1/(J D^-1 J^T)_zz at the start "
-      "pose (the pose changes by micrometres); the other task axes do not load the contact",
-      "start at equilibrium (e = 0, w = 0); |w| <= u0 (sign law)",
-      "torque saturation and damped least squares are not covered (sampled)"};
-  if (!cert.not_applicable.empty()) return cert;
-  cert.applies = true;
-  double G = 0;
-  const Loop L = loop_of(c, G);
-  cert.task_mass_kg = 1.0 / G;
-  // The steps and the spec's bands.
+namespace {
+
+/// The reference steps of the contact axis (segments that change the force) with the spec's
+/// settling band of each, from the initial force f_initial_N (N).
+std::vector<StepInput> step_inputs(const Case& c, double f_initial_N) {
   std::vector<StepInput> steps;
-  double from = p.f_initial.z();
+  double from = f_initial_N;
   const auto& seg = c.reference.segment;
   for (size_t i = 0; i < seg.size(); ++i) {
     const double to = seg[i].force_N[2];
@@ -466,42 +454,44 @@ Certificate certify(const Case& c0) {
     steps.push_back(s);
     from = to;
   }
-  // The run ends on the position-tick grid, up to T_P/2 before duration_s: start the window one
-  // position period early, which only lengthens the transient counted against it.
-  const double t_window = c.simulate.duration_s - c.spec.window_s - p.T_P();
-  const VerifyConfig& v = c.verify;
-  // The grid points are independent: split them over the cores (the result does not depend on
-  // how many).
-  auto run_grid = [&](int n) {
-    std::vector<PointResult> res(static_cast<size_t>(n * n));
-    std::atomic<int> next{0};
-    auto work = [&] {
-      for (int idx = next++; idx < n * n; idx = next++) {
-        const int i = idx / n, k = idx % n;
-        const double Ke = v.stiffness_N_per_m[0] +
-                          (v.stiffness_N_per_m[1] - v.stiffness_N_per_m[0]) * i / (n - 1.0);
-        const double De = v.damping_N_s_per_m[0] +
-                          (v.damping_N_s_per_m[1] - v.damping_N_s_per_m[0]) * k / (n - 1.0);
-        res[static_cast<size_t>(idx)] = analyse(L, steps, t_window, Ke, De);
-      }
-    };
-    std::vector<std::thread> pool;
-    const unsigned nt = std::max(1u, std::thread::hardware_concurrency());
-    for (unsigned t = 1; t < nt; ++t) pool.emplace_back(work);
-    work();
-    for (auto& t : pool) t.join();
-    return res;
+  return steps;
+}
+
+/// The loop analysed at each point of an n x n grid over the [verify] box's K_e x D_e. The grid
+/// points are independent: split over the cores (the result does not depend on how many).
+std::vector<PointResult> run_grid(const Loop& L, const std::vector<StepInput>& steps,
+                                  double t_window, const VerifyConfig& v, int n) {
+  std::vector<PointResult> res(static_cast<size_t>(n * n));
+  std::atomic<int> next{0};
+  auto work = [&] {
+    for (int idx = next++; idx < n * n; idx = next++) {
+      const int i = idx / n, k = idx % n;
+      const double Ke = v.stiffness_N_per_m[0] +
+                        (v.stiffness_N_per_m[1] - v.stiffness_N_per_m[0]) * i / (n - 1.0);
+      const double De = v.damping_N_s_per_m[0] +
+                        (v.damping_N_s_per_m[1] - v.damping_N_s_per_m[0]) * k / (n - 1.0);
+      res[static_cast<size_t>(idx)] = analyse(L, steps, t_window, Ke, De);
+    }
   };
-  cert.grid = 33;
-  const std::vector<PointResult> fine = run_grid(cert.grid), coarse = run_grid(17);
-  // Statements: worst over the grid.
+  std::vector<std::thread> pool;
+  const unsigned nt = std::max(1u, std::thread::hardware_concurrency());
+  for (unsigned t = 1; t < nt; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  return res;
+}
+
+/// The statements, each the worst over the fine grid against its spec limit; the refinement
+/// change against the coarse grid; the band and the force error bound.
+void add_statements(Certificate& cert, const std::vector<PointResult>& fine,
+                    const std::vector<PointResult>& coarse, const std::vector<StepInput>& steps,
+                    const SpecConfig& sp) {
   auto worst = [&](const std::vector<PointResult>& g, auto value, bool larger_is_worse) {
     const PointResult* w = &g.front();
     for (const auto& r : g)
       if (larger_is_worse ? value(r) > value(*w) : value(r) < value(*w)) w = &r;
     return w;
   };
-  const SpecConfig& sp = c.spec;
   auto add = [&](const std::string& name, const std::string& unit, auto value, bool larger_worse,
                  double limit, const std::string& text) {
     const PointResult* w = worst(fine, value, larger_worse);
@@ -556,9 +546,12 @@ Certificate certify(const Case& c0) {
         "steady_ripple", "N", [](const PointResult& r) { return 2 * r.window_error; }, true, rp_max,
         "peak-to-peak force error over the steady window at most");
   }
-  // Per-step bounds for the trajectory checks: the worst over the grid of each.
-  cert.steps.resize(steps.size());
-  for (size_t i = 0; i < steps.size(); ++i) {
+}
+
+/// Per-step bounds for the trajectory checks: the worst over the grid of each.
+std::vector<CertStepBounds> step_bounds(const std::vector<PointResult>& fine, size_t steps) {
+  std::vector<CertStepBounds> out(steps);
+  for (size_t i = 0; i < steps; ++i) {
     CertStepBounds b = fine.front().steps[i];
     for (const auto& r : fine) {
       const CertStepBounds& s = r.steps[i];
@@ -569,8 +562,44 @@ Certificate certify(const Case& c0) {
       b.overshoot_pct = std::max(b.overshoot_pct, s.overshoot_pct);
       b.min_force_N = std::min(b.min_force_N, s.min_force_N);
     }
-    cert.steps[i] = b;
+    out[i] = b;
   }
+  return out;
+}
+
+}  // namespace
+
+Certificate certify(const Case& c0) {
+  Certificate cert;
+  Case c = c0;
+  c.simulate.duration_s = spec_duration_s(c0);
+  cert.not_applicable = assumptions_broken(c);
+  const ControllerParams p = controller_params(c);
+  cert.w_bound_N = p.u0[2];
+  cert.assumptions = {
+      "contact axis (task z) of the sampled loop as simulated: force period T_F, position "
+      "period T_P, zero-order holds, the digital filter, T_s = T_f",
+      "rigid sensor, linear contact law f = K_e x + D_e x' in contact, frictionless surface",
+      "exact nominal model (no joint friction, payload or mass error); within a hold the arm "
+      "moves as m X'' = m a_j - (f(t) - f(t_sample)) with m = 1/(J D^-1 J^T)_zz at the start "
+      "pose (the pose changes by micrometres); the other task axes do not load the contact",
+      "start at equilibrium (e = 0, w = 0); |w| <= u0 (sign law)",
+      "torque saturation and damped least squares are not covered (sampled)"};
+  if (!cert.not_applicable.empty()) return cert;
+  cert.applies = true;
+  double G = 0;
+  const Loop L = loop_of(c, G);
+  cert.task_mass_kg = 1.0 / G;
+  const std::vector<StepInput> steps = step_inputs(c, p.f_initial.z());
+  // The run ends on the position-tick grid, up to T_P/2 before duration_s: start the window one
+  // position period early, which only lengthens the transient counted against it.
+  const double t_window = c.simulate.duration_s - c.spec.window_s - p.T_P();
+  const VerifyConfig& v = c.verify;
+  cert.grid = 33;
+  const std::vector<PointResult> fine = run_grid(L, steps, t_window, v, cert.grid),
+                                 coarse = run_grid(L, steps, t_window, v, 17);
+  add_statements(cert, fine, coarse, steps, c.spec);
+  cert.steps = step_bounds(fine, steps.size());
   cert.certified = true;
   for (const auto& st : cert.statements) cert.certified = cert.certified && st.proven;
   cert.assumptions.push_back(fmt::format(
@@ -580,6 +609,15 @@ Certificate certify(const Case& c0) {
       cert.grid, cert.grid, v.stiffness_N_per_m[0], v.stiffness_N_per_m[1], v.damping_N_s_per_m[0],
       v.damping_N_s_per_m[1], 100 * cert.refinement_change));
   return cert;
+}
+
+double reduced_band_N(const Case& c, const RobotModel& nominal) {
+  if (!assumptions_broken(c).empty()) return kNaN;
+  double G = 0;
+  const Loop L = loop_of(c, G, &nominal);
+  const PointResult r =
+      analyse(L, {}, 0, c.environment.stiffness_N_per_m, c.environment.damping_N_s_per_m);
+  return r.stable ? r.J : kNaN;
 }
 
 double reduced_band_N(const Case& c) {

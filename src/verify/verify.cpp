@@ -21,8 +21,8 @@
 #include <thread>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/util/output.hpp"
 #include "vsfc/sim/continuous.hpp"
+#include "vsfc/util/output.hpp"
 
 namespace vsfc {
 
@@ -210,7 +210,8 @@ namespace {
 // Condition 4 (Sarpturk) and the quasi-sliding bands, per force axis on consecutive force ticks,
 // and the share of force ticks after the step with V' <= 0. Needs only h, t and V' of the rows.
 void sampled_conditions(const Case& c, const ControllerParams& p,
-                        const std::vector<TrajectoryRow>& rows, SampleResult& out) {
+                        const std::vector<TrajectoryRow>& rows, double reduced_band,
+                        SampleResult& out) {
   const int z = 2;
   const double De = c.environment.damping_N_s_per_m;
   auto update = [](ConditionResult& r, double m, double t) {
@@ -223,9 +224,10 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
   const double t_reach = t_step + out.metrics.reaching_time_s.value_or(kInf);
   long ticks_after_step = 0, vdot_nonpos = 0;
   // The band outside which |h| must fall: the largest one-step change of h under the sign law,
-  // from the reduced loop (the certificate's, with the inner loop, when it applies to the case;
-  // else its perfect-tracking form (mu + |nu|) u0, mu = K_i K T_F + c T (1 - a), nu = c T (1 - a),
-  // c = (K_i D_e + K_s) / T - K_i K with K the stiffness the loop sees; about b u0 T_F).
+  // from the reduced loop (reduced_band: the certificate's, with the inner loop, when it applies
+  // to the case, else NaN; then its perfect-tracking form (mu + |nu|) u0,
+  // mu = K_i K T_F + c T (1 - a), nu = c T (1 - a), c = (K_i D_e + K_s) / T - K_i K with K the
+  // stiffness the loop sees; about b u0 T_F).
   Vec3 bands = Vec3::Zero();
   for (int j = 0; j < 3; ++j) {
     const double K = j == z ? loop_stiffness(c) : 0.0, D = j == z ? De : 0.0;
@@ -234,7 +236,7 @@ void sampled_conditions(const Case& c, const ControllerParams& p,
     const double nu = cc * p.T[j] * (1 - a), mu = p.K_i[j] * K * p.T_F + nu;
     bands[j] = (mu + std::abs(nu)) * p.u0[j];
   }
-  if (const double J = reduced_band_N(c); std::isfinite(J)) bands[z] = J;
+  if (std::isfinite(reduced_band)) bands[z] = reduced_band;
   for (const auto& row : rows) {
     if (!row.force_tick) continue;
     if (row.t > t_step) {
@@ -288,6 +290,80 @@ std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s) 
   return out;
 }
 
+namespace {
+
+void update_condition(ConditionResult& r, double m, double t) {
+  ++r.evaluated;
+  if (m < r.min_margin) r.min_margin = m, r.at_s = t;
+  if (!(m > 0)) r.holds = false;
+}
+
+/// Conditions 1 ((22) under (18)) and 2 ((22')) at every force tick with known e', e'', on the
+/// contact axis; also condition 1 in the paper's convention and the sample's margin scales.
+void continuous_conditions(const Case& c, const ControllerParams& p,
+                           const std::vector<TrajectoryRow>& rows, double Ks18, SampleResult& out) {
+  const int z = 2;  // the contact axis
+  const double Ki = p.K_i[z], Ks = p.K_s[z], T = p.T[z], u0 = p.u0[z];
+  // The stiffness the loop sees: K_e with a rigid sensor, the series stiffness of sensor and
+  // environment with a compliant one.
+  const double De = c.environment.damping_N_s_per_m, Ke = loop_stiffness(c);
+  out.Ks18 = Ks18;
+  const double b = (Ki * De + Ks) / T, b18 = (Ki * De + out.Ks18) / T;
+  out.scale_N_s = u0 * b;
+  out.scale_N = u0;
+  const double Kv = 1.0 / T;
+  for (const auto& row : rows) {
+    if (!row.force_tick || !std::isfinite(row.e_dot[z])) continue;
+    const double dist = std::abs(De * row.e_ddot[z] + Ke * row.e_dot[z]);
+    update_condition(out.conditions[0], u0 * b18 - dist, row.t);
+    out.paper_margin_paper_units =
+        std::min(out.paper_margin_paper_units, Ki * Kv * u0 - dist / (De + out.Ks18 / Ki));
+    update_condition(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) - dist, row.t);
+  }
+}
+
+/// Condition 3: Filippov's test at the recorded states after reaching (t > t_reach), on the
+/// analysis model of the same plant (its own plant and controller objects, the controller on
+/// `nominal`), all force axes; and the share of those ticks inside the existence region.
+void existence_condition(const Case& c, const ControllerParams& p, const RobotModel& nominal,
+                         const std::vector<TrajectoryRow>& rows, double t_reach,
+                         SampleResult& out) {
+  Case ca = c;
+  ca.measurement.filter = "digital";
+  Plant plant(plant_description(ca), plant_params(ca));
+  HybridController ctl(nominal, p);
+  ContinuousModel model(plant, ctl);
+  const TrajectoryRow& r0 = rows.front();
+  ctl.reset(ideal_input(plant, r0.y.data()));
+  Eigen::VectorXd x(model.size());
+  long post = 0, inside = 0;
+  for (const auto& row : rows) {
+    if (!row.force_tick || row.t <= t_reach || row.y.size() != plant.state_size()) continue;
+    x.head(plant.state_size()) = row.y;
+    x.segment<3>(plant.state_size()) = row.w;
+    x.segment<3>(plant.state_size() + 3) = row.X_f;
+    x.segment<3>(plant.state_size() + 6) = row.f_filt;
+    if (plant.in_contact() != row.contact)
+      plant.set_contact(row.contact, x.head(plant.state_size()));
+    Vec3 zeq, hp, hm;
+    model.existence(row.t, x.data(), zeq, hp, hm);
+    double m = kInf;
+    for (int j = 0; j < 3; ++j) {
+      if (!p.force_axis[static_cast<size_t>(j)]) continue;
+      m = std::min(m, p.u0[j] - std::abs(zeq[j]));
+      if (!(hp[j] < 0 && hm[j] > 0))
+        m = std::min(m, -std::min(std::abs(hp[j]), std::abs(hm[j])) * p.T_F);
+    }
+    update_condition(out.conditions[2], m, row.t);
+    ++post;
+    if (m > 0) ++inside;
+  }
+  out.share_existence = post ? static_cast<double>(inside) / post : 0.0;
+  if (!post) out.conditions[2].holds = false;  // it never reached the surface
+}
+
+}  // namespace
+
 SampleResult evaluate_sample(const Case& c0, long index, const std::vector<double>& values,
                              double Ks18, const Certificate* cert) {
   SampleResult out;
@@ -308,68 +384,14 @@ SampleResult evaluate_sample(const Case& c0, long index, const std::vector<doubl
     return f;
   }
   out.metrics = sim.summary;
-  const int z = 2;  // the contact axis
-  const double Ki = p.K_i[z], Ks = p.K_s[z], T = p.T[z], u0 = p.u0[z];
-  // The stiffness the loop sees: K_e with a rigid sensor, the series stiffness of sensor and
-  // environment with a compliant one.
-  const double De = c.environment.damping_N_s_per_m, Ke = loop_stiffness(c);
-  out.Ks18 = Ks18;
-  const double b = (Ki * De + Ks) / T, b18 = (Ki * De + out.Ks18) / T;
-  out.scale_N_s = u0 * b;
-  out.scale_N = u0;
-  const double Kv = 1.0 / T;
-  auto update = [](ConditionResult& r, double m, double t) {
-    ++r.evaluated;
-    if (m < r.min_margin) r.min_margin = m, r.at_s = t;
-    if (!(m > 0)) r.holds = false;
-  };
-  // Conditions 1 and 2 at every force tick with known e', e''.
-  for (const auto& row : sim.rows) {
-    if (!row.force_tick || !std::isfinite(row.e_dot[z])) continue;
-    const double dist = std::abs(De * row.e_ddot[z] + Ke * row.e_dot[z]);
-    update(out.conditions[0], u0 * b18 - dist, row.t);
-    out.paper_margin_paper_units =
-        std::min(out.paper_margin_paper_units, Ki * Kv * u0 - dist / (De + out.Ks18 / Ki));
-    update(out.conditions[1], u0 * std::min(Ki * Ke, 2 * b - Ki * Ke) - dist, row.t);
-  }
-  sampled_conditions(c, p, sim.rows, out);
+  continuous_conditions(c, p, sim.rows, Ks18, out);
+  // The controller's nominal model, built once for the analyses after the simulation (the
+  // reduced loop's task-space mass and the analysis controller of condition 3).
+  const RobotModel nominal(nominal_description(c));
+  sampled_conditions(c, p, sim.rows, reduced_band_N(c, nominal), out);
   const double t_reach = (c.reference.segment.empty() ? 0.0 : c.reference.segment[0].start_s) +
                          out.metrics.reaching_time_s.value_or(kInf);
-  // Condition 3: Filippov's test at the recorded states after reaching, on the analysis model of
-  // the same plant (its own plant and controller objects).
-  Case ca = c;
-  ca.measurement.filter = "digital";
-  Plant plant(plant_description(ca), plant_params(ca));
-  const RobotModel nominal(nominal_description(ca));
-  HybridController ctl(nominal, p);
-  ContinuousModel model(plant, ctl);
-  const TrajectoryRow& r0 = sim.rows.front();
-  ctl.reset(ideal_input(plant, r0.y.data()));
-  Eigen::VectorXd x(model.size());
-  long post = 0, inside = 0;
-  for (const auto& row : sim.rows) {
-    if (!row.force_tick || row.t <= t_reach || row.y.size() != plant.state_size()) continue;
-    x.head(plant.state_size()) = row.y;
-    x.segment<3>(plant.state_size()) = row.w;
-    x.segment<3>(plant.state_size() + 3) = row.X_f;
-    x.segment<3>(plant.state_size() + 6) = row.f_filt;
-    if (plant.in_contact() != row.contact)
-      plant.set_contact(row.contact, x.head(plant.state_size()));
-    Vec3 zeq, hp, hm;
-    model.existence(row.t, x.data(), zeq, hp, hm);
-    double m = kInf;
-    for (int j = 0; j < 3; ++j) {
-      if (!p.force_axis[static_cast<size_t>(j)]) continue;
-      m = std::min(m, p.u0[j] - std::abs(zeq[j]));
-      if (!(hp[j] < 0 && hm[j] > 0))
-        m = std::min(m, -std::min(std::abs(hp[j]), std::abs(hm[j])) * p.T_F);
-    }
-    update(out.conditions[2], m, row.t);
-    ++post;
-    if (m > 0) ++inside;
-  }
-  out.share_existence = post ? static_cast<double>(inside) / post : 0.0;
-  if (!post) out.conditions[2].holds = false;  // it never reached the surface
+  existence_condition(c, p, nominal, sim.rows, t_reach, out);
   // Pass: the sampled sliding condition of the controller that runs (4: Sarpturk), the spec, and
   // no contradiction of a certified bound. Conditions 1-3 ((22) under (18), (22') and Filippov's
   // existence test) are continuous-time conditions of an ideal sliding mode, which a sampled loop
@@ -677,7 +699,7 @@ SampleResult analyze_trajectory(const Case& c, std::vector<TrajectoryRow> rows) 
   out.scale_N_s = p.u0[2] * (p.K_i[2] * c.environment.damping_N_s_per_m + p.K_s[2]) / p.T[2];
   out.scale_N = p.u0[2];
   for (int i : {0, 1, 2}) out.conditions[static_cast<size_t>(i)].holds = false;
-  sampled_conditions(c, p, rows, out);
+  sampled_conditions(c, p, rows, reduced_band_N(c), out);
   out.spec = evaluate_spec(c, out.metrics);
   out.pass = out.conditions[3].holds;
   for (const auto& it : out.spec) out.pass = out.pass && it.pass;
@@ -901,8 +923,19 @@ std::string sweep_config_hash(const Case& c, const std::string& method, uint64_t
   return fnv1a_hex(fmt::format("vsfc sweep v1\ncertify={}\n{}", certify, dump_case(k)));
 }
 
-SweepReport run_sweep(const Case& c, const SweepOptions& o) {
-  const VerifyBox box = verify_box(c);
+std::string SweepOptions::invalid() const {
+  const char* methods[] = {"grid", "lhs", "sobol", "corners", "random"};
+  if (std::find(std::begin(methods), std::end(methods), method) == std::end(methods))
+    return fmt::format("--method {}: allowed grid, lhs, sobol, corners, random", method);
+  if (shard_n < 1 || shard_k < 1 || shard_k > shard_n)
+    return fmt::format("--shard {}/{}: K must be in 1..N", shard_k, shard_n);
+  return "";
+}
+
+namespace {
+
+/// The checks of a case and options before any sample; the sample count N of the sweep.
+long checked_sample_count(const Case& c, const SweepOptions& o, const VerifyBox& box) {
   if (c.simulate.start != "contact")
     throw InputError(fmt::format("{}: vsfc verify starts in contact (simulate.start = \"contact\")",
                                  c.where("simulate.start")));
@@ -912,22 +945,24 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
         c.where("controller.law"), c.controller.law));
   (void)spec_duration_s(c);  // a spec that cannot be decided is bad input, before any sample
   const long N = method_size(o.method, o.samples, box.dims());
-  if (o.shard_n < 1 || o.shard_k < 1 || o.shard_k > o.shard_n)
-    throw InputError(fmt::format("--shard {}/{}: K must be in 1..N", o.shard_k, o.shard_n));
+  if (const std::string why = o.invalid(); !why.empty()) throw InputError(why);
   if (o.shard_n > N)
     throw InputError(fmt::format(
         "--shard {}/{}: N = {} is more than the {} samples of this sweep (method {}); a shard "
         "would be empty",
         o.shard_k, o.shard_n, o.shard_n, N, o.method));
-  // This shard's samples are first, first + n, ...: no list of indices is kept.
-  const long first = o.shard_k - 1, stride = o.shard_n;
-  const long count = (N - first + stride - 1) / stride;
+  return N;
+}
+
+/// A report with what is known before the first sample (no sample accumulated yet).
+SweepReport empty_report(const Case& c, const SweepOptions& o, const VerifyBox& box, long N) {
   SweepReport rep;
   rep.method = o.method;
   rep.seed = o.seed;
   rep.box_names = box.names;
   rep.replay_prefix = o.replay_prefix;
-  rep.planned = count;
+  // This shard's samples are first, first + n, ...: no list of indices is kept.
+  rep.planned = (N - (o.shard_k - 1) + o.shard_n - 1) / o.shard_n;
   rep.config = sweep_config_hash(c, o.method, o.seed, o.samples, o.certify);
   rep.stiffness_seen =
       c.tool.sensor == "compliant"
@@ -936,164 +971,227 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
                 "({:.6g} N/m at nominal)",
                 loop_stiffness(c))
           : "the environment's K_e (rigid sensor)";
-  // The certificate is computed once; every sample is checked against it when it applies.
-  const Certificate cert = certify(c);
-  if (o.certify) rep.certificate = cert;
-  const double Ks18 = matched_surface_gain(c);
-  const int jobs = o.jobs > 0 ? o.jobs : std::max(1u, std::thread::hardware_concurrency());
-  const std::string preamble = csv_preamble(rep, N, box, o.shard_k, o.shard_n);
+  return rep;
+}
 
-  // A resume file: the samples it has are taken as they are, in their place in index order.
-  std::vector<long> resumed;  // sorted
-  std::unique_ptr<SweepCsv> resume;
-  if (!o.resume_path.empty()) {
-    auto check = std::make_unique<SweepCsv>(o.resume_path, "--resume");
+/// One shard's sampling: worker threads evaluate samples, the rows stream to -o and the partial
+/// file's temporary in index order (memory holds only completed, unwritten rows), and each row
+/// is accumulated into the report as it is written.
+class SampleLoop {
+ public:
+  SampleLoop(const Case& c, const SweepOptions& o, const VerifyBox& box, long N,
+             const Certificate& cert, SweepReport& rep)
+      : c_(c),
+        o_(o),
+        box_(box),
+        N_(N),
+        cert_(cert),
+        rep_(rep),
+        first_(o.shard_k - 1),
+        stride_(o.shard_n),
+        count_(rep.planned),
+        Ks18_(matched_surface_gain(c)) {}
+
+  /// Checks and indexes the resume file: its samples are taken as they are, in their place in
+  /// index order.
+  void read_resume() {
+    if (o_.resume_path.empty()) return;
+    auto check = std::make_unique<SweepCsv>(o_.resume_path, "--resume");
     const SweepCsv& f = *check;
     auto refuse = [&](const std::string& what) {
       throw InputError(fmt::format(
           "--resume {}: a sweep of another configuration: {} (this run: method {}, seed {}, "
           "{} samples, shard {}/{}, config {})",
-          o.resume_path, what, o.method, o.seed, N, o.shard_k, o.shard_n, rep.config));
+          o_.resume_path, what, o_.method, o_.seed, N_, o_.shard_k, o_.shard_n, rep_.config));
     };
-    if (f.method != o.method) refuse(fmt::format("method {}", f.method));
-    if (f.seed != o.seed) refuse(fmt::format("seed {}", f.seed));
-    if (f.samples != N) refuse(fmt::format("{} samples", f.samples));
-    if (f.shard_k != o.shard_k || f.shard_n != o.shard_n)
+    if (f.method != o_.method) refuse(fmt::format("method {}", f.method));
+    if (f.seed != o_.seed) refuse(fmt::format("seed {}", f.seed));
+    if (f.samples != N_) refuse(fmt::format("{} samples", f.samples));
+    if (f.shard_k != o_.shard_k || f.shard_n != o_.shard_n)
       refuse(fmt::format("shard {}/{}", f.shard_k, f.shard_n));
-    if (f.certified != certified_text(rep.certificate))
+    if (f.certified != certified_text(rep_.certificate))
       refuse(fmt::format("certified={} (--certify differs)", f.certified));
-    if (f.config != rep.config)
+    if (f.config != rep_.config)
       refuse(
           fmt::format("config {} (another case, other gains or other --set overrides)", f.config));
-    if (f.header + "\n" != csv_header(box)) refuse("another column header");
+    if (f.header + "\n" != csv_header(box_)) refuse("another column header");
     std::string line;
     SampleResult r;
-    while (check->next(line, r)) resumed.push_back(r.index);
-    resume = std::make_unique<SweepCsv>(o.resume_path, "--resume");  // read again, in order
+    while (check->next(line, r)) resumed_.push_back(r.index);
+    resume_ = std::make_unique<SweepCsv>(o_.resume_path, "--resume");  // read again, in order
+    rep_.resumed = static_cast<long>(resumed_.size());
   }
-  rep.resumed = static_cast<long>(resumed.size());
-  auto is_resumed = [&](long i) { return std::binary_search(resumed.begin(), resumed.end(), i); };
 
-  // Rows stream in index order to -o and, when a stop is possible, to the partial file's
-  // temporary; memory holds only completed, unwritten rows.
-  std::optional<OutputFile> out, partial;
-  if (!o.csv_path.empty()) out.emplace(o.csv_path, "-o");
-  if (!o.partial_path.empty()) {
-    try {
-      partial.emplace(o.partial_path, "partial file");
-    } catch (const std::exception& e) {  // e.g. a read-only working directory: run all the same
-      fmt::print(stderr, "vsfc verify: warning: {}; an interruption would keep no sample\n",
-                 e.what());
+  /// Opens the outputs, writes the preamble and the resumed rows that come first, then runs the
+  /// workers until every sample is done, a stop is requested or a write fails (rethrown).
+  void run(const std::string& preamble) {
+    if (!o_.csv_path.empty()) out_.emplace(o_.csv_path, "-o");
+    if (!o_.partial_path.empty()) {
+      try {
+        partial_.emplace(o_.partial_path, "partial file");
+      } catch (const std::exception& e) {  // e.g. a read-only working directory: run all the same
+        fmt::print(stderr, "vsfc verify: warning: {}; an interruption would keep no sample\n",
+                   e.what());
+      }
     }
+    emit(preamble);
+    done_ = rep_.resumed;
+    drain();
+    const int jobs = o_.jobs > 0 ? o_.jobs : std::max(1u, std::thread::hardware_concurrency());
+    std::vector<std::thread> pool;
+    for (int j = 0; j < jobs; ++j) pool.emplace_back([this] { worker(); });
+    for (auto& t : pool) t.join();
+    if (write_error_) std::rethrow_exception(write_error_);
+    if (o_.progress && tty_) fmt::print(stderr, "\n");
+    rep_.completed = done_;
   }
-  auto emit = [&](const std::string& text) {
-    if (out) out->write(text);
-    if (partial) partial->write(text);
-  };
-  emit(preamble);
-  std::mutex mu;
-  std::map<long, SampleResult> pending;  // by sample index
-  long next_write = 0;                   // position in this shard's samples
-  std::atomic<long> next{0};
-  std::atomic<long> done{rep.resumed};
-  // Writes every row whose turn has come: resumed rows from the file, computed ones when done.
-  auto drain = [&] {
-    while (next_write < count) {
-      const long i = first + next_write * stride;
+
+  /// After run(): the worst-case search of a complete sweep and the commit of -o; when stopped,
+  /// the partial file for --resume.
+  void finish() {
+    const bool complete = next_write_ == count_;
+    if (complete && rep_.worst) rep_.worst_command = rep_.replay(rep_.worst->values);
+    if (complete && o_.search_evals > 0 && rep_.worst)
+      search_worst_case(c_, rep_.worst->values, o_.search_evals, rep_, o_.stop);
+    if (complete && !rep_.search_interrupted) {
+      if (out_) out_->commit();
+      return;  // the partial file's temporary goes with `partial_`
+    }
+    // Stopped: -o keeps its previous content; the completed rows, in index order, go to the
+    // partial file for --resume: the rows written so far, then the completed rows after the gap
+    // (computed or resumed, merged by index).
+    rep_.interrupted = true;
+    if (!partial_) return;
+    std::string line;
+    SampleResult r;
+    bool have_resumed = resume_ && resume_->next(line, r);
+    for (auto it = pending_.begin(); it != pending_.end() || have_resumed;) {
+      if (have_resumed && (it == pending_.end() || r.index < it->first)) {
+        partial_->write(line + "\n");
+        have_resumed = resume_->next(line, r);
+      } else {
+        partial_->write(csv_row(it->second));
+        ++it;
+      }
+    }
+    partial_->write(fmt::format("{}{} of {} samples of this shard done{}\n", kInterruptedPrefix,
+                                rep_.completed, count_,
+                                complete ? "; the worst-case search did not finish" : ""));
+    partial_->commit();
+    rep_.partial_path = o_.partial_path;
+  }
+
+ private:
+  bool is_resumed(long i) const { return std::binary_search(resumed_.begin(), resumed_.end(), i); }
+
+  void emit(const std::string& text) {
+    if (out_) out_->write(text);
+    if (partial_) partial_->write(text);
+  }
+
+  /// Writes every row whose turn has come: resumed rows from the file, computed ones when done.
+  void drain() {
+    while (next_write_ < count_) {
+      const long i = first_ + next_write_ * stride_;
       if (is_resumed(i)) {
         std::string line;
         SampleResult r;
-        if (!resume->next(line, r) || r.index != i)
-          throw RuntimeFailure(fmt::format("--resume {}: changed while being read", o.resume_path));
+        if (!resume_->next(line, r) || r.index != i)
+          throw RuntimeFailure(
+              fmt::format("--resume {}: changed while being read", o_.resume_path));
         emit(line + "\n");
-        accumulate(rep, r);
+        accumulate(rep_, r);
       } else {
-        auto it = pending.find(i);
-        if (it == pending.end()) return;
+        auto it = pending_.find(i);
+        if (it == pending_.end()) return;
         emit(csv_row(it->second));
-        accumulate(rep, it->second);
-        pending.erase(it);
+        accumulate(rep_, it->second);
+        pending_.erase(it);
       }
-      ++next_write;
+      ++next_write_;
     }
-  };
-  drain();
-  const bool tty = ::isatty(2);
-  std::exception_ptr write_error;
-  auto worker = [&] {
+  }
+
+  /// Sample i: its case, its evaluation; a sample that cannot even start (an unreachable pose,
+  /// say) is a failed sample with its reason, since no exception may escape a worker thread.
+  SampleResult sample(long i) const {
+    std::vector<double> values;
+    SampleResult r;
+    try {
+      const Case ci =
+          sample_case(c_, box_, unit_point(o_.method, o_.seed, N_, i, box_.dims()), i, values);
+      r = evaluate_sample(ci, i, values, Ks18_, &cert_);
+    } catch (const std::exception& e) {
+      r = failed_sample(i, values, e.what());
+    }
+    clean_texts(r);
+    return r;
+  }
+
+  void worker() {
     for (;;) {
-      const long k = next++;
-      if (k >= count) return;
-      const long i = first + k * stride;
+      const long k = next_++;
+      if (k >= count_) return;
+      const long i = first_ + k * stride_;
       if (is_resumed(i)) continue;
-      if (o.stop && o.stop()) return;  // sample i stays undone: the partial file lacks it
-      std::vector<double> values;
-      SampleResult r;
-      try {
-        const Case ci =
-            sample_case(c, box, unit_point(o.method, o.seed, N, i, box.dims()), i, values);
-        r = evaluate_sample(ci, i, values, Ks18, &cert);
-      } catch (const std::exception& e) {
-        // A sample that cannot even start (an unreachable pose, say) is a failed sample with its
-        // reason; no exception may escape a worker thread.
-        r = failed_sample(i, values, e.what());
-      }
-      clean_texts(r);
-      std::lock_guard<std::mutex> lock(mu);
-      pending.emplace(i, std::move(r));
+      if (o_.stop && o_.stop()) return;  // sample i stays undone: the partial file lacks it
+      SampleResult r = sample(i);
+      std::lock_guard<std::mutex> lock(mu_);
+      pending_.emplace(i, std::move(r));
       try {
         drain();
       } catch (...) {  // a full disk: stop the others, rethrow after the join
-        if (!write_error) write_error = std::current_exception();
-        next = count;
+        if (!write_error_) write_error_ = std::current_exception();
+        next_ = count_;
         return;
       }
-      const long d = ++done;
-      if (o.progress) {
-        if (tty)
-          fmt::print(stderr, "\r  verify: {:>6}/{} samples [{:<30}]", d, count,
-                     std::string(static_cast<size_t>(30 * d / std::max(1L, count)), '#'));
-        else if (d == count || d % std::max(1L, count / 10) == 0)
-          fmt::print(stderr, "  verify: {}/{} samples\n", d, count);
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int j = 0; j < jobs; ++j) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
-  if (write_error) std::rethrow_exception(write_error);
-  if (o.progress && tty) fmt::print(stderr, "\n");
-  rep.completed = done;
-  const bool complete = next_write == count;
-  if (complete && rep.worst) rep.worst_command = rep.replay(rep.worst->values);
-  if (complete && o.search_evals > 0 && rep.worst)
-    search_worst_case(c, rep.worst->values, o.search_evals, rep, o.stop);
-  if (complete && !rep.search_interrupted) {
-    if (out) out->commit();
-    return rep;  // the partial file's temporary goes with `partial`
-  }
-  // Stopped: -o keeps its previous content; the completed rows, in index order, go to the
-  // partial file for --resume: the rows written so far, then the completed rows after the gap
-  // (computed or resumed, merged by index).
-  rep.interrupted = true;
-  if (!partial) return rep;
-  std::string line;
-  SampleResult r;
-  bool have_resumed = resume && resume->next(line, r);
-  for (auto it = pending.begin(); it != pending.end() || have_resumed;) {
-    if (have_resumed && (it == pending.end() || r.index < it->first)) {
-      partial->write(line + "\n");
-      have_resumed = resume->next(line, r);
-    } else {
-      partial->write(csv_row(it->second));
-      ++it;
+      progress(++done_);
     }
   }
-  partial->write(fmt::format("{}{} of {} samples of this shard done{}\n", kInterruptedPrefix,
-                             rep.completed, count,
-                             complete ? "; the worst-case search did not finish" : ""));
-  partial->commit();
-  rep.partial_path = o.partial_path;
+
+  void progress(long d) const {
+    if (!o_.progress) return;
+    if (tty_)
+      fmt::print(stderr, "\r  verify: {:>6}/{} samples [{:<30}]", d, count_,
+                 std::string(static_cast<size_t>(30 * d / std::max(1L, count_)), '#'));
+    else if (d == count_ || d % std::max(1L, count_ / 10) == 0)
+      fmt::print(stderr, "  verify: {}/{} samples\n", d, count_);
+  }
+
+  const Case& c_;
+  const SweepOptions& o_;
+  const VerifyBox& box_;
+  const long N_;
+  const Certificate& cert_;
+  SweepReport& rep_;
+  const long first_, stride_, count_;
+  const double Ks18_;
+  const bool tty_ = ::isatty(2);
+  std::vector<long> resumed_;  // sorted
+  std::unique_ptr<SweepCsv> resume_;
+  std::optional<OutputFile> out_, partial_;
+  std::mutex mu_;
+  std::map<long, SampleResult> pending_;  // by sample index
+  long next_write_ = 0;                   // position in this shard's samples
+  std::atomic<long> next_{0};
+  std::atomic<long> done_{0};
+  std::exception_ptr write_error_;
+};
+
+}  // namespace
+
+SweepReport run_sweep(const Case& c, const SweepOptions& o) {
+  const VerifyBox box = verify_box(c);
+  const long N = checked_sample_count(c, o, box);
+  SweepReport rep = empty_report(c, o, box, N);
+  // The certificate is computed once; every sample is checked against it when it applies.
+  const Certificate cert = certify(c);
+  if (o.certify) rep.certificate = cert;
+  SampleLoop loop(c, o, box, N, cert, rep);
+  const std::string preamble = csv_preamble(rep, N, box, o.shard_k, o.shard_n);
+  loop.read_resume();
+  loop.run(preamble);
+  loop.finish();
   return rep;
 }
 

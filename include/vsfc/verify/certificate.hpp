@@ -84,6 +84,8 @@ Certificate certify(const Case& c);
 /// The band |h| < J of the reduced loop at the case's own environment (N), when the certificate
 /// applies to the case; NaN otherwise.
 double reduced_band_N(const Case& c);
+/// The same with the controller's nominal model of c (nominal_description(c)) already built.
+double reduced_band_N(const Case& c, const RobotModel& nominal);
 
 /// How far the certificate is from proven, for an optimizer: the largest normalised violation
 /// over its statements (<= 0: certified), NaN when it does not apply.

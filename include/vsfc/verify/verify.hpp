@@ -134,6 +134,10 @@ struct SweepOptions {
   /// Where a stopped sweep keeps its completed rows (index order, then a '# interrupted:'
   /// line): the resume file of the next run. Empty: nothing is kept.
   std::string partial_path;
+  /// What is wrong with these options ("" when nothing): the method is one of grid, lhs,
+  /// sobol, corners, random, and the shard K/N has 1 <= K <= N (run_sweep throws InputError
+  /// with this text; the shard against the sample count is checked there).
+  std::string invalid() const;
 };
 
 /// Per condition or spec item over a sweep: how many samples fail it, the worst value and where.
