@@ -1,13 +1,9 @@
 // `vsfc verify CASE`, `vsfc merge`, `vsfc check CASE...`.
 #include <fmt/format.h>
 #include <sys/stat.h>
-#include <unistd.h>
 
-#include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "commands.hpp"
 #include "default_case.hpp"
@@ -15,7 +11,6 @@
 #include "vsfc/io/flags.hpp"
 #include "vsfc/util/interrupt.hpp"
 #include "vsfc/util/output.hpp"
-#include "vsfc/util/svg.hpp"
 #include "vsfc/verify/certificate.hpp"
 #include "vsfc/verify/verify.hpp"
 
@@ -38,149 +33,9 @@ std::string replay_prefix(const Case& c, const std::vector<std::string>& sets) {
   return cmd;
 }
 
-std::string value_text(double v, const char* unit) {
-  if (std::isinf(v)) return v > 0 ? "never" : "-inf";
-  if (std::isnan(v)) return "-";
-  return fmt::format("{:.4g} {}", v, unit);
-}
-
-void print_certificate(const Certificate& c) {
-  if (!c.applies) {
-    fmt::print(
-        "certificate: DOES NOT APPLY to this case (nothing is proven; the sweep is the "
-        "evidence):\n");
-    for (const auto& w : c.not_applicable) fmt::print("  - {}\n", w);
-    return;
-  }
-  fmt::print("certificate of the sampled loop: {}\n",
-             c.certified ? "CERTIFIED (every statement proven)" : "NOT CERTIFIED");
-  fmt::print("  {:<26} {:>16} {:>14}  {:<10} {}\n", "statement", "bound", "spec limit", "proven",
-             "worst at (K_e N/m, D_e N s/m)");
-  for (const auto& st : c.statements)
-    fmt::print("  {:<26} {:>16} {:>14}  {:<10} ({:.6g}, {:.6g})  {}\n", st.name,
-               value_text(st.bound, st.unit.c_str()), value_text(st.limit, st.unit.c_str()),
-               st.proven ? "yes" : "NO", st.at_Ke, st.at_De, st.text);
-  fmt::print("  task-space mass along the normal {:.4g} kg; |w| <= u0 = {:.4g} N\n", c.task_mass_kg,
-             c.w_bound_N);
-  fmt::print("  assumed:\n");
-  for (const auto& a : c.assumptions) fmt::print("  - {}\n", a);
-}
-
-void print_report(const SweepReport& r, const VerifyBox& box) {
-  const char* names[4] = {"(22) under (18)*", "generalised (22')**", "Filippov existence**",
-                          "Sarpturk (sampled)"};
-  const char* units[4] = {"N/s", "N/s", "N", "N"};
-  fmt::print("sampled: {} samples ({} method, seed {}); {} passed, {} failed\n", r.samples,
-             r.method, r.seed, r.passed, r.failed);
-  fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", "condition", "failed", "smallest margin",
-             "at sample", "replay of that sample");
-  for (int i = 0; i < 4; ++i) {
-    const auto& st = r.condition_stats[static_cast<size_t>(i)];
-    fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", names[i], st.failed,
-               value_text(st.worst, units[i]), st.worst_index,
-               st.worst_index == -1 ? "" : r.replay(st.worst_values));
-  }
-  fmt::print("  {:<24} {:>8} {:>22} {:>10}\n", "spec item", "failed", "worst (limit)", "at sample");
-  for (int i = 0; i < kSpecItems; ++i) {
-    const auto& st = r.spec_stats[static_cast<size_t>(i)];
-    fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", kSpecNames[i], st.failed,
-               fmt::format("{} ({})", value_text(st.worst, kSpecUnits[i]),
-                           value_text(r.spec_limits[static_cast<size_t>(i)], kSpecUnits[i])),
-               st.worst_index, st.failed && st.worst_index != -1 ? r.replay(st.worst_values) : "");
-  }
-  fmt::print(
-      "  * the paper's own design (K_s from (18) for the nominal environment): reported, it does "
-      "not decide pass or fail; (22) in the paper's convention (u0_paper = K_i K_v u0): smallest "
-      "margin {:.4g} m/s^2; the K_s that (18) implies: {:.4g}\n",
-      r.paper_margin_paper_units, r.Ks18);
-  fmt::print(
-      "  ** (22), (22') and Filippov's existence test are continuous-time conditions (an ideal "
-      "sliding mode, which a sampled loop does not have), evaluated at the sampled trajectory's "
-      "states; reported, they do not decide; (18), (22) and (22') use {}\n",
-      r.stiffness_seen);
-  if (r.contradicted)
-    fmt::print("  CONTRADICTION: {} sample(s) violate a certified bound; first: {}\n",
-               r.contradicted, r.first_contradiction);
-  if (r.worst) {
-    std::string p;
-    for (int j = 0; j < box.dims(); ++j)
-      p += fmt::format("{}{} = {:.6g}", j ? ", " : "", box.names[static_cast<size_t>(j)],
-                       r.worst->values[static_cast<size_t>(j)]);
-    fmt::print("  worst sample #{}: {} (normalised margin {:.4g})\n  replay: {}\n", r.worst->index,
-               p, normalised_margin(*r.worst), r.worst_command);
-  }
-  if (r.search_best)
-    fmt::print("  worst-case search ({} simulations; {}): normalised margin {:.4g} at [{}]{}\n",
-               r.search_evaluations, r.search_result, normalised_margin(*r.search_best),
-               fmt::join(r.search_best->values, ", "),
-               r.search_failed ? fmt::format(" -- FAILS (counted as a failure)\n  replay: {}",
-                                             r.replay(r.search_best->values))
-                               : "");
-  if (r.certificate) print_certificate(*r.certificate);
-  fmt::print("verdict: {}\n", r.ok() ? "PASS" : "FAIL");
-}
-
-void write_map(const std::string& prefix, const std::string& csv) {
-  // Pass/fail over K_e x D_e and the normalised margin against K_e, read back from the sample CSV
-  // by column name.
-  std::ifstream in(csv);
-  std::string line;
-  while (std::getline(in, line) && line.rfind("#", 0) == 0) {
-  }  // comment lines; `line` now holds the column header
-  std::vector<std::string> cols;
-  {
-    std::stringstream hs(line);
-    std::string c;
-    while (std::getline(hs, c, ',')) cols.push_back(c);
-  }
-  auto col = [&](const std::string& name) {
-    return static_cast<size_t>(std::find(cols.begin(), cols.end(), name) - cols.begin());
-  };
-  const size_t iKe = col("environment.stiffness_N_per_m"),
-               iDe = col("environment.damping_N_s_per_m"), iPass = col("pass"),
-               iSNs = col("scale_N_s"), iSN = col("scale_N"), iBand = col("band_predicted_N"),
-               iNorm = col("normalised_margin");
-  const size_t iM[4] = {col("paper_22_under_18_min_margin"), col("generalised_22_min_margin"),
-                        col("filippov_existence_min_margin"), col("sarpturk_sampled_min_margin")};
-  (void)iM;
-  if (iKe >= cols.size() || iDe >= cols.size()) return;  // the box has no K_e x D_e plane
-  svg::Series pass{"pass", {}, {}, "#2ca02c"}, fail{"fail", {}, {}, "#d62728"};
-  svg::Series mpass{"pass", {}, {}, "#2ca02c"}, mfail{"fail", {}, {}, "#d62728"};
-  pass.points = fail.points = mpass.points = mfail.points = true;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string v;
-    while (std::getline(ss, v, ',')) f.push_back(v);
-    if (f.size() < cols.size() - 1) continue;
-    const double Ke = std::strtod(f[iKe].c_str(), nullptr),
-                 De = std::strtod(f[iDe].c_str(), nullptr);
-    (void)iSNs, (void)iSN, (void)iBand;
-    const double m = std::strtod(f[iNorm].c_str(), nullptr);
-    const bool ok = f[iPass] == "1";
-    (ok ? pass : fail).x.push_back(Ke);
-    (ok ? pass : fail).y.push_back(De);
-    (ok ? mpass : mfail).x.push_back(Ke);
-    (ok ? mpass : mfail).y.push_back(m);
-  }
-  svg::Chart c;
-  c.title = "vsfc verify: pass/fail over the environment box (sampled, not proven)";
-  c.x_label = "normal stiffness K_e [N/m]";
-  c.y_label = "normal damping D_e [N s/m]";
-  c.series = {pass, fail};
-  svg::Chart mc;
-  mc.title = "Smallest normalised margin of condition 4 and the spec (< 0: the sample fails)";
-  mc.x_label = "normal stiffness K_e [N/m]";
-  mc.y_label = "normalised margin [1]";
-  mc.series = {mpass, mfail};
-  mc.band = std::make_pair(-1e-12, 1e-12);
-  mc.band_label = "zero";
-  write_file_atomic(prefix + "-map.svg", svg::render({c, mc}, 960, 440));
-  fmt::print("wrote {}-map.svg\n", prefix);
-}
-
-/// Where an interrupted sweep keeps its completed rows: next to -o (a file), else in the working
-/// directory, named after the configuration (and the shard).
+/// Where an interrupted sweep keeps its completed rows: next to -o (a file),
+/// else in the working directory, named after the configuration (and the
+/// shard).
 std::string partial_path(const VerifyOptions& o, const std::string& config, long k, long n) {
   if (!o.csv.empty()) {
     struct stat st {};
@@ -198,17 +53,15 @@ int run_verify(const VerifyOptions& o) {
   so.samples = o.samples.given ? flag_integer("--samples", o.samples.text, "verify.samples")
                                : c.verify.samples;
   so.method = o.method.empty() ? c.verify.method : o.method;
-  const std::vector<std::string> methods = {"grid", "lhs", "sobol", "corners", "random"};
-  if (std::find(methods.begin(), methods.end(), so.method) == methods.end())
-    throw InputError(
-        fmt::format("--method {}: allowed grid, lhs, sobol, corners, random", so.method));
+  if (const std::string why = so.invalid(); !why.empty()) throw InputError(why);
   so.seed = static_cast<uint64_t>(o.seed.given ? flag_integer("--seed", o.seed.text, "verify.seed")
                                                : c.verify.seed);
   so.jobs = jobs_flag(o.jobs);
   if (o.shard.given)
     parse_shard(o.shard.text, static_cast<long>(case_key_range("verify.samples").max), so.shard_k,
                 so.shard_n);
-  // The search's budget obeys optimize.search_evals, the range of the same search in a re-check.
+  // The search's budget obeys optimize.search_evals, the range of the same
+  // search in a re-check.
   so.search_evals = o.search_evals.given
                         ? static_cast<int>(flag_integer("--search-evals", o.search_evals.text,
                                                         "optimize.search_evals"))
@@ -229,15 +82,16 @@ int run_verify(const VerifyOptions& o) {
   so.resume_path = o.resume;
   const std::string config = sweep_config_hash(c, so.method, so.seed, so.samples, so.certify);
   so.partial_path = partial_path(o, config, so.shard_k, so.shard_n);
-  const VerifyBox box = verify_box(c);
   StopOnSignal signals;
   so.stop = [] { return StopOnSignal::requested(); };
   SweepReport r = run_sweep(c, so);
   if (r.interrupted) {
-    // Nothing is written as if complete: -o and --report keep their previous content.
+    // Nothing is written as if complete: -o and --report keep their previous
+    // content.
     fmt::print(
         "vsfc verify: stopped by {}: {} of {} samples done{}; kept in {}\n"
-        "  -o and --report were not written. To finish (it skips the samples in that file and "
+        "  -o and --report were not written. To finish (it skips the samples "
+        "in that file and "
         "gives the CSV and report of an uninterrupted run):\n  {}\n",
         StopOnSignal::signal_name(), r.completed, r.planned,
         r.search_interrupted ? " (the worst-case search did not finish)" : "", r.partial_path,
@@ -246,10 +100,11 @@ int run_verify(const VerifyOptions& o) {
   }
   if (r.resumed > 0)
     fmt::print("resumed: {} of the {} samples from {}\n", r.resumed, r.planned, o.resume);
-  print_report(r, box);
+  fmt::print("{}", r.text());
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
-  if (!o.plot.empty()) write_map(o.plot, o.csv);
-  // 4: the certificate was asked for and does not apply (the sweep itself passed).
+  if (!o.plot.empty() && write_sweep_map(o.plot, o.csv)) fmt::print("wrote {}-map.svg\n", o.plot);
+  // 4: the certificate was asked for and does not apply (the sweep itself
+  // passed).
   if (r.samples > 0 && r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
       !r.certificate->applies)
     return kExitNotApplicable;
@@ -347,7 +202,8 @@ int run_check(const CheckOptions& o) {
     if (e.sweep_samples > 0)
       sweep_rows("sweep pass fraction >=", sweep(c.verify.method, e.sweep_samples, c.verify.seed));
     if (e.holdout_samples > 0) {
-      // Points no optimizer round used: a scrambled Sobol set with the case's hold-out seed.
+      // Points no optimizer round used: a scrambled Sobol set with the case's
+      // hold-out seed.
       const SweepReport r = sweep("sobol", e.holdout_samples, e.holdout_seed);
       row(fmt::format("hold-out (sobol seed {}) passes", e.holdout_seed), "all",
           fmt::format("{}/{}", r.passed, r.samples),
@@ -366,10 +222,11 @@ int run_check(const CheckOptions& o) {
 
 void setup_verify(CLI::App& app, Runner& run) {
   auto o = std::make_shared<VerifyOptions>();
-  CLI::App* v = app.add_subcommand(
-      "verify",
-      "Sweep the environment box: the spec, condition (22) under (18), (22'), Filippov "
-      "existence, Sarpturk; --certify proves the sampled loop over the box");
+  CLI::App* v =
+      app.add_subcommand("verify",
+                         "Sweep the environment box: the spec, condition (22) under (18), (22'), "
+                         "Filippov "
+                         "existence, Sarpturk; --certify proves the sampled loop over the box");
   v->add_option("CASE", o->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
   add_flag_text(*v, "--samples", o->samples,
                 "Number of samples, 1 to 1e7 (the range of verify.samples; default: "
@@ -386,13 +243,16 @@ void setup_verify(CLI::App& app, Runner& run) {
   v->add_option("--report", o->report, "Report JSON");
   v->add_option("--plot", o->plot, "PREFIX-map.svg: pass/fail over K_e x D_e (needs -o)");
   v->add_flag("--certify", o->certify,
-              "Certify the sampled loop over the box (exit 4 if the case breaks its assumptions)");
+              "Certify the sampled loop over the box (exit 4 if the case "
+              "breaks its assumptions)");
   add_flag_text(*v, "--search-evals", o->search_evals,
                 "Simulations of the NLopt worst-case search after the sweep, 0 to 100000 "
                 "(default 30; 0 with --shard)");
   v->add_option("--resume", o->resume,
-                "FILE: the partial file of an interrupted run (SIGINT/SIGTERM stop a sweep with "
-                "exit status 130/143 and name it), or a finished CSV of the same configuration: "
+                "FILE: the partial file of an interrupted run (SIGINT/SIGTERM stop a "
+                "sweep with "
+                "exit status 130/143 and name it), or a finished CSV of the same "
+                "configuration: "
                 "its samples are not run again, the result is the uninterrupted run's");
   add_set_option(*v, o->sets);
   v->callback([&run, o] { run = [o] { return run_verify(*o); }; });
@@ -412,8 +272,7 @@ void setup_verify(CLI::App& app, Runner& run) {
       check_distinct_paths(in, {{"-o", m->csv}, {"--report", m->report}});
       const SweepReport r = merge_shards(m->shards, m->csv);
       if (!m->report.empty()) write_file_atomic(m->report, report_json(r));
-      fmt::print("merged {} shard files: {} samples, {} passed, {} failed\n", m->shards.size(),
-                 r.samples, r.passed, r.failed);
+      fmt::print("merged {} shard files: {}\n", m->shards.size(), r.brief());
       return r.ok() ? 0 : 1;
     };
   });

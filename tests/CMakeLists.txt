@@ -28,7 +28,7 @@ vsfc_test(test_sim sim/simulate_test.cpp sim/continuous_test.cpp)
 find_package(Threads REQUIRED)
 target_link_libraries(test_sim PRIVATE nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
 vsfc_test(test_verify verify/verify_test.cpp verify/oracle_test.cpp
-  verify/certificate_test.cpp)
+  verify/certificate_test.cpp verify/report_test.cpp)
 target_link_libraries(test_verify PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
 vsfc_test_target(test_cli cli/cli_test.cpp cli/run_cli_test.cpp)
 # Some CLI tests run a loopback robot in real time: run them alone.

@@ -70,6 +70,9 @@ struct Certificate {
   std::vector<CertStatement> statements;
   std::vector<CertStepBounds> steps;
   std::string summary() const;  ///< one line: certified or not, and why
+  /// The full text: why it does not apply, or every statement (bound and spec limit in the
+  /// statement's unit, proven or not, the worst K_e in N/m and D_e in N s/m) and the assumptions.
+  std::string text() const;
 };
 
 /// The duration verify simulates so that the spec can be decided: at least the last step plus

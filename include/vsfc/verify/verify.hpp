@@ -188,7 +188,18 @@ struct SweepReport {
   bool ok() const;
   /// The replay command of a point (box coordinates).
   std::string replay(const std::vector<double>& values) const;
+  /// One line: "N samples, P passed, F failed".
+  std::string brief() const;
+  /// The full report `vsfc verify` prints: what was sampled, per condition and spec item the
+  /// failures, the worst value (units in the text) and the replay of that sample, the
+  /// contradictions, the worst sample and search point, the certificate, and the verdict.
+  std::string text() const;
 };
+
+/// Draws PREFIX-map.svg from a sweep's sample CSV (written by run_sweep): pass/fail over
+/// K_e (N/m) x D_e (N s/m) and the normalised margin against K_e. False (nothing written) when
+/// the box has no K_e x D_e plane.
+bool write_sweep_map(const std::string& prefix, const std::string& csv);
 
 /// Runs a sweep (its shard); rows go to the CSV in index order as they complete.
 SweepReport run_sweep(const Case& c, const SweepOptions& o);
