@@ -66,6 +66,7 @@ add_library(vsfc_core
   src/sim/continuous.cpp
   src/verify/verify.cpp
   src/verify/certificate.cpp
+  src/verify/check.cpp
   src/verify/report.cpp
   src/optimize/optimize.cpp
   src/run/protocol.cpp

@@ -2,7 +2,6 @@
 #include <fmt/format.h>
 #include <sys/stat.h>
 
-#include <cmath>
 #include <filesystem>
 
 #include "commands.hpp"
@@ -11,7 +10,7 @@
 #include "vsfc/io/flags.hpp"
 #include "vsfc/util/interrupt.hpp"
 #include "vsfc/util/output.hpp"
-#include "vsfc/verify/certificate.hpp"
+#include "vsfc/verify/check.hpp"
 #include "vsfc/verify/verify.hpp"
 
 namespace vsfc::cli {
@@ -33,9 +32,8 @@ std::string replay_prefix(const Case& c, const std::vector<std::string>& sets) {
   return cmd;
 }
 
-/// Where an interrupted sweep keeps its completed rows: next to -o (a file),
-/// else in the working directory, named after the configuration (and the
-/// shard).
+/// Where an interrupted sweep keeps its completed rows: next to -o (a file), else in the working
+/// directory, named after the configuration (and the shard).
 std::string partial_path(const VerifyOptions& o, const std::string& config, long k, long n) {
   if (!o.csv.empty()) {
     struct stat st {};
@@ -60,8 +58,7 @@ int run_verify(const VerifyOptions& o) {
   if (o.shard.given)
     parse_shard(o.shard.text, static_cast<long>(case_key_range("verify.samples").max), so.shard_k,
                 so.shard_n);
-  // The search's budget obeys optimize.search_evals, the range of the same
-  // search in a re-check.
+  // The search's budget obeys optimize.search_evals, the range of the same search in a re-check.
   so.search_evals = o.search_evals.given
                         ? static_cast<int>(flag_integer("--search-evals", o.search_evals.text,
                                                         "optimize.search_evals"))
@@ -86,12 +83,10 @@ int run_verify(const VerifyOptions& o) {
   so.stop = [] { return StopOnSignal::requested(); };
   SweepReport r = run_sweep(c, so);
   if (r.interrupted) {
-    // Nothing is written as if complete: -o and --report keep their previous
-    // content.
+    // Nothing is written as if complete: -o and --report keep their previous content.
     fmt::print(
         "vsfc verify: stopped by {}: {} of {} samples done{}; kept in {}\n"
-        "  -o and --report were not written. To finish (it skips the samples "
-        "in that file and "
+        "  -o and --report were not written. To finish (it skips the samples in that file and "
         "gives the CSV and report of an uninterrupted run):\n  {}\n",
         StopOnSignal::signal_name(), r.completed, r.planned,
         r.search_interrupted ? " (the worst-case search did not finish)" : "", r.partial_path,
@@ -103,8 +98,7 @@ int run_verify(const VerifyOptions& o) {
   fmt::print("{}", r.text());
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
   if (!o.plot.empty() && write_sweep_map(o.plot, o.csv)) fmt::print("wrote {}-map.svg\n", o.plot);
-  // 4: the certificate was asked for and does not apply (the sweep itself
-  // passed).
+  // 4: the certificate was asked for and does not apply (the sweep itself passed).
   if (r.samples > 0 && r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
       !r.certificate->applies)
     return kExitNotApplicable;
@@ -116,105 +110,26 @@ struct MergeOptions {
   std::string csv, report;
 };
 
-struct CheckOptions {
+struct CheckFlags {
   std::vector<std::string> files;
   FlagText jobs;
   std::vector<std::string> sets;
 };
 
-int run_check(const CheckOptions& o) {
-  const int jobs = jobs_flag(o.jobs);
+int run_check(const CheckFlags& f) {
+  CheckOptions o;
+  o.jobs = jobs_flag(f.jobs);
   bool all = true;
-  fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n", "case", "expectation", "limit", "measured",
-             "result");
-  for (const auto& file : o.files) {
-    const Case c = load_case(file, o.sets);
-    const ExpectConfig& e = c.expect;
+  fmt::print("{}\n", check_header_text());
+  for (const auto& file : f.files) {
+    const Case c = load_case(file, f.sets);
     if (!std::filesystem::is_regular_file(file))
       throw InputError(fmt::format("{}: not a regular file", file));
-    auto row = [&](const std::string& what, const std::string& limit, const std::string& measured,
-                   bool pass) {
-      fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n",
-                 std::filesystem::path(file).filename().string(), what, limit, measured,
-                 pass ? "pass" : "FAIL");
-      all = all && pass;
-    };
-    const bool needs_sim = std::isfinite(e.settling_time_s_max) ||
-                           std::isfinite(e.overshoot_pct_max) || std::isfinite(e.ripple_pp_N_max) ||
-                           std::isfinite(e.steady_state_error_N_max);
-    if (needs_sim) {
-      Case cs = c;
-      cs.simulate.duration_s = spec_duration_s(c);
-      const Summary s = simulate(cs).summary;
-      if (std::isfinite(e.settling_time_s_max))
-        row("settling_time_s <=", fmt::format("{} s", e.settling_time_s_max),
-            s.settling_time_s ? fmt::format("{:.3f} s", *s.settling_time_s) : "never",
-            s.settling_time_s && *s.settling_time_s <= e.settling_time_s_max);
-      if (std::isfinite(e.overshoot_pct_max))
-        row("overshoot_pct <=", fmt::format("{} %", e.overshoot_pct_max),
-            fmt::format("{:.2f} %", s.overshoot_pct), s.overshoot_pct <= e.overshoot_pct_max);
-      if (std::isfinite(e.ripple_pp_N_max))
-        row("steady_ripple_pp_N <=", fmt::format("{} N", e.ripple_pp_N_max),
-            fmt::format("{:.4f} N", s.steady_ripple_pp_N),
-            s.steady_ripple_pp_N <= e.ripple_pp_N_max);
-      if (std::isfinite(e.steady_state_error_N_max))
-        row("|steady_state_error_N| <=", fmt::format("{} N", e.steady_state_error_N_max),
-            fmt::format("{:.4f} N", std::abs(s.steady_state_error_N)),
-            std::abs(s.steady_state_error_N) <= e.steady_state_error_N_max);
-    }
-    if (e.certified) {
-      const Certificate cert = certify(c);
-      row("certified ==", *e.certified ? "true" : "false",
-          cert.applies ? (cert.certified ? "true" : "false") : "not applicable",
-          cert.certified == *e.certified);
-    }
-    auto sweep_rows = [&](const char* what, const SweepReport& r) {
-      const double frac =
-          r.samples ? static_cast<double>(r.passed) / static_cast<double>(r.samples) : 0.0;
-      row(what, fmt::format("{}", e.pass_fraction_min), fmt::format("{}/{}", r.passed, r.samples),
-          frac >= e.pass_fraction_min && r.samples > 0);
-      if (r.contradicted)
-        row("no certified bound contradicted", "0", fmt::format("{}", r.contradicted), false);
-      if (std::isfinite(e.sweep_settling_time_s_max))
-        row("sweep worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
-            r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
-            r.worst_settling_s && *r.worst_settling_s <= e.sweep_settling_time_s_max);
-      if (std::isfinite(e.sweep_overshoot_pct_max))
-        row("sweep worst overshoot <=", fmt::format("{} %", e.sweep_overshoot_pct_max),
-            fmt::format("{:.2f} %", r.worst_overshoot_pct),
-            r.worst_overshoot_pct <= e.sweep_overshoot_pct_max);
-      for (int i = 0; i < kSpecItems; ++i) {
-        const ItemStats& st = r.spec_stats[static_cast<size_t>(i)];
-        if (st.failed)
-          row(fmt::format("spec {} fails at", kSpecNames[i]).c_str(), "0 samples",
-              fmt::format("{} samples", st.failed), false);
-      }
-    };
-    auto sweep = [&](const std::string& method, long samples, long seed) {
-      SweepOptions so;
-      so.samples = samples;
-      so.method = method;
-      so.seed = static_cast<uint64_t>(seed);
-      so.jobs = jobs;
-      so.progress = false;
-      return run_sweep(c, so);
-    };
-    if (e.sweep_samples > 0)
-      sweep_rows("sweep pass fraction >=", sweep(c.verify.method, e.sweep_samples, c.verify.seed));
-    if (e.holdout_samples > 0) {
-      // Points no optimizer round used: a scrambled Sobol set with the case's
-      // hold-out seed.
-      const SweepReport r = sweep("sobol", e.holdout_samples, e.holdout_seed);
-      row(fmt::format("hold-out (sobol seed {}) passes", e.holdout_seed), "all",
-          fmt::format("{}/{}", r.passed, r.samples),
-          r.samples > 0 && r.passed == r.samples && r.contradicted == 0);
-      if (std::isfinite(e.sweep_settling_time_s_max))
-        row("hold-out worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
-            r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
-            r.worst_settling_s && *r.worst_settling_s <= e.sweep_settling_time_s_max);
-    }
+    const std::string name = std::filesystem::path(file).filename().string();
+    o.on_verdict = [&](const ExpectationVerdict& v) { fmt::print("{}\n", v.text(name)); };
+    all = check_expectations(c, o).pass() && all;
   }
-  fmt::print("{}\n", all ? "all expectations hold" : "some expectations FAIL");
+  fmt::print("{}\n", check_verdict_text(all));
   return all ? 0 : 1;
 }
 
@@ -222,11 +137,10 @@ int run_check(const CheckOptions& o) {
 
 void setup_verify(CLI::App& app, Runner& run) {
   auto o = std::make_shared<VerifyOptions>();
-  CLI::App* v =
-      app.add_subcommand("verify",
-                         "Sweep the environment box: the spec, condition (22) under (18), (22'), "
-                         "Filippov "
-                         "existence, Sarpturk; --certify proves the sampled loop over the box");
+  CLI::App* v = app.add_subcommand(
+      "verify",
+      "Sweep the environment box: the spec, condition (22) under (18), (22'), Filippov "
+      "existence, Sarpturk; --certify proves the sampled loop over the box");
   v->add_option("CASE", o->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
   add_flag_text(*v, "--samples", o->samples,
                 "Number of samples, 1 to 1e7 (the range of verify.samples; default: "
@@ -243,16 +157,13 @@ void setup_verify(CLI::App& app, Runner& run) {
   v->add_option("--report", o->report, "Report JSON");
   v->add_option("--plot", o->plot, "PREFIX-map.svg: pass/fail over K_e x D_e (needs -o)");
   v->add_flag("--certify", o->certify,
-              "Certify the sampled loop over the box (exit 4 if the case "
-              "breaks its assumptions)");
+              "Certify the sampled loop over the box (exit 4 if the case breaks its assumptions)");
   add_flag_text(*v, "--search-evals", o->search_evals,
                 "Simulations of the NLopt worst-case search after the sweep, 0 to 100000 "
                 "(default 30; 0 with --shard)");
   v->add_option("--resume", o->resume,
-                "FILE: the partial file of an interrupted run (SIGINT/SIGTERM stop a "
-                "sweep with "
-                "exit status 130/143 and name it), or a finished CSV of the same "
-                "configuration: "
+                "FILE: the partial file of an interrupted run (SIGINT/SIGTERM stop a sweep with "
+                "exit status 130/143 and name it), or a finished CSV of the same configuration: "
                 "its samples are not run again, the result is the uninterrupted run's");
   add_set_option(*v, o->sets);
   v->callback([&run, o] { run = [o] { return run_verify(*o); }; });
@@ -277,7 +188,7 @@ void setup_verify(CLI::App& app, Runner& run) {
     };
   });
 
-  auto k = std::make_shared<CheckOptions>();
+  auto k = std::make_shared<CheckFlags>();
   CLI::App* ck =
       app.add_subcommand("check", "Check each case's [expect] section; exit 1 if any fails");
   ck->add_option("CASES", k->files, "Case files")->required();
