@@ -69,6 +69,8 @@ add_library(vsfc_core
   src/verify/check.cpp
   src/verify/report.cpp
   src/optimize/optimize.cpp
+  src/optimize/report.cpp
+  src/optimize/tune.cpp
   src/run/protocol.cpp
   src/run/peer.cpp
   src/run/runner.cpp

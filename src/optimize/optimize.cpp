@@ -1,6 +1,5 @@
 // `vsfc optimize`: the NLopt driver and the case problem (include/vsfc/optimize/optimize.hpp).
 #include "vsfc/optimize/optimize.hpp"
-#include "vsfc/io/case.hpp"
 
 #include <fmt/format.h>
 #include <nlopt.h>
@@ -13,6 +12,7 @@
 #include <thread>
 
 #include "vsfc/control/controller.hpp"
+#include "vsfc/io/case.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -199,12 +199,21 @@ struct Driver {
 
 }  // namespace
 
+std::string OptimizerOptions::invalid() const {
+  if (max_evals < 1) return fmt::format("--max-evals {}: must be >= 1", max_evals);
+  // The names algorithm_of knows.
+  static const char* const known[] = {"direct_l",   "crs2",   "isres", "sbplx",
+                                      "neldermead", "cobyla", "bobyqa"};
+  for (const std::string* name : {&global, &local})
+    if (*name != "none" && std::find(std::begin(known), std::end(known), *name) == std::end(known))
+      return fmt::format("unknown algorithm '{}'", *name);
+  return "";
+}
+
 OptimizerResult run_optimizer(RobustProblem& problem, const std::vector<DecisionVariable>& vars,
                               const OptimizerOptions& o) {
   if (vars.empty()) throw InputError("optimize: no decision variables");
-  if (o.max_evals < 1) throw InputError(fmt::format("--max-evals {}: must be >= 1", o.max_evals));
-  if (o.global != "none") algorithm_of(o.global);
-  if (o.local != "none") algorithm_of(o.local);
+  if (const std::string why = o.invalid(); !why.empty()) throw InputError(why);
   for (const auto& v : vars)
     if (!(v.lo < v.hi) || (v.log && !(v.lo > 0)))
       throw InputError(

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "vsfc/io/case.hpp"
+#include "vsfc/optimize/tune.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -130,6 +131,26 @@ TEST(Optimizer, BadOptionsAreInputErrors) {
   o.global = "direct_l";
   EXPECT_THROW(run_optimizer(p, {{"x", 1, 1, false}}, o), InputError);
   EXPECT_THROW(run_optimizer(p, {{"x", 0, 1, true}}, o), InputError);
+}
+
+TEST(Optimizer, OptionsNameWhatIsWrongWithThem) {
+  OptimizerOptions o;
+  EXPECT_EQ(o.invalid(), "");
+  o.max_evals = 0;
+  EXPECT_EQ(o.invalid(), "--max-evals 0: must be >= 1");
+  o.max_evals = 10;
+  o.local = "simulated_annealing";
+  EXPECT_EQ(o.invalid(), "unknown algorithm 'simulated_annealing'");
+  o.local = "none", o.global = "none";
+  EXPECT_EQ(o.invalid(), "") << "nothing to run is the caller's to refuse";
+  for (const char* a : {"direct_l", "crs2", "isres"}) {
+    o.global = a;
+    EXPECT_EQ(o.invalid(), "") << a;
+  }
+  for (const char* a : {"sbplx", "neldermead", "cobyla", "bobyqa"}) {
+    o.local = a;
+    EXPECT_EQ(o.invalid(), "") << a;
+  }
 }
 
 TEST(DecisionVariable, LogScaleMapsTheUnitIntervalOntoTheBoundsGeometrically) {
@@ -295,6 +316,40 @@ TEST(CaseProblem, BadSectionsAreInputErrorsNamingTheKey) {
   Case none = load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml");
   none.optimize.variable.clear();
   EXPECT_THROW(CaseProblem(none, 1), InputError);
+}
+
+TEST(Tuning, ThePlanNamesTheLawsPeriodsAndBudgetAndRefusesBadSections) {
+  const std::string fig4 = VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml";
+  const TuningRun run = plan_tuning(
+      load_case(fig4, {"optimize.laws=\"sign, sat\"", "optimize.force_period_multiples=[6, 12]",
+                       "optimize.max_evals=100"}));
+  EXPECT_EQ(run.laws, (std::vector<std::string>{"sign", "sat"}));
+  EXPECT_EQ(run.multiples, (std::vector<double>{6, 12}));
+  EXPECT_EQ(run.combos, 4);
+  EXPECT_EQ(run.budget, 25);
+  EXPECT_EQ(run.name, fig4);
+  EXPECT_FALSE(run.interrupted());
+  auto expect_error = [&](const std::vector<std::string>& sets, const std::string& needle) {
+    try {
+      plan_tuning(load_case(fig4, sets));
+      ADD_FAILURE() << "no error for " << needle;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expect_error({"optimize.laws=\"sign, pid\""}, "optimize.laws");
+  expect_error({"optimize.force_period_multiples=[2.5]"}, "optimize.force_period_multiples");
+  Case none = load_case(fig4);
+  none.optimize.variable.clear();
+  EXPECT_THROW(plan_tuning(none), InputError);
+  Case same = load_case(fig4);
+  same.optimize.holdout_seed = same.optimize.recheck_seed;
+  try {
+    plan_tuning(same);
+    ADD_FAILURE() << "a hold-out seed among the re-check seeds was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("optimize.holdout_seed"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -72,6 +72,9 @@ struct OptimizerOptions {
   std::function<void(const Evaluation&, const Evaluation* best_feasible, long budget)> progress;
   /// Polled before every evaluation: true ends the run there (OptimizerResult::interrupted).
   std::function<bool()> stop;
+  /// What is wrong with these options ("" when nothing): a budget below one evaluation, or an
+  /// algorithm name the driver does not know (run_optimizer throws InputError with this text).
+  std::string invalid() const;
 };
 
 struct OptimizerResult {
@@ -84,8 +87,8 @@ struct OptimizerResult {
 };
 
 /// Runs the start point, the global stage, then the local polish from the best point so far.
-/// Deterministic for a given seed unless max_time_s cuts it. Throws InputError for unknown
-/// algorithm names or an empty budget.
+/// Deterministic for a given seed unless max_time_s cuts it. Throws InputError for no
+/// variables, invalid options (OptimizerOptions::invalid) or bad variable bounds.
 OptimizerResult run_optimizer(RobustProblem& problem, const std::vector<DecisionVariable>& vars,
                               const OptimizerOptions& o);
 
