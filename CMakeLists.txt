@@ -91,12 +91,13 @@ vsfc_add_module(NAME io
   DEPS case model util
   PRIVATE_LIBS tomlplusplus::tomlplusplus)
 vsfc_add_module(NAME verify
-  SOURCES src/verify/verify.cpp src/verify/certificate.cpp
+  SOURCES src/verify/verify.cpp src/verify/certificate.cpp src/verify/check.cpp
+          src/verify/report.cpp
   DEPS sim case control plant util
   PRIVATE_DEPS io
   PRIVATE_LIBS nlohmann_json::nlohmann_json ${VSFC_NLOPT})
 vsfc_add_module(NAME optimize
-  SOURCES src/optimize/optimize.cpp
+  SOURCES src/optimize/optimize.cpp src/optimize/report.cpp src/optimize/tune.cpp
   DEPS verify case util
   PRIVATE_DEPS io control
   PRIVATE_LIBS ${VSFC_NLOPT})

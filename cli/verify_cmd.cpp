@@ -1,13 +1,8 @@
 // `vsfc verify CASE`, `vsfc merge`, `vsfc check CASE...`.
 #include <fmt/format.h>
 #include <sys/stat.h>
-#include <unistd.h>
 
-#include <algorithm>
-#include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "commands.hpp"
 #include "default_case.hpp"
@@ -15,8 +10,7 @@
 #include "vsfc/io/flags.hpp"
 #include "vsfc/util/interrupt.hpp"
 #include "vsfc/util/output.hpp"
-#include "vsfc/util/svg.hpp"
-#include "vsfc/verify/certificate.hpp"
+#include "vsfc/verify/check.hpp"
 #include "vsfc/verify/verify.hpp"
 
 namespace vsfc::cli {
@@ -38,147 +32,6 @@ std::string replay_prefix(const Case& c, const std::vector<std::string>& sets) {
   return cmd;
 }
 
-std::string value_text(double v, const char* unit) {
-  if (std::isinf(v)) return v > 0 ? "never" : "-inf";
-  if (std::isnan(v)) return "-";
-  return fmt::format("{:.4g} {}", v, unit);
-}
-
-void print_certificate(const Certificate& c) {
-  if (!c.applies) {
-    fmt::print(
-        "certificate: DOES NOT APPLY to this case (nothing is proven; the sweep is the "
-        "evidence):\n");
-    for (const auto& w : c.not_applicable) fmt::print("  - {}\n", w);
-    return;
-  }
-  fmt::print("certificate of the sampled loop: {}\n",
-             c.certified ? "CERTIFIED (every statement proven)" : "NOT CERTIFIED");
-  fmt::print("  {:<26} {:>16} {:>14}  {:<10} {}\n", "statement", "bound", "spec limit", "proven",
-             "worst at (K_e N/m, D_e N s/m)");
-  for (const auto& st : c.statements)
-    fmt::print("  {:<26} {:>16} {:>14}  {:<10} ({:.6g}, {:.6g})  {}\n", st.name,
-               value_text(st.bound, st.unit.c_str()), value_text(st.limit, st.unit.c_str()),
-               st.proven ? "yes" : "NO", st.at_Ke, st.at_De, st.text);
-  fmt::print("  task-space mass along the normal {:.4g} kg; |w| <= u0 = {:.4g} N\n", c.task_mass_kg,
-             c.w_bound_N);
-  fmt::print("  assumed:\n");
-  for (const auto& a : c.assumptions) fmt::print("  - {}\n", a);
-}
-
-void print_report(const SweepReport& r, const VerifyBox& box) {
-  const char* names[4] = {"(22) under (18)*", "generalised (22')**", "Filippov existence**",
-                          "Sarpturk (sampled)"};
-  const char* units[4] = {"N/s", "N/s", "N", "N"};
-  fmt::print("sampled: {} samples ({} method, seed {}); {} passed, {} failed\n", r.samples,
-             r.method, r.seed, r.passed, r.failed);
-  fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", "condition", "failed", "smallest margin",
-             "at sample", "replay of that sample");
-  for (int i = 0; i < 4; ++i) {
-    const auto& st = r.condition_stats[static_cast<size_t>(i)];
-    fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", names[i], st.failed,
-               value_text(st.worst, units[i]), st.worst_index,
-               st.worst_index == -1 ? "" : r.replay(st.worst_values));
-  }
-  fmt::print("  {:<24} {:>8} {:>22} {:>10}\n", "spec item", "failed", "worst (limit)", "at sample");
-  for (int i = 0; i < kSpecItems; ++i) {
-    const auto& st = r.spec_stats[static_cast<size_t>(i)];
-    fmt::print("  {:<24} {:>8} {:>22} {:>10}  {}\n", kSpecNames[i], st.failed,
-               fmt::format("{} ({})", value_text(st.worst, kSpecUnits[i]),
-                           value_text(r.spec_limits[static_cast<size_t>(i)], kSpecUnits[i])),
-               st.worst_index, st.failed && st.worst_index != -1 ? r.replay(st.worst_values) : "");
-  }
-  fmt::print(
-      "  * the paper's own design (K_s from (18) for the nominal environment): reported, it does "
-      "not decide pass or fail; (22) in the paper's convention (u0_paper = K_i K_v u0): smallest "
-      "margin {:.4g} m/s^2; the K_s that (18) implies: {:.4g}\n",
-      r.paper_margin_paper_units, r.Ks18);
-  fmt::print(
-      "  ** (22), (22') and Filippov's existence test are continuous-time conditions (an ideal "
-      "sliding mode, which a sampled loop does not have), evaluated at the sampled trajectory's "
-      "states; reported, they do not decide; (18), (22) and (22') use {}\n",
-      r.stiffness_seen);
-  if (r.contradicted)
-    fmt::print("  CONTRADICTION: {} sample(s) violate a certified bound; first: {}\n",
-               r.contradicted, r.first_contradiction);
-  if (r.worst) {
-    std::string p;
-    for (int j = 0; j < box.dims(); ++j)
-      p += fmt::format("{}{} = {:.6g}", j ? ", " : "", box.names[static_cast<size_t>(j)],
-                       r.worst->values[static_cast<size_t>(j)]);
-    fmt::print("  worst sample #{}: {} (normalised margin {:.4g})\n  replay: {}\n", r.worst->index,
-               p, normalised_margin(*r.worst), r.worst_command);
-  }
-  if (r.search_best)
-    fmt::print("  worst-case search ({} simulations; {}): normalised margin {:.4g} at [{}]{}\n",
-               r.search_evaluations, r.search_result, normalised_margin(*r.search_best),
-               fmt::join(r.search_best->values, ", "),
-               r.search_failed ? fmt::format(" -- FAILS (counted as a failure)\n  replay: {}",
-                                             r.replay(r.search_best->values))
-                               : "");
-  if (r.certificate) print_certificate(*r.certificate);
-  fmt::print("verdict: {}\n", r.ok() ? "PASS" : "FAIL");
-}
-
-void write_map(const std::string& prefix, const std::string& csv) {
-  // Pass/fail over K_e x D_e and the normalised margin against K_e, read back from the sample CSV
-  // by column name.
-  std::ifstream in(csv);
-  std::string line;
-  while (std::getline(in, line) && line.rfind("#", 0) == 0) {
-  }  // comment lines; `line` now holds the column header
-  std::vector<std::string> cols;
-  {
-    std::stringstream hs(line);
-    std::string c;
-    while (std::getline(hs, c, ',')) cols.push_back(c);
-  }
-  auto col = [&](const std::string& name) {
-    return static_cast<size_t>(std::find(cols.begin(), cols.end(), name) - cols.begin());
-  };
-  const size_t iKe = col("environment.stiffness_N_per_m"),
-               iDe = col("environment.damping_N_s_per_m"), iPass = col("pass"),
-               iSNs = col("scale_N_s"), iSN = col("scale_N"), iBand = col("band_predicted_N"),
-               iNorm = col("normalised_margin");
-  const size_t iM[4] = {col("paper_22_under_18_min_margin"), col("generalised_22_min_margin"),
-                        col("filippov_existence_min_margin"), col("sarpturk_sampled_min_margin")};
-  (void)iM;
-  if (iKe >= cols.size() || iDe >= cols.size()) return;  // the box has no K_e x D_e plane
-  svg::Series pass{"pass", {}, {}, "#2ca02c"}, fail{"fail", {}, {}, "#d62728"};
-  svg::Series mpass{"pass", {}, {}, "#2ca02c"}, mfail{"fail", {}, {}, "#d62728"};
-  pass.points = fail.points = mpass.points = mfail.points = true;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string v;
-    while (std::getline(ss, v, ',')) f.push_back(v);
-    if (f.size() < cols.size() - 1) continue;
-    const double Ke = std::strtod(f[iKe].c_str(), nullptr),
-                 De = std::strtod(f[iDe].c_str(), nullptr);
-    (void)iSNs, (void)iSN, (void)iBand;
-    const double m = std::strtod(f[iNorm].c_str(), nullptr);
-    const bool ok = f[iPass] == "1";
-    (ok ? pass : fail).x.push_back(Ke);
-    (ok ? pass : fail).y.push_back(De);
-    (ok ? mpass : mfail).x.push_back(Ke);
-    (ok ? mpass : mfail).y.push_back(m);
-  }
-  svg::Chart c;
-  c.title = "vsfc verify: pass/fail over the environment box (sampled, not proven)";
-  c.x_label = "normal stiffness K_e [N/m]";
-  c.y_label = "normal damping D_e [N s/m]";
-  c.series = {pass, fail};
-  svg::Chart mc;
-  mc.title = "Smallest normalised margin of condition 4 and the spec (< 0: the sample fails)";
-  mc.x_label = "normal stiffness K_e [N/m]";
-  mc.y_label = "normalised margin [1]";
-  mc.series = {mpass, mfail};
-  mc.band = std::make_pair(-1e-12, 1e-12);
-  mc.band_label = "zero";
-  write_file_atomic(prefix + "-map.svg", svg::render({c, mc}, 960, 440));
-  fmt::print("wrote {}-map.svg\n", prefix);
-}
-
 /// Where an interrupted sweep keeps its completed rows: next to -o (a file), else in the working
 /// directory, named after the configuration (and the shard).
 std::string partial_path(const VerifyOptions& o, const std::string& config, long k, long n) {
@@ -198,10 +51,7 @@ int run_verify(const VerifyOptions& o) {
   so.samples = o.samples.given ? flag_integer("--samples", o.samples.text, "verify.samples")
                                : c.verify.samples;
   so.method = o.method.empty() ? c.verify.method : o.method;
-  const std::vector<std::string> methods = {"grid", "lhs", "sobol", "corners", "random"};
-  if (std::find(methods.begin(), methods.end(), so.method) == methods.end())
-    throw InputError(
-        fmt::format("--method {}: allowed grid, lhs, sobol, corners, random", so.method));
+  if (const std::string why = so.invalid(); !why.empty()) throw InputError(why);
   so.seed = static_cast<uint64_t>(o.seed.given ? flag_integer("--seed", o.seed.text, "verify.seed")
                                                : c.verify.seed);
   so.jobs = jobs_flag(o.jobs);
@@ -229,7 +79,6 @@ int run_verify(const VerifyOptions& o) {
   so.resume_path = o.resume;
   const std::string config = sweep_config_hash(c, so.method, so.seed, so.samples, so.certify);
   so.partial_path = partial_path(o, config, so.shard_k, so.shard_n);
-  const VerifyBox box = verify_box(c);
   StopOnSignal signals;
   so.stop = [] { return StopOnSignal::requested(); };
   SweepReport r = run_sweep(c, so);
@@ -246,9 +95,9 @@ int run_verify(const VerifyOptions& o) {
   }
   if (r.resumed > 0)
     fmt::print("resumed: {} of the {} samples from {}\n", r.resumed, r.planned, o.resume);
-  print_report(r, box);
+  fmt::print("{}", r.text());
   if (!o.report.empty()) write_file_atomic(o.report, report_json(r));
-  if (!o.plot.empty()) write_map(o.plot, o.csv);
+  if (!o.plot.empty() && write_sweep_map(o.plot, o.csv)) fmt::print("wrote {}-map.svg\n", o.plot);
   // 4: the certificate was asked for and does not apply (the sweep itself passed).
   if (r.samples > 0 && r.failed == 0 && !r.search_failed && r.contradicted == 0 && r.certificate &&
       !r.certificate->applies)
@@ -261,104 +110,26 @@ struct MergeOptions {
   std::string csv, report;
 };
 
-struct CheckOptions {
+struct CheckFlags {
   std::vector<std::string> files;
   FlagText jobs;
   std::vector<std::string> sets;
 };
 
-int run_check(const CheckOptions& o) {
-  const int jobs = jobs_flag(o.jobs);
+int run_check(const CheckFlags& f) {
+  CheckOptions o;
+  o.jobs = jobs_flag(f.jobs);
   bool all = true;
-  fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n", "case", "expectation", "limit", "measured",
-             "result");
-  for (const auto& file : o.files) {
-    const Case c = load_case(file, o.sets);
-    const ExpectConfig& e = c.expect;
+  fmt::print("{}\n", check_header_text());
+  for (const auto& file : f.files) {
+    const Case c = load_case(file, f.sets);
     if (!std::filesystem::is_regular_file(file))
       throw InputError(fmt::format("{}: not a regular file", file));
-    auto row = [&](const std::string& what, const std::string& limit, const std::string& measured,
-                   bool pass) {
-      fmt::print("{:<34} {:<28} {:>14} {:>14}  {}\n",
-                 std::filesystem::path(file).filename().string(), what, limit, measured,
-                 pass ? "pass" : "FAIL");
-      all = all && pass;
-    };
-    const bool needs_sim = std::isfinite(e.settling_time_s_max) ||
-                           std::isfinite(e.overshoot_pct_max) || std::isfinite(e.ripple_pp_N_max) ||
-                           std::isfinite(e.steady_state_error_N_max);
-    if (needs_sim) {
-      Case cs = c;
-      cs.simulate.duration_s = spec_duration_s(c);
-      const Summary s = simulate(cs).summary;
-      if (std::isfinite(e.settling_time_s_max))
-        row("settling_time_s <=", fmt::format("{} s", e.settling_time_s_max),
-            s.settling_time_s ? fmt::format("{:.3f} s", *s.settling_time_s) : "never",
-            s.settling_time_s && *s.settling_time_s <= e.settling_time_s_max);
-      if (std::isfinite(e.overshoot_pct_max))
-        row("overshoot_pct <=", fmt::format("{} %", e.overshoot_pct_max),
-            fmt::format("{:.2f} %", s.overshoot_pct), s.overshoot_pct <= e.overshoot_pct_max);
-      if (std::isfinite(e.ripple_pp_N_max))
-        row("steady_ripple_pp_N <=", fmt::format("{} N", e.ripple_pp_N_max),
-            fmt::format("{:.4f} N", s.steady_ripple_pp_N),
-            s.steady_ripple_pp_N <= e.ripple_pp_N_max);
-      if (std::isfinite(e.steady_state_error_N_max))
-        row("|steady_state_error_N| <=", fmt::format("{} N", e.steady_state_error_N_max),
-            fmt::format("{:.4f} N", std::abs(s.steady_state_error_N)),
-            std::abs(s.steady_state_error_N) <= e.steady_state_error_N_max);
-    }
-    if (e.certified) {
-      const Certificate cert = certify(c);
-      row("certified ==", *e.certified ? "true" : "false",
-          cert.applies ? (cert.certified ? "true" : "false") : "not applicable",
-          cert.certified == *e.certified);
-    }
-    auto sweep_rows = [&](const char* what, const SweepReport& r) {
-      const double frac =
-          r.samples ? static_cast<double>(r.passed) / static_cast<double>(r.samples) : 0.0;
-      row(what, fmt::format("{}", e.pass_fraction_min), fmt::format("{}/{}", r.passed, r.samples),
-          frac >= e.pass_fraction_min && r.samples > 0);
-      if (r.contradicted)
-        row("no certified bound contradicted", "0", fmt::format("{}", r.contradicted), false);
-      if (std::isfinite(e.sweep_settling_time_s_max))
-        row("sweep worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
-            r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
-            r.worst_settling_s && *r.worst_settling_s <= e.sweep_settling_time_s_max);
-      if (std::isfinite(e.sweep_overshoot_pct_max))
-        row("sweep worst overshoot <=", fmt::format("{} %", e.sweep_overshoot_pct_max),
-            fmt::format("{:.2f} %", r.worst_overshoot_pct),
-            r.worst_overshoot_pct <= e.sweep_overshoot_pct_max);
-      for (int i = 0; i < kSpecItems; ++i) {
-        const ItemStats& st = r.spec_stats[static_cast<size_t>(i)];
-        if (st.failed)
-          row(fmt::format("spec {} fails at", kSpecNames[i]).c_str(), "0 samples",
-              fmt::format("{} samples", st.failed), false);
-      }
-    };
-    auto sweep = [&](const std::string& method, long samples, long seed) {
-      SweepOptions so;
-      so.samples = samples;
-      so.method = method;
-      so.seed = static_cast<uint64_t>(seed);
-      so.jobs = jobs;
-      so.progress = false;
-      return run_sweep(c, so);
-    };
-    if (e.sweep_samples > 0)
-      sweep_rows("sweep pass fraction >=", sweep(c.verify.method, e.sweep_samples, c.verify.seed));
-    if (e.holdout_samples > 0) {
-      // Points no optimizer round used: a scrambled Sobol set with the case's hold-out seed.
-      const SweepReport r = sweep("sobol", e.holdout_samples, e.holdout_seed);
-      row(fmt::format("hold-out (sobol seed {}) passes", e.holdout_seed), "all",
-          fmt::format("{}/{}", r.passed, r.samples),
-          r.samples > 0 && r.passed == r.samples && r.contradicted == 0);
-      if (std::isfinite(e.sweep_settling_time_s_max))
-        row("hold-out worst settling <=", fmt::format("{} s", e.sweep_settling_time_s_max),
-            r.worst_settling_s ? fmt::format("{:.3f} s", *r.worst_settling_s) : "never",
-            r.worst_settling_s && *r.worst_settling_s <= e.sweep_settling_time_s_max);
-    }
+    const std::string name = std::filesystem::path(file).filename().string();
+    o.on_verdict = [&](const ExpectationVerdict& v) { fmt::print("{}\n", v.text(name)); };
+    all = check_expectations(c, o).pass() && all;
   }
-  fmt::print("{}\n", all ? "all expectations hold" : "some expectations FAIL");
+  fmt::print("{}\n", check_verdict_text(all));
   return all ? 0 : 1;
 }
 
@@ -412,13 +183,12 @@ void setup_verify(CLI::App& app, Runner& run) {
       check_distinct_paths(in, {{"-o", m->csv}, {"--report", m->report}});
       const SweepReport r = merge_shards(m->shards, m->csv);
       if (!m->report.empty()) write_file_atomic(m->report, report_json(r));
-      fmt::print("merged {} shard files: {} samples, {} passed, {} failed\n", m->shards.size(),
-                 r.samples, r.passed, r.failed);
+      fmt::print("merged {} shard files: {}\n", m->shards.size(), r.brief());
       return r.ok() ? 0 : 1;
     };
   });
 
-  auto k = std::make_shared<CheckOptions>();
+  auto k = std::make_shared<CheckFlags>();
   CLI::App* ck =
       app.add_subcommand("check", "Check each case's [expect] section; exit 1 if any fails");
   ck->add_option("CASES", k->files, "Case files")->required();

@@ -70,6 +70,9 @@ struct Certificate {
   std::vector<CertStatement> statements;
   std::vector<CertStepBounds> steps;
   std::string summary() const;  ///< one line: certified or not, and why
+  /// The full text: why it does not apply, or every statement (bound and spec limit in the
+  /// statement's unit, proven or not, the worst K_e in N/m and D_e in N s/m) and the assumptions.
+  std::string text() const;
 };
 
 /// The duration verify simulates so that the spec can be decided: at least the last step plus
@@ -84,6 +87,8 @@ Certificate certify(const Case& c);
 /// The band |h| < J of the reduced loop at the case's own environment (N), when the certificate
 /// applies to the case; NaN otherwise.
 double reduced_band_N(const Case& c);
+/// The same with the controller's nominal model of c (nominal_description(c)) already built.
+double reduced_band_N(const Case& c, const RobotModel& nominal);
 
 /// How far the certificate is from proven, for an optimizer: the largest normalised violation
 /// over its statements (<= 0: certified), NaN when it does not apply.
