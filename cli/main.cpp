@@ -7,8 +7,8 @@
 #include <string>
 
 #include "commands.hpp"
-#include "vsfc/util/errors.hpp"
 #include "vsfc/io/flags.hpp"
+#include "vsfc/util/errors.hpp"
 #include "vsfc/version.hpp"
 
 namespace vsfc::cli {

@@ -10,12 +10,12 @@
 #include "default_case.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/io/case.hpp"
-#include "vsfc/util/errors.hpp"
-#include "vsfc/util/output.hpp"
 #include "vsfc/io/schema.hpp"
 #include "vsfc/run/peer.hpp"
 #include "vsfc/run/runner.hpp"
 #include "vsfc/sim/plot.hpp"
+#include "vsfc/util/errors.hpp"
+#include "vsfc/util/output.hpp"
 #include "vsfc/verify/verify.hpp"
 
 namespace vsfc::cli {

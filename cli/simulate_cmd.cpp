@@ -6,9 +6,9 @@
 #include "commands.hpp"
 #include "default_case.hpp"
 #include "vsfc/io/case.hpp"
-#include "vsfc/util/output.hpp"
 #include "vsfc/sim/plot.hpp"
 #include "vsfc/sim/simulator.hpp"
+#include "vsfc/util/output.hpp"
 
 namespace vsfc::cli {
 

@@ -308,9 +308,9 @@ SensorChainParams sensor_chain_params(const Case& c, double sample_period_s) {
   p.noise_seed = static_cast<uint64_t>(m.noise_seed);
   p.quantisation_N = m.quantisation_N;
   p.range_N = m.range_N;
-  p.delay_samples = static_cast<int>(whole_multiple(m.delay_s, sample_period_s, "measurement.delay_s",
-                                                    c, "the sensor sampling period", 0,
-                                                    kMaxDelaySamples));
+  p.delay_samples =
+      static_cast<int>(whole_multiple(m.delay_s, sample_period_s, "measurement.delay_s", c,
+                                      "the sensor sampling period", 0, kMaxDelaySamples));
   return p;
 }
 

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "vsfc/util/input.hpp"
 #include "schema_visitors.hpp"
+#include "vsfc/util/input.hpp"
 
 namespace vsfc {
 

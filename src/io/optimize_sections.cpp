@@ -1,7 +1,7 @@
 // Keys of the [optimize] section (include/vsfc/case/optimization.hpp).
-#include "vsfc/io/schema.hpp"
-#include "vsfc/case/optimization.hpp"
 #include "schema_visitors.hpp"
+#include "vsfc/case/optimization.hpp"
+#include "vsfc/io/schema.hpp"
 
 namespace vsfc {
 

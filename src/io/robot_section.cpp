@@ -1,8 +1,8 @@
 // The [robot] section of case files: its keys and how a RobotDescription is built from them.
 #include <fmt/format.h>
 
-#include "vsfc/io/case.hpp"
 #include "schema_visitors.hpp"
+#include "vsfc/io/case.hpp"
 
 namespace vsfc {
 

@@ -1,7 +1,7 @@
 // Keys of the [run] section (include/vsfc/case/run.hpp).
-#include "vsfc/io/schema.hpp"
-#include "vsfc/case/run.hpp"
 #include "schema_visitors.hpp"
+#include "vsfc/case/run.hpp"
+#include "vsfc/io/schema.hpp"
 
 namespace vsfc {
 

@@ -1,11 +1,12 @@
 #include "vsfc/io/schema.hpp"
-#include "schema_visitors.hpp"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
+
+#include "schema_visitors.hpp"
 
 namespace vsfc::schema {
 

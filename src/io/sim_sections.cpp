@@ -1,7 +1,7 @@
 // Keys of the simulation sections of case files (see include/vsfc/case/simulation.hpp).
-#include "vsfc/io/schema.hpp"
-#include "vsfc/case/simulation.hpp"
 #include "schema_visitors.hpp"
+#include "vsfc/case/simulation.hpp"
+#include "vsfc/io/schema.hpp"
 
 namespace vsfc {
 

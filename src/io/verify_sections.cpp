@@ -1,7 +1,7 @@
 // Keys of the [verify] and [expect] sections (include/vsfc/case/verification.hpp).
-#include "vsfc/io/schema.hpp"
-#include "vsfc/case/verification.hpp"
 #include "schema_visitors.hpp"
+#include "vsfc/case/verification.hpp"
+#include "vsfc/io/schema.hpp"
 
 namespace vsfc {
 

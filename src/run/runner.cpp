@@ -2,7 +2,6 @@
 // loop: setup, monitoring, calibration, ENABLE, the cycle loop, the stop. The ports, the limits,
 // the calibration, the stop sequence and the log are units of their own (port.hpp, safety.hpp,
 // calibration.hpp, stop_sequence.hpp, run_log.hpp).
-#include "vsfc/case/assemble.hpp"
 #include "vsfc/run/runner.hpp"
 
 #include <fmt/format.h>
@@ -16,6 +15,7 @@
 #include <memory>
 #include <thread>
 
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/run/calibration.hpp"
 #include "vsfc/run/run_log.hpp"

@@ -10,8 +10,8 @@
 
 #include <Eigen/Core>
 
-#include "vsfc/util/errors.hpp"
 #include "vsfc/sim/simulator.hpp"
+#include "vsfc/util/errors.hpp"
 
 static_assert(SUNDIALS_VERSION_MAJOR == 6, "vsfc is written against the SUNDIALS 6 API");
 

@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/util/errors.hpp"
 #include "vsfc/sim/simulator.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc::fuzz {
 

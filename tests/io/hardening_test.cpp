@@ -13,9 +13,9 @@
 
 #include "common/files.hpp"
 #include "vsfc/io/case.hpp"
+#include "vsfc/sim/simulator.hpp"
 #include "vsfc/util/errors.hpp"
 #include "vsfc/util/output.hpp"
-#include "vsfc/sim/simulator.hpp"
 #include "vsfc/verify/certificate.hpp"
 #include "vsfc/verify/verify.hpp"
 

@@ -1,8 +1,8 @@
 // Validation of robot descriptions and the built-in models' data.
 #include <gtest/gtest.h>
 
-#include "vsfc/util/errors.hpp"
 #include "vsfc/model/builtin.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 namespace {

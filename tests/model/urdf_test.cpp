@@ -10,8 +10,8 @@
 
 #include "common/random.hpp"
 #include "vsfc/dynamics/dynamics.hpp"
-#include "vsfc/util/errors.hpp"
 #include "vsfc/model/builtin.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 namespace {

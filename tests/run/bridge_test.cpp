@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "vsfc/io/case.hpp"
-#include "vsfc/util/errors.hpp"
 #include "vsfc/run/peer.hpp"
 #include "vsfc/run/protocol.hpp"
 #include "vsfc/run/runner.hpp"
+#include "vsfc/util/errors.hpp"
 
 namespace vsfc {
 namespace {

@@ -10,11 +10,11 @@ namespace vsfc {
 
 struct SensorChainParams {
   Eigen::Vector3d bias_S_N = Eigen::Vector3d::Zero();  ///< added to every sample, sensor frame
-  double noise_std_N = 0.0;     ///< white Gaussian noise per axis (0: none)
-  uint64_t noise_seed = 1;      ///< seed of the noise generator (mt19937_64)
-  double quantisation_N = 0.0;  ///< resolution (0: none)
-  double range_N = 200.0;       ///< per-axis saturation
-  int delay_samples = 0;        ///< a sample is delivered this many samples late
+  double noise_std_N = 0.0;                            ///< white Gaussian noise per axis (0: none)
+  uint64_t noise_seed = 1;                             ///< seed of the noise generator (mt19937_64)
+  double quantisation_N = 0.0;                         ///< resolution (0: none)
+  double range_N = 200.0;                              ///< per-axis saturation
+  int delay_samples = 0;  ///< a sample is delivered this many samples late
 };
 
 class SensorChain {
