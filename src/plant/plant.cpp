@@ -83,14 +83,10 @@ Plant::Plant(const RobotDescription& robot, const PlantParams& p) : p_(p) {
   compliant_ = p.tool.sensor == ToolSensorParams::Sensor::kCompliant;
   analog_ = p.tool.analog_filter;
   nx_ = 2 * n_ + (compliant_ ? 6 : 0) + (analog_ ? 3 : 0);
-  m_tool_ = p.tool.tool_mass_kg;
-  k_s_ = p.tool.stiffness_N_per_m;
-  b_s_ = p.tool.damping_N_s_per_m;
   p.validate();
   n_W_ = p.contact.surface_normal_W.stableNormalized();
   p_e_ = p.contact.surface_point_W_m;
   R_K_ = task_frame_from_normal(n_W_);
-  dyn_ = p.dynamics;
   tau_ = VecN::Zero(n_);
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
@@ -149,7 +145,9 @@ void Plant::evaluate(const double* y, Forces& out) {
       out.contact += ft * t;
     }
   }
-  out.spring = compliant_ ? Eigen::Vector3d(-k_s_ * d - b_s_ * dd) : Eigen::Vector3d::Zero();
+  out.spring =
+      compliant_ ? Eigen::Vector3d(-p_.tool.stiffness_N_per_m * d - p_.tool.damping_N_s_per_m * dd)
+                 : Eigen::Vector3d::Zero();
 }
 
 int Plant::rhs(const double* y, double* ydot) {
@@ -159,7 +157,7 @@ int Plant::rhs(const double* y, double* ydot) {
   // The wrench the arm's tool point exerts: on the tool mass (compliant) or on the environment.
   w.head<3>() = compliant_ ? F.spring : Eigen::Vector3d(-F.contact);
   const Mat6N J = data_->J;
-  if (!forward_dynamics(*model_, *data_, q_, qd_, tau_, dyn_, w, Frame::kBase)) return 1;
+  if (!forward_dynamics(*model_, *data_, q_, qd_, tau_, p_.dynamics, w, Frame::kBase)) return 1;
   for (int i = 0; i < n_; ++i) {
     ydot[i] = qd_[i];
     ydot[n_ + i] = data_->qdd[i];
@@ -169,7 +167,8 @@ int Plant::rhs(const double* y, double* ydot) {
     const Vec6& jdqd = jdot_qdot(*model_, *data_, q_, qd_);
     const Eigen::Vector3d a_T = J.topRows<3>() * data_->qdd + jdqd.head<3>();
     const Eigen::Vector3d dd(y[k + 3], y[k + 4], y[k + 5]);
-    const Eigen::Vector3d ddd = (F.spring + F.contact) / m_tool_ + model_->gravity() - a_T;
+    const Eigen::Vector3d ddd =
+        (F.spring + F.contact) / p_.tool.tool_mass_kg + model_->gravity() - a_T;
     for (int i = 0; i < 3; ++i) {
       ydot[k + i] = dd[i];
       ydot[k + 3 + i] = ddd[i];
@@ -195,15 +194,15 @@ Eigen::Vector3d Plant::sensor_from(const double* y, const Forces& F, const doubl
     a_tool += Eigen::Vector3d(ydot[2 * n_ + 3], ydot[2 * n_ + 4], ydot[2 * n_ + 5]);
     raw = F.spring;  // what the sensor spring transmits to the tool
   } else {
-    raw = m_tool_ * (a_T - g) - F.contact;  // flange on the rigid tool
+    raw = p_.tool.tool_mass_kg * (a_T - g) - F.contact;  // flange on the rigid tool
   }
   (void)y;
   // The preprocessing unit removes the tool's weight and inertia force, so what remains is the
   // force the tool exerts on the environment.
   const ToolSensorParams& mc = p_.tool;
   Eigen::Vector3d comp = raw;
-  if (mc.compensate_tool_gravity) comp += m_tool_ * g;
-  if (mc.compensate_tool_inertia) comp -= m_tool_ * a_tool;
+  if (mc.compensate_tool_gravity) comp += p_.tool.tool_mass_kg * g;
+  if (mc.compensate_tool_inertia) comp -= p_.tool.tool_mass_kg * a_tool;
   return data_->T_tool.linear().transpose() * comp;
 }
 
@@ -243,7 +242,7 @@ Eigen::VectorXd Plant::approach_state(double height_m, const VecN& q_guess) {
   // Lift the tool by height_m along the normal (the hanging tool keeps its static offset).
   const Eigen::Vector3d x_tool = p_e_ + height_m * n_W_;
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
-  if (compliant_) offset = m_tool_ * model_->gravity() / k_s_;
+  if (compliant_) offset = p_.tool.tool_mass_kg * model_->gravity() / p_.tool.stiffness_N_per_m;
   VecN q = y.head(n_);
   if (!inverse_kinematics(*model_, *data_, x_tool - offset, R_K_, q))
     throw InputError(fmt::format("{}: the approach start pose is not reachable",
@@ -264,7 +263,8 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
   const Eigen::Vector3d x_tool = p_e_ - pen * n_W_;
   const Eigen::Vector3d F_c = force_N * n_W_;  // environment on the tool
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
-  if (compliant_) offset = (F_c + m_tool_ * model_->gravity()) / k_s_;
+  if (compliant_)
+    offset = (F_c + p_.tool.tool_mass_kg * model_->gravity()) / p_.tool.stiffness_N_per_m;
   // The penetration f / K_e (and the sensor's deflection) place the start pose: name them when
   // they, not the surface point, put it out of reach.
   const Eigen::Vector3d goal = x_tool - offset;

@@ -84,15 +84,13 @@ class Plant {
   /// Compensated sensor force (sensor frame) from evaluated forces and the state derivative.
   Eigen::Vector3d sensor_from(const double* y, const Forces& F, const double* ydot);
 
-  PlantParams p_;
+  PlantParams p_;  ///< contact, tool and sensor, the arm's dynamics options (read in the RHS)
   std::unique_ptr<RobotModel> model_;
   mutable std::unique_ptr<RobotData> data_;
   int n_, nx_;
   bool compliant_, analog_;
-  double m_tool_, k_s_, b_s_;
   Eigen::Vector3d n_W_, p_e_;
   Eigen::Matrix3d R_K_;
-  DynamicsOptions dyn_;
   VecN tau_;
   bool contact_ = false;
   Eigen::Vector3d anchor_ = Eigen::Vector3d::Zero();
