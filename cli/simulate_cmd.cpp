@@ -65,6 +65,12 @@ int run_simulate(const SimulateOptions& o) {
       "  torque saturated     {} ticks; damped least squares {} ticks; sensor saturated {} "
       "samples\n",
       s.torque_saturated_ticks, s.dls_ticks, s.sensor_saturated_samples);
+  if (const int n = r.rows.empty() ? 6 : static_cast<int>(r.rows.front().q.size()); n > 6)
+    fmt::print(
+        "  null-space posture   max |q_n - q| = {:.4f} rad over the run ({} joints, K_pn {:g} "
+        "1/s^2, K_vn {:g} 1/s)\n",
+        s.posture_error_max_rad, n, c.controller.posture_Kp_1_per_s2,
+        c.controller.posture_Kv_1_per_s);
   fmt::print(
       "  CVODE                {} steps, {} rhs evals, {} jac evals, {} restarts, {} events\n",
       s.cvode.steps, s.cvode.rhs_evals, s.cvode.jac_evals, s.cvode.reinits, s.cvode.events);

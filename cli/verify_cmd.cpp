@@ -1,5 +1,6 @@
 // `vsfc verify CASE`, `vsfc merge`, `vsfc check CASE...`.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <sys/stat.h>
 
 #include <filesystem>
@@ -120,14 +121,31 @@ int run_check(const CheckFlags& f) {
   CheckOptions o;
   o.jobs = jobs_flag(f.jobs);
   bool all = true;
+  std::vector<std::string> refused;  // cases whose input is bad: named, the others still run
   fmt::print("{}\n", check_header_text());
   for (const auto& file : f.files) {
-    const Case c = load_case(file, f.sets);
-    if (!std::filesystem::is_regular_file(file))
-      throw InputError(fmt::format("{}: not a regular file", file));
     const std::string name = std::filesystem::path(file).filename().string();
-    o.on_verdict = [&](const ExpectationVerdict& v) { fmt::print("{}\n", v.text(name)); };
-    all = check_expectations(c, o).pass() && all;
+    try {
+      const Case c = load_case(file, f.sets);
+      if (!std::filesystem::is_regular_file(file))
+        throw InputError(fmt::format("{}: not a regular file", file));
+      o.on_verdict = [&](const ExpectationVerdict& v) { fmt::print("{}\n", v.text(name)); };
+      all = check_expectations(c, o).pass() && all;
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      // Every message names the case; one that came from deeper code gets the file in front.
+      fmt::print("{}  ERROR  {}\n", name,
+                 what.rfind(file, 0) == 0 ? what : fmt::format("{}: {}", file, what));
+      refused.push_back(file);
+      all = false;
+    }
+  }
+  if (!refused.empty()) {
+    fmt::print("{}\n", check_verdict_text(false));
+    throw InputError(fmt::format("check: {} of {} case{} could not be checked (bad input, listed "
+                                 "above with the cause): {}",
+                                 refused.size(), f.files.size(), f.files.size() == 1 ? "" : "s",
+                                 fmt::join(refused, ", ")));
   }
   fmt::print("{}\n", check_verdict_text(all));
   return all ? 0 : 1;

@@ -120,8 +120,47 @@ RobotDescription build_robot_description(const Case& c) {
   return d;
 }
 
+VecN start_seed(const Case& c, const RobotDescription& robot) {
+  const int n = static_cast<int>(robot.joints.size());
+  const std::vector<double>& g = c.simulate.q_guess_rad;
+  if (!g.empty() && g.size() != static_cast<size_t>(n))
+    throw InputError(fmt::format("{}: simulate.q_guess_rad has {} entries; the robot has {} joints",
+                                 c.where("simulate.q_guess_rad"), g.size(), n));
+  VecN q(n);
+  if (!g.empty()) {
+    for (int i = 0; i < n; ++i) q[i] = g[static_cast<size_t>(i)];
+    return q;
+  }
+  if (c.robot.model != "urdf" && c.robot.model != "dh") {  // a built-in PUMA
+    // Corke's qn to 6 digits, the seed the shipped PUMA cases were made with.
+    q << 0.0, 0.785398, 3.141593, 0.0, 0.785398, 0.0;
+    return q;
+  }
+  for (int i = 0; i < n; ++i) {
+    const JointSpec& j = robot.joints[static_cast<size_t>(i)];
+    q[i] = std::isfinite(j.q_min_rad) && std::isfinite(j.q_max_rad)
+               ? 0.5 * (j.q_min_rad + j.q_max_rad)
+               : 0.0;
+  }
+  return q;
+}
+
+namespace {
+/// Said where the controller's and the plant's arm are made, so that every command refuses such
+/// an arm before it simulates anything, naming the file and key.
+void require_six_joints(const Case& c, const RobotDescription& d) {
+  if (d.joints.size() >= 6) return;
+  throw InputError(fmt::format(
+      "{}: robot '{}' ({}) has {} joint{}; vsfc's controller commands the full tool pose (3 "
+      "force or position axes and 3 orientations) and needs an arm of at least 6 revolute "
+      "joints; reduced tasks for fewer joints are not supported",
+      c.where("robot.model"), d.name, d.source, d.joints.size(), d.joints.size() == 1 ? "" : "s"));
+}
+}  // namespace
+
 RobotDescription nominal_description(const Case& c) {
   RobotDescription d = robot_description(c);
+  require_six_joints(c, d);
   add_point_mass_at_tool(d, c.tool.mass_kg);
   return d;
 }
@@ -163,6 +202,9 @@ ControllerParams controller_params(const Case& c) {
   p.dls_manipulability = k.dls_manipulability;
   p.dls_damping = k.dls_damping;
   p.force_feedforward = k.force_feedforward;
+  p.posture = VecN::Map(k.posture_rad.data(), static_cast<Eigen::Index>(k.posture_rad.size()));
+  p.posture_Kp = k.posture_Kp_1_per_s2;
+  p.posture_Kv = k.posture_Kv_1_per_s;
   p.T_s = vec3(k.surface_time_constant_s);
   p.K_s = vec3(k.surface_gain);
   p.K_i = vec3(k.integrator_gain_m_per_N_s);
@@ -199,6 +241,7 @@ ControllerParams controller_params(const Case& c) {
 
 RobotDescription plant_description(const Case& c) {
   RobotDescription d = robot_description(c);
+  require_six_joints(c, d);
   for (JointSpec& j : d.joints) {
     j.link.mass_kg *= c.plant.link_mass_scale;
     j.link.inertia_kg_m2 *= c.plant.link_mass_scale;

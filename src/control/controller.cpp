@@ -32,18 +32,34 @@ std::string ControllerParams::invalid() const {
     if (law == Law::kCont && !(delta[j] > 0))
       return fmt::format("delta[{}] = {} N must be > 0", j, delta[j]);
   }
+  if (!(posture_Kp >= 0) || !std::isfinite(posture_Kp))
+    return fmt::format("posture_Kp = {} 1/s^2 must be >= 0", posture_Kp);
+  if (!(posture_Kv >= 0) || !std::isfinite(posture_Kv))
+    return fmt::format("posture_Kv = {} 1/s must be >= 0", posture_Kv);
+  if (!posture.allFinite()) return "posture must be finite";
   return "";
 }
 
 HybridController::HybridController(const RobotModel& nominal, const ControllerParams& p)
-    : model_(nominal), data_(nominal), p_(p) {
+    : model_(nominal), data_(nominal), p_(p), llt_(nominal.dof()) {
   if (const std::string why = p.invalid(); !why.empty())
     throw InputError("invalid controller parameters: " + why);
-  if (model_.dof() != 6)
-    throw InputError(fmt::format("the hybrid controller needs a 6-joint arm; '{}' has {}",
-                                 model_.name(), model_.dof()));
-  tau_ = VecN::Zero(6);
-  qdd_ = VecN::Zero(6);
+  const int n = model_.dof();
+  // The task is the full tool pose (3 force or position axes, 3 orientations): 6 joints at least.
+  if (n < 6)
+    throw InputError(fmt::format(
+        "robot '{}' has {} joints; the hybrid controller commands the full 6-D tool pose (3 "
+        "force/position axes and 3 orientations) and needs at least 6 joints",
+        model_.name(), n));
+  if (p.posture.size() != 0 && p.posture.size() != n)
+    throw InputError(fmt::format("invalid controller parameters: posture has {} entries; the "
+                                 "robot '{}' has {} joints",
+                                 p.posture.size(), model_.name(), n));
+  tau_ = VecN::Zero(n);
+  qdd_ = VecN::Zero(n);
+  q_post_ = VecN::Zero(n);
+  qdd0_ = VecN::Zero(n);
+  Y_.setZero(n, 6);
 }
 
 void HybridController::begin_unload(double ramp_s) {
@@ -81,6 +97,7 @@ void HybridController::reset(const ControllerInput& first) {
   forward_kinematics(model_, data_, first.q);
   p0_ = data_.T_tool.translation();
   R0_ = data_.T_tool.linear();
+  q_post_ = p_.posture.size() != 0 ? p_.posture : VecN(first.q);
   f_m_ = p_.R_K.transpose() * (R0_ * first.force_S);
   f_ = f_m_;
   f_prev_sample_ = f_m_;
@@ -216,6 +233,7 @@ const VecN& HybridController::finish_step(const Vec3& f_d) {
   snap_.task_error = loop_.task_error;
   snap_.dls = loop_.dls;
   snap_.saturated_joints = loop_.saturated_joints;
+  snap_.posture_error = loop_.posture_error;
   ++tick_;
   return tau_;
 }
@@ -243,17 +261,21 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
   acc.head<3>() = p_.R_K * a_lin;
   acc.tail<3>() = p_.R_K * a_rot;
   acc -= jdqd;
-  const Eigen::Matrix<double, 6, 6> J6 = J;
-  out.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
-  if (out.dls) {
-    const double l2 = p_.dls_damping * p_.dls_damping;
-    const Eigen::Matrix<double, 6, 6> A =
-        J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
-    qdd_ = J6.transpose() * A.ldlt().solve(acc);
+  const int n = model_.dof();
+  if (n == 6) {
+    const Eigen::Matrix<double, 6, 6> J6 = J;
+    out.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
+    if (out.dls) {
+      const double l2 = p_.dls_damping * p_.dls_damping;
+      const Eigen::Matrix<double, 6, 6> A =
+          J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
+      qdd_ = J6.transpose() * A.ldlt().solve(acc);
+    } else {
+      qdd_ = J6.partialPivLu().solve(acc);
+    }
   } else {
-    qdd_ = J6.partialPivLu().solve(acc);
+    redundant_acceleration(q, qd, J, acc, out);
   }
-
   // Computed torque with the nominal model, plus the measured contact force.
   Vec6 wrench = Vec6::Zero();
   if (p_.force_feedforward) wrench.head<3>() = p_.R_K * f_ff_K;
@@ -261,7 +283,7 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
   nominal.friction = false;  // friction is a disturbance the loops must reject
   tau_ = rnea(model_, data_, q, qd, qdd_, nominal, wrench, Frame::kBase);
   out.saturated_joints = 0;
-  for (int i = 0; i < 6; ++i) {
+  for (int i = 0; i < n; ++i) {
     const double lim = model_.description().joints[static_cast<size_t>(i)].tau_max_N_m;
     if (std::abs(tau_[i]) > lim) {
       tau_[i] = std::copysign(lim, tau_[i]);
@@ -269,6 +291,42 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
     }
   }
   return tau_;
+}
+
+}  // namespace vsfc
+
+namespace vsfc {
+
+void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, const Mat6N& J,
+                                              const Vec6& acc, PositionLoopSignals& out) {
+  const int n = model_.dof();
+  // The posture task, projected into the null space of the tool pose task below.
+  out.posture_error = 0;
+  for (int i = 0; i < n; ++i) {
+    const double e = q_post_[i] - q[i];
+    qdd0_[i] = p_.posture_Kp * e - p_.posture_Kv * qd[i];
+    out.posture_error = std::max(out.posture_error, std::abs(e));
+  }
+  // Manipulability sqrt(det(J J^T)) (m^3 like |det J| of a 6-joint arm).
+  const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose();
+  out.dls = std::sqrt(std::max(0.0, JJt.determinant())) < p_.dls_manipulability;
+  const Vec6 r = acc - J * qdd0_;  // what the task still needs after the posture acceleration
+  if (out.dls) {
+    // Near a singularity: damped least squares, whose null space is approximately J's.
+    const double l2 = p_.dls_damping * p_.dls_damping;
+    const Eigen::Matrix<double, 6, 6> A = JJt + l2 * Eigen::Matrix<double, 6, 6>::Identity();
+    qdd_ = qdd0_ + J.transpose() * A.ldlt().solve(r);
+    return;
+  }
+  // Dynamically consistent: q'' = q''_0 + D^-1 J^T (J D^-1 J^T)^-1 (a - J' q' - J q''_0), so
+  // J q'' = a - J' q' exactly and the posture part D (I - J^# J) q''_0 exerts no force at the
+  // tool (in the nominal model).
+  DynamicsOptions nominal;
+  nominal.friction = false;
+  llt_.compute(crba(model_, data_, q, nominal));
+  Y_ = llt_.solve(J.transpose());
+  const Eigen::Matrix<double, 6, 6> Lambda_inv = J * Y_;
+  qdd_ = qdd0_ + Y_ * Lambda_inv.ldlt().solve(r);
 }
 
 }  // namespace vsfc

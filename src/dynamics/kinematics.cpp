@@ -112,4 +112,10 @@ const Vec6& jdot_qdot(const RobotModel& model, RobotData& data, const JointIn& q
   return data.Jdqd;
 }
 
+double manipulability(const Mat6N& J) {
+  if (J.cols() == 6) return std::abs(Eigen::Matrix<double, 6, 6>(J).determinant());
+  const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose();
+  return std::sqrt(std::max(0.0, JJt.determinant()));
+}
+
 }  // namespace vsfc

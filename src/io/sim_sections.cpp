@@ -131,6 +131,14 @@ void ControllerConfig::visit(V& v) {
   v.number("dls_damping", dls_damping,
            Num{.unit = "1", .min = 0, .help = "damped least squares lambda"});
   v.boolean("force_feedforward", force_feedforward, "add J^T f_m to the computed torque");
+  v.list("posture_rad", posture_rad,
+         Num{.unit = "rad",
+             .help = "null-space posture target, one per joint (arms with more than 6 joints; "
+                     "empty: the start pose)"});
+  v.number("posture_Kp_1_per_s2", posture_Kp_1_per_s2,
+           Num{.unit = "1/s^2", .min = 0, .help = "null-space posture stiffness K_pn"});
+  v.number("posture_Kv_1_per_s", posture_Kv_1_per_s,
+           Num{.unit = "1/s", .min = 0, .help = "null-space posture damping K_vn"});
   t.unit = "s", t.help = "surface time constant T_s, task x y z";
   v.list("surface_time_constant_s", surface_time_constant_s, t, 3);
   ks.unit = "1", ks.help = "surface gain K_s, task x y z";
@@ -184,7 +192,8 @@ void SimulateConfig::visit(V& v) {
            Num{.unit = "s", .min = 0, .max = 3600, .min_open = true, .help = "simulated time"});
   v.list("q_guess_rad", q_guess_rad,
          Num{.unit = "rad",
-             .help = "seed of the inverse kinematics that places the tool on the surface"});
+             .help = "seed of the inverse kinematics that places the tool on the surface, one "
+                     "per joint (empty: the robot's default seed)"});
   v.number("rtol", rtol,
            Num{.unit = "1", .min = 1e-12, .max = 1e-3, .help = "CVODE relative tolerance"});
   v.number("atol_q_rad", atol_q_rad,

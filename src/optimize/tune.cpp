@@ -266,6 +266,7 @@ TuningOutcome tune_one(const Case& c, const std::string& law, double mult, long 
 }  // namespace
 
 void tune_case(const Case& c, TuningRun& run, const TuneOptions& o) {
+  check_runnable(c);  // a case that cannot run is an input error, not "no feasible point"
   const OptimizeConfig& oc = c.optimize;
   const int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::thread::hardware_concurrency());
   say(o.log, "vsfc optimize: {}; {} law(s) x {} force period(s), {} evaluations each; {} threads\n",

@@ -284,11 +284,10 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
         "{} m) is not reachable from simulate.q_guess_rad",
         p_.origins.where("environment.surface_point_m"), x_tool.x(), x_tool.y(), x_tool.z(),
         format_number(pen)));
-  const double manip =
-      std::abs(Eigen::Matrix<double, 6, 6>(jacobian(*model_, *data_, q)).determinant());
+  const double manip = manipulability(jacobian(*model_, *data_, q));
   if (manip < p_.singular_manipulability)
     throw InputError(fmt::format(
-        "{}: the start pose is singular (|det J| = {:.3g} m^3 < controller.dls_manipulability = "
+        "{}: the start pose is singular (manipulability sqrt(det J J^T) = {:.3g} m^3 < controller.dls_manipulability = "
         "{:.3g} m^3); move environment.surface_point_m or change simulate.q_guess_rad",
         p_.origins.where("environment.surface_point_m"), manip, p_.singular_manipulability));
   Eigen::VectorXd y = Eigen::VectorXd::Zero(nx_);

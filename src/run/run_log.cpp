@@ -11,7 +11,7 @@
 namespace vsfc {
 
 std::string run_record_header() {
-  return trajectory_csv_header() +
+  return trajectory_csv_header(6) +
          ",cycle,robot_tick,state_seq,ft_seq,status,wrench_S_x_N,wrench_S_y_N,wrench_S_z_N,"
          "wake_latency_us,compute_us,round_trip_us,missed_ticks,phase,trip";
 }

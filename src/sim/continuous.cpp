@@ -28,8 +28,9 @@ ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
   xdot_a_.setZero(size());
   xdot_b_.setZero(size());
   x_pert_.setZero(size());
-  q_ = VecN::Zero(6);
-  qd_ = VecN::Zero(6);
+  n_ = plant.dof();
+  q_ = VecN::Zero(n_);
+  qd_ = VecN::Zero(n_);
 }
 
 Vec3 ContinuousModel::measured(const double* x) {
@@ -38,9 +39,9 @@ Vec3 ContinuousModel::measured(const double* x) {
 
 void ContinuousModel::derivative(double t, const double* x, const Vec3& z, double* xdot) {
   (void)t;
-  for (int i = 0; i < 6; ++i) {
+  for (int i = 0; i < n_; ++i) {
     q_[i] = x[i];
-    qd_[i] = x[6 + i];
+    qd_[i] = x[n_ + i];
   }
   const Vec3 w(x + np_), Xf(x + np_ + 3), f(x + np_ + 6);
   Vec3 Xr = Vec3::Zero(), Xr_d = Vec3::Zero(), Xr_dd = Vec3::Zero();
@@ -270,8 +271,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
   ControllerParams params = controller_params(c);
   params.analog_filter = true;
   HybridController ctl(nominal, params);
-  VecN q_guess(6);
-  for (int i = 0; i < 6; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
+  const VecN q_guess = start_seed(c, plant.model().description());
   const Eigen::VectorXd yp = plant.equilibrium_state(params.f_initial.z(), q_guess);
   ContinuousModel model(plant, ctl);
   const int np = plant.state_size(), nx = model.size();
@@ -283,11 +283,12 @@ SimulationResult simulate_continuous(const Case& c_in) {
   model.reset_modes(0.0, x0.data(), h_tol);
 
   Eigen::VectorXd atol(nx);
-  atol.head(6).setConstant(c.simulate.atol_q_rad);
-  atol.segment(6, 6).setConstant(c.simulate.atol_qd_rad_s);
+  const int n = plant.dof();
+  atol.head(n).setConstant(c.simulate.atol_q_rad);
+  atol.segment(n, n).setConstant(c.simulate.atol_qd_rad_s);
   if (plant.compliant()) {
-    atol.segment(12, 3).setConstant(c.simulate.atol_deflection_m);
-    atol.segment(15, 3).setConstant(c.simulate.atol_deflection_m * 1e3);
+    atol.segment(2 * n, 3).setConstant(c.simulate.atol_deflection_m);
+    atol.segment(2 * n + 3, 3).setConstant(c.simulate.atol_deflection_m * 1e3);
   }
   atol.segment(np, 3).setConstant(c.simulate.atol_force_N);
   atol.segment(np + 3, 3).setConstant(c.simulate.atol_deflection_m);
@@ -316,8 +317,8 @@ SimulationResult simulate_continuous(const Case& c_in) {
   auto record = [&](double t, const double* x) {
     ContinuousModel::Signals s;
     model.signals(t, x, s);
-    TrajectoryRow r = plant_row(t, plant, x, VecN(Eigen::Map<const Eigen::VectorXd>(x, 6)),
-                                VecN(Eigen::Map<const Eigen::VectorXd>(x + 6, 6)), s.tau);
+    TrajectoryRow r = plant_row(t, plant, x, VecN(Eigen::Map<const Eigen::VectorXd>(x, n)),
+                                VecN(Eigen::Map<const Eigen::VectorXd>(x + n, n)), s.tau);
     set_force_loop_columns(r, s);
     r.V = 0.5 * s.h.squaredNorm();
     r.V_dot = s.h.dot(s.h_dot);
@@ -325,6 +326,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
     r.saturated = false;
     r.dls = model.last_position_loop().dls;
     r.tau_saturated = model.last_position_loop().saturated_joints;
+    r.posture_error = model.last_position_loop().posture_error;
     result.rows.push_back(r);
   };
   double t = 0.0;

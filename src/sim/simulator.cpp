@@ -175,16 +175,10 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   Impl& m = *m_;
   Plant& plant = m.plant;
   const int n = plant.dof();
-  if (n != 6) throw InputError("vsfc simulates 6-joint arms");
   m.n = n;
   m.TP = m.params.T_P();
   const SensorChainParams chain = sensor_chain_params(c, m.TP * m.params.sample_every);
-  if (c.simulate.q_guess_rad.size() != static_cast<size_t>(n))
-    throw InputError(fmt::format("{}: simulate.q_guess_rad has {} entries; the robot has {} joints",
-                                 c.where("simulate.q_guess_rad"), c.simulate.q_guess_rad.size(),
-                                 n));
-  VecN q_guess(n);
-  for (int i = 0; i < n; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
+  const VecN q_guess = start_seed(c, plant.model().description());
   const Eigen::VectorXd y0 = c.simulate.start == "approach"
                                  ? plant.approach_state(c.simulate.approach_height_m, q_guess)
                                  : plant.equilibrium_state(m.params.f_initial.z(), q_guess);
@@ -332,6 +326,18 @@ CvodeCounters SampledPlant::counters() {
   return cc;
 }
 
+void check_runnable(const Case& c) {
+  if (c.simulate.mode == "continuous") {
+    Case short_run = c;
+    short_run.simulate.duration_s = controller_params(c).T_P();
+    (void)simulate_continuous(short_run);
+    return;
+  }
+  SampledPlant sp(c);
+  const RobotModel nominal(nominal_description(c));
+  const HybridController controller(nominal, sp.params());
+}
+
 SimulationResult simulate(const Case& c) {
   if (c.simulate.mode == "continuous") return simulate_continuous(c);
   const auto wall0 = std::chrono::steady_clock::now();
@@ -379,6 +385,7 @@ SimulationResult simulate(const Case& c) {
       r.force_tick = controller.snapshot().force_tick;
       r.dls = s.dls;
       r.tau_saturated = s.saturated_joints;
+      r.posture_error = s.posture_error;
       r.saturated = sat;
       result.rows.push_back(r);
     }
@@ -442,6 +449,7 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   s.final_error_N = std::abs(rows.back().f_d[ax] - y.back());
   for (const auto& r : rows) {
     if (r.tau_saturated) ++s.torque_saturated_ticks;
+    s.posture_error_max_rad = std::max(s.posture_error_max_rad, r.posture_error);
   }
   bool touched = false;
   for (const auto& r : rows) {
@@ -525,16 +533,17 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   return s;
 }
 
-std::string trajectory_csv_header() {
+std::string trajectory_csv_header(int joints) {
   std::string out = "t_s";
-  for (int i = 1; i <= 6; ++i) out += fmt::format(",q{}_rad", i);
-  for (int i = 1; i <= 6; ++i) out += fmt::format(",qd{}_rad_s", i);
-  for (int i = 1; i <= 6; ++i) out += fmt::format(",tau{}_N_m", i);
+  for (int i = 1; i <= joints; ++i) out += fmt::format(",q{}_rad", i);
+  for (int i = 1; i <= joints; ++i) out += fmt::format(",qd{}_rad_s", i);
+  for (int i = 1; i <= joints; ++i) out += fmt::format(",tau{}_N_m", i);
   for (const char* a : {"x", "y", "z"}) out += fmt::format(",tool_{}_m", a);
   for (const char* sig : {"f_true", "f_meas", "f_filt", "f_d", "h", "z", "w"})
     for (const char* a : {"x", "y", "z"}) out += fmt::format(",{}_{}_N", sig, a);
   for (const char* a : {"x", "y", "z"}) out += fmt::format(",X_f_{}_m", a);
   out += ",V_N2,dV_N2,V_dot_N2_s,contact,sensor_saturated,dls,tau_saturated_joints";
+  out += ",posture_error_rad";
   return out;
 }
 
@@ -548,10 +557,12 @@ void append_trajectory_row(std::string& out, const TrajectoryRow& r) {
   add(r.f_d), add(r.h), add(r.z), add(r.w), add(r.X_f);
   out += fmt::format(",{},{},{},{},{},{},{}", r.V, r.dV, r.V_dot, r.contact ? 1 : 0,
                      r.saturated ? 1 : 0, r.dls ? 1 : 0, r.tau_saturated);
+  out += fmt::format(",{}", r.posture_error);
 }
 
 void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryRow>& rows) {
-  std::string out = trajectory_csv_header() + "\n";
+  const int n = rows.empty() ? 6 : static_cast<int>(rows.front().q.size());
+  std::string out = trajectory_csv_header(n) + "\n";
   for (const auto& r : rows) {
     append_trajectory_row(out, r);
     out += '\n';
@@ -568,6 +579,7 @@ std::string summary_json(const Summary& s) {
   j["sliding_band_N"] = s.sliding_band_N;
   j["final_error_N"] = s.final_error_N;
   j["contact_lost_rows"] = s.contact_lost_rows;
+  j["posture_error_max_rad"] = s.posture_error_max_rad;
   j["torque_saturated_ticks"] = s.torque_saturated_ticks;
   j["reaching_time_s"] = s.reaching_time_s ? nlohmann::json(*s.reaching_time_s) : nlohmann::json();
   j["final_force_N"] = s.final_force_N;

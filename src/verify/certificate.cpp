@@ -302,9 +302,7 @@ Loop loop_of(const Case& c, double& G_out, const RobotModel* nominal_in = nullpt
   L.dt_row = c.simulate.output_period_s > 0 ? c.simulate.output_period_s : L.T_P;
   // Task-space inverse inertia along the normal at the start pose, nominal model.
   Plant plant(plant_description(c), plant_params(c));
-  VecN q_guess(static_cast<int>(c.simulate.q_guess_rad.size()));
-  for (int i = 0; i < q_guess.size(); ++i)
-    q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
+  const VecN q_guess = start_seed(c, plant.model().description());
   const Eigen::VectorXd y = plant.equilibrium_state(p.f_initial.z(), q_guess);
   std::unique_ptr<const RobotModel> own;
   if (!nominal_in) own = std::make_unique<const RobotModel>(nominal_description(c));

@@ -1181,6 +1181,7 @@ class SampleLoop {
 }  // namespace
 
 SweepReport run_sweep(const Case& c, const SweepOptions& o) {
+  check_runnable(c);
   const VerifyBox box = verify_box(c);
   const long N = checked_sample_count(c, o, box);
   SweepReport rep = empty_report(c, o, box, N);

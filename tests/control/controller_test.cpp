@@ -568,11 +568,182 @@ TEST_F(ControllerTest, ZeroBoundaryLayerOrDeltaIsRefusedForTheLawThatDividesByIt
   EXPECT_EQ(p.invalid(), "");
 }
 
-TEST_F(ControllerTest, RefusesArmWithoutSixJoints) {
+TEST_F(ControllerTest, RefusesArmWithFewerThanSixJointsNamingRobotAndWhy) {
   RobotDescription d = puma560_description();
   d.joints.pop_back();
   const RobotModel five(d);
-  EXPECT_THROW(HybridController(five, paper_params()), InputError);
+  try {
+    HybridController c(five, paper_params());
+    FAIL() << "a 5-joint arm was accepted";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'puma560' has 5 joints"), std::string::npos) << m;
+    EXPECT_NE(m.find("at least 6 joints"), std::string::npos) << m;
+  }
+}
+
+// --- Redundant arms (7 joints): the dynamically consistent inverse and the posture task ------
+
+/// A 7-joint arm with the iiwa's standard DH layout (offsets 0.36, 0.42, 0.4, 0.126 m) and
+/// made-up, distinct link masses: enough for the identities below, which hold for any arm.
+RobotDescription seven_joint_arm() {
+  RobotDescription d;
+  d.name = "dh7";
+  const double h = 1.5707963267948966;
+  const double dd[7] = {0.36, 0, 0.42, 0, 0.4, 0, 0.126};
+  const double al[7] = {-h, h, h, -h, -h, h, 0};
+  for (int i = 0; i < 7; ++i) {
+    JointSpec j;
+    j.name = "j";
+    j.name += std::to_string(i + 1);
+    set_dh_kinematics(j, DhRow{dd[i], 0.0, al[i], 0.0}, DhConvention::kStandard);
+    j.link.mass_kg = 4.0 - 0.4 * i;
+    j.link.com_m = Vec3(0.01 * i, -0.02, 0.03);
+    j.link.inertia_kg_m2 = Eigen::Vector3d(0.02, 0.03, 0.015).asDiagonal();
+    j.rotor_inertia_kg_m2 = 1e-4;
+    j.gear_ratio = 100.0;
+    d.joints.push_back(j);
+  }
+  return d;
+}
+
+VecN seven_pose() {
+  VecN q(7);
+  q << 0.1, 0.7, -0.2, -1.3, 0.3, 0.9, 0.4;
+  return q;
+}
+
+/// q'' = D^-1 (tau - rnea(q, q', 0) - J^T w) of the nominal model (no friction).
+VecN joint_acceleration(const RobotModel& m, RobotData& d, const VecN& q, const VecN& qd,
+                        const VecN& tau, const Vec6& wrench = Vec6::Zero()) {
+  DynamicsOptions nominal;
+  nominal.friction = false;
+  const VecN bias = rnea(m, d, q, qd, VecN::Zero(q.size()), nominal, wrench);
+  const MatN D = crba(m, d, q, nominal);
+  return VecN(D.ldlt().solve(tau - bias));
+}
+
+TEST_F(ControllerTest, SevenJointsTaskAccelerationIsThePdLawAndPostureDoesNotDisturbIt) {
+  // The position loop of a 7-joint arm gives J q'' + J' q' = a* (the resolved acceleration), as
+  // with 6 joints, whatever the posture target: the posture task lives in J's null space.
+  // Tolerance 1e-9: two 7x7 / 6x6 solves on O(10) numbers.
+  const RobotModel m(seven_joint_arm());
+  RobotData d(m);
+  ControllerParams p = paper_params();
+  p.force_axis = {false, false, false};
+  p.force_feedforward = false;
+  p.Kp << 100, 400, 900, 300, 500, 700;
+  p.Kv << 10, 20, 30, 40, 50, 60;
+  p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
+  const VecN q0 = seven_pose();
+  VecN q = q0, qd(7);
+  q[1] += 0.01, q[3] -= 0.02, q[6] += 0.03;
+  qd << 0.05, -0.1, 0.02, 0.07, -0.03, 0.04, 0.2;
+  ControllerInput in = at_rest(q);
+  in.qd = qd;
+  forward_kinematics(m, d, q0);
+  const Vec3 p0 = d.T_tool.translation();
+  const Eigen::Matrix3d R0 = d.T_tool.linear();
+  // a* from the definition, independently of the controller's code.
+  const Mat6N J = jacobian(m, d, q);
+  const Vec6 v = J * qd;
+  const Eigen::Matrix3d RKt = p.R_K.transpose();
+  const Vec3 X = RKt * (d.T_tool.translation() - p0), Xd = RKt * v.head<3>();
+  const Vec3 eR = RKt * rotation_vector(R0 * d.T_tool.linear().transpose());
+  const Vec3 wK = RKt * v.tail<3>();
+  Vec6 want;
+  want.head<3>() = p.R_K * (-p.Kv.head<3>().cwiseProduct(Xd) - p.Kp.head<3>().cwiseProduct(X));
+  want.tail<3>() = p.R_K * (-p.Kv.tail<3>().cwiseProduct(wK) + p.Kp.tail<3>().cwiseProduct(eR));
+  const Vec6 jdqd = jdot_qdot(m, d, q, qd);
+  std::vector<VecN> qdds;
+  for (double shift : {0.0, 0.3, -0.5}) {
+    ControllerParams pp = p;
+    pp.posture = q0;
+    pp.posture[2] += shift;  // a posture the task cannot reach: the elbow is pulled aside
+    HybridController c(m, pp);
+    c.reset(at_rest(q0));
+    const VecN tau = c.step(in);
+    const VecN qdd = joint_acceleration(m, d, q, qd, tau);
+    const Vec6 got = jacobian(m, d, q) * qdd + jdqd;
+    EXPECT_NEAR((got - want).norm(), 0.0, 1e-9 * want.norm()) << "shift " << shift;
+    EXPECT_FALSE(c.snapshot().dls);
+    EXPECT_NEAR(c.snapshot().posture_error, std::max(0.03, std::abs(shift)), 1e-15);
+    qdds.push_back(qdd);
+  }
+  // ... while the joint accelerations differ: the posture task does act, in the null space.
+  EXPECT_GT((qdds[1] - qdds[0]).norm(), 1e-2);
+}
+
+TEST_F(ControllerTest, SevenJointsNullSpaceTorqueExertsNoTaskAccelerationDynamically) {
+  // Dynamic consistency: the torque difference made by the posture task alone,
+  // dtau = tau(posture A) - tau(posture B), gives no tool acceleration: J D^-1 dtau = 0. And at
+  // rest on target, the acceleration is the D-weighted least-norm one, D^-1 J^T (J D^-1 J^T)^-1 a.
+  const RobotModel m(seven_joint_arm());
+  RobotData d(m);
+  ControllerParams p = paper_params();
+  p.force_axis = {false, false, false};
+  const VecN q0 = seven_pose();
+  VecN q = q0;
+  q[0] += 0.02;
+  ControllerParams pa = p, pb = p;
+  pa.posture = q0;
+  pb.posture = q0 + VecN::Constant(7, 0.2);
+  HybridController ca(m, pa), cb(m, pb);
+  ca.reset(at_rest(q0));
+  cb.reset(at_rest(q0));
+  const VecN dtau = VecN(ca.step(at_rest(q))) - VecN(cb.step(at_rest(q)));
+  DynamicsOptions nominal;
+  nominal.friction = false;
+  const MatN D = crba(m, d, q, nominal);
+  const Mat6N J = jacobian(m, d, q);
+  EXPECT_GT(dtau.norm(), 1.0);  // the posture task does produce torque
+  const VecN ddq = D.ldlt().solve(dtau);
+  EXPECT_GT(ddq.norm(), 1e-2);
+  EXPECT_LT((J * ddq).norm(), 1e-9 * J.norm() * ddq.norm());
+  // Least D-norm: with the posture error and rates zero, q'' = D^-1 J^T (J D^-1 J^T)^-1 (a - J'q').
+  ControllerParams pc = p;
+  pc.posture = q;  // on target at q
+  HybridController cc(m, pc);
+  cc.reset(at_rest(q0));
+  const VecN qdd = joint_acceleration(m, d, q, VecN::Zero(7), cc.step(at_rest(q)));
+  const Eigen::MatrixXd Y = D.ldlt().solve(Eigen::MatrixXd(J.transpose()));
+  const Vec6 a = J * qdd;  // what the task asked for (checked in the test above)
+  const VecN want = Y * (Eigen::Matrix<double, 6, 6>(J * Y)).ldlt().solve(a);
+  EXPECT_NEAR((qdd - want).norm(), 0.0, 1e-9 * want.norm());
+}
+
+TEST_F(ControllerTest, SevenJointsPostureOfWrongLengthOrNegativeGainIsRefused) {
+  const RobotModel m(seven_joint_arm());
+  ControllerParams p = paper_params();
+  p.posture = VecN::Zero(6);
+  EXPECT_THROW(HybridController(m, p), InputError);
+  p.posture = VecN();
+  p.posture_Kp = -1;
+  EXPECT_THROW(HybridController(m, p), InputError);
+  p.posture_Kp = 25;
+  p.posture_Kv = std::nan("");
+  EXPECT_THROW(HybridController(m, p), InputError);
+}
+
+TEST_F(ControllerTest, SevenJointsStepDoesNotAllocate) {
+  const RobotModel m(seven_joint_arm());
+  for (bool singular : {false, true}) {
+    ControllerParams p = paper_params();
+    if (singular) p.dls_manipulability = 1e9;  // forces the damped branch
+    HybridController c(m, p);
+    ControllerInput in = at_rest(seven_pose(), Vec3(0.1, 0.2, 1.0));
+    in.qd = VecN::Constant(7, 0.05);
+    c.reset(in);
+    c.step(in);
+    long n;
+    {
+      test::AllocationGuard guard;
+      for (int k = 0; k < 13; ++k) c.step(in);
+      n = test::allocations_counted();
+    }
+    EXPECT_EQ(n, 0) << "singular " << singular;
+    EXPECT_EQ(c.snapshot().dls, singular);
+  }
 }
 
 TEST_F(ControllerTest, StepDoesNotAllocate) {

@@ -23,6 +23,11 @@ Eigen::Matrix3d rpy_to_matrix(const Eigen::Vector3d& rpy);
 /// environment's normal). Throws InputError naming the key.
 ControllerParams controller_params(const Case& c);
 
+/// The seed of the start-pose solve (rad, one per joint of `robot`): simulate.q_guess_rad, or
+/// when it is empty the robot's default (the PUMA's qn; else each joint's mid-range, 0 where a
+/// joint is unlimited). Throws InputError naming the key for a wrong length or a NaN.
+VecN start_seed(const Case& c, const RobotDescription& robot);
+
 /// The controller's nominal robot: the case's robot with the tool mass at the tool point.
 RobotDescription nominal_description(const Case& c);
 

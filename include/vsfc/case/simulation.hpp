@@ -81,6 +81,10 @@ struct ControllerConfig {
   double dls_manipulability = 1e-3;   ///< |det J| below which damped least squares is used
   double dls_damping = 0.02;          ///< lambda of damped least squares
   bool force_feedforward = true;      ///< J^T f_m in the computed torque
+  // Null-space posture task (more than 6 joints).
+  std::vector<double> posture_rad;   ///< target, one per joint; empty: the start pose
+  double posture_Kp_1_per_s2 = 25.0;  ///< K_pn
+  double posture_Kv_1_per_s = 10.0;   ///< K_vn
   // Force loop, per force-controlled task axis x, y, z.
   std::vector<double> surface_time_constant_s = {0.02, 0.02, 0.02};     ///< T_s
   std::vector<double> surface_gain = {0.5, 0.5, 0.5};                   ///< K_s (dimensionless)
@@ -120,7 +124,8 @@ struct SimulateConfig {
   std::string start = "contact";     ///< contact (at equilibrium) | approach (from above)
   double approach_height_m = 0.002;  ///< approach: start height of the tool above the surface
   double duration_s = 5.0;
-  std::vector<double> q_guess_rad = {0.0, 0.785398, 3.141593, 0.0, 0.785398, 0.0};
+  /// Empty: the robot's default seed (the PUMA's qn; else each joint's mid-range, 0 if unlimited).
+  std::vector<double> q_guess_rad;
   double rtol = 1e-6;
   double atol_q_rad = 1e-8;
   double atol_qd_rad_s = 1e-6;

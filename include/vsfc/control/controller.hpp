@@ -10,7 +10,9 @@
 //   T w' + w = z,  X_f' = K_i w        (exact zero-order-hold solutions between force ticks)
 // Position loop (position period T_P = T_F / divider): resolved acceleration in the task frame,
 //   a* = X_r'' + K_v (X_r' - X') + K_p (X_r - X), X_r = X_c + X_f on force axes,
-//   q''* = J^-1 (a* - J' q') (damped least squares near singularities),
+//   q''* = J^-1 (a* - J' q') (damped least squares near singularities); with n > 6 joints
+//   q''* = q''_0 + J^#(a* - J' q' - J q''_0), J^# = D^-1 J^T (J D^-1 J^T)^-1 the dynamically
+//   consistent inverse, q''_0 = K_pn (q_n - q) - K_vn q' the null-space posture task,
 //   tau = D^ q''* + C^ q' + G^ + J^T f_m (nominal model, computed by RNEA), saturated.
 #include <array>
 #include <string>
@@ -47,6 +49,7 @@ struct ControllerSnapshot {
   Vec6 task_error = Vec6::Zero();  ///< X_r - X (m) and rotation error (rad), task frame
   bool dls = false;                ///< damped least squares was used
   int saturated_joints = 0;        ///< joints whose torque was clipped at this tick
+  double posture_error = 0;        ///< max_i |q_n,i - q_i|, rad (n > 6 joints; else 0)
 };
 
 /// Parameters derived from a case. Gains are per task axis.
@@ -57,6 +60,10 @@ struct ControllerParams {
   std::array<bool, 3> force_axis{true, true, true};
   Vec6 Kp, Kv;
   double dls_manipulability = 1e-3, dls_damping = 0.02;
+  // Null-space posture task, used with more than 6 joints: target q_n (rad; empty: the pose at
+  // reset()), stiffness K_pn (1/s^2) and damping K_vn (1/s), the same for every joint.
+  VecN posture;
+  double posture_Kp = 25.0, posture_Kv = 10.0;
   bool force_feedforward = true;
   Vec3 T_s, K_s, K_i, T, u0, delta, phi, k1, k2;
   Eigen::Matrix3d R_K = Eigen::Matrix3d::Identity();  ///< task frame in W
@@ -87,6 +94,7 @@ struct PositionLoopSignals {
   Vec6 task_error = Vec6::Zero();  ///< X_r - X (m) and rotation error (rad), task frame
   bool dls = false;                ///< damped least squares was used
   int saturated_joints = 0;        ///< joints whose torque was clipped at tau_max
+  double posture_error = 0;        ///< max_i |q_n,i - q_i|, rad (n > 6 joints; else 0)
 };
 
 class HybridController {
@@ -121,6 +129,10 @@ class HybridController {
   bool unloading() const { return unload_t0_ < 1e300; }
 
  private:
+  /// q''* of an arm with more than 6 joints (into qdd_): the task acceleration `acc` (W, after
+  /// J' q') through the dynamically consistent inverse, plus the projected posture task.
+  void redundant_acceleration(const VecN& q, const VecN& qd, const Mat6N& J, const Vec6& acc,
+                              PositionLoopSignals& out);
   /// Records the signals of this tick in the snapshot and advances the tick counter.
   const VecN& finish_step(const Vec3& f_d);
 
@@ -138,6 +150,10 @@ class HybridController {
   Vec3 Xc_ = Vec3::Zero();  ///< contact reference in the task frame (0 when starting in contact)
   double V_prev_ = 0;
   VecN tau_, qdd_;
+  // Redundancy (n > 6): posture target, and scratch of the dynamically consistent inverse.
+  VecN q_post_, qdd0_;
+  Eigen::LLT<MatN> llt_;
+  Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxDof, 6> Y_;  ///< D^-1 J^T, n x 6
   double unload_t0_ = 1e301, unload_ramp_ = 0;  ///< s
   Vec3 unload_from_ = Vec3::Zero();             ///< N
   PositionLoopSignals loop_;                    ///< of this tick's position loop

@@ -27,4 +27,8 @@ const Mat6N& jacobian(const RobotModel& model, RobotData& data, const JointIn& q
 const Vec6& jdot_qdot(const RobotModel& model, RobotData& data, const JointIn& q, const JointIn& qd,
                       Frame frame = Frame::kBase);
 
+/// Yoshikawa's manipulability sqrt(det(J J^T)) of a 6 x n Jacobian (m^3 with J in m and rad):
+/// |det J| for n = 6; 0 at a singularity.
+double manipulability(const Mat6N& J);
+
 }  // namespace vsfc

@@ -68,7 +68,7 @@ class ContinuousModel {
   Plant& plant_;
   HybridController& ctl_;
   ControllerParams p_;
-  int np_;
+  int np_, n_ = 6;  ///< plant states, joints
   bool sign_law_;
   std::array<bool, 3> axis_;
   std::array<int, 3> mode_{kSliding, kSliding, kSliding};

@@ -35,10 +35,11 @@ struct TrajectoryRow {
   /// e = X_r - X: m/s and m/s^2, from the plant's right-hand side (sampled mode; NaN otherwise).
   Vec3 e_dot = Vec3::Constant(std::nan("")), e_ddot = Vec3::Constant(std::nan(""));
   /// The plant's full state at this row (sampled mode), for analyses at recorded states.
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 32, 1> y;
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxDof + 9, 1> y;
   bool force_tick = false;  ///< the force loop ran at this row's tick
   bool dls = false;         ///< damped least squares was used (near a singularity)
   int tau_saturated = 0;    ///< joints whose torque was clipped at their limit
+  double posture_error = 0;  ///< null-space posture error max_i |q_n,i - q_i|, rad (n > 6)
 };
 
 struct CvodeCounters {
@@ -74,6 +75,8 @@ struct Summary {
   double band_excess_s = 0;
   long torque_saturated_ticks = 0, dls_ticks = 0, sensor_saturated_samples = 0;
   long contact_lost_rows = 0;  ///< rows out of contact after the first contact
+  /// Largest null-space posture error max_i |q_n,i - q_i| over the rows, rad (0 for 6 joints).
+  double posture_error_max_rad = 0;
   long switching_events = 0;   ///< continuous mode: events of the sign law (h = 0, sliding exit)
   double wall_s = 0;
 };
@@ -145,7 +148,13 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows);
 
 /// The trajectory CSV's header line (no newline) and one row (appended, no newline). Numbers are
 /// written in the shortest form that reads back to the same double.
-std::string trajectory_csv_header();
+std::string trajectory_csv_header(int joints);
+
+/// Builds what simulate(c) builds before its first tick (the arm, its start pose, the sensor
+/// chain, the controller) and throws its InputError, if any. verify, optimize and check call it
+/// first, so that a case that cannot run is refused with its cause instead of failing every
+/// sample of a sweep.
+void check_runnable(const Case& c);
 void append_trajectory_row(std::string& out, const TrajectoryRow& r);
 /// Writes the trajectory CSV (header with units) to `path` through a temporary file.
 void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryRow>& rows);
