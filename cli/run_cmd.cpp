@@ -323,7 +323,7 @@ void setup_run(CLI::App& app, Runner& run) {
 
   auto p = std::make_shared<PlantCli>();
   CLI::App* pl = app.add_subcommand(
-      "plant", "The simulated arm behind protocol v1, with watchdog and fault injection");
+      "plant", "The simulated arm behind protocol v2, with watchdog and fault injection");
   pl->add_option("CASE", p->file, "Case file (.toml); default: the embedded paper Fig. 4 case");
   pl->add_option("--listen", p->o.listen, "udp://HOST:PORT (default udp://127.0.0.1:47000)");
   pl->add_option("--pace", p->pace, "realtime (its own clock at T_P) | max (as fast as answered)");

@@ -41,6 +41,7 @@ class Peer {
     TP_ = p.T_P();
     TP_ns_ = static_cast<uint64_t>(std::llround(TP_ * 1e9));
     hash_ = case_config_hash(c);
+    joints_ = sp_.plant().dof();
     std::string host;
     int port = 0;
     proto::parse_udp_url(o.listen, host, port, "--listen");
@@ -63,7 +64,8 @@ class Peer {
         if (left <= 0)
           return finish(refused_ == 0
                             ? "no HELLO arrived"
-                            : fmt::format("no acceptable HELLO arrived ({} refused)", refused_));
+                            : fmt::format("no acceptable HELLO arrived ({} refused, the last: {})",
+                                          refused_, last_refusal_));
         receive(std::min<int64_t>(left, 100000000));
         next = proto::now_ns();
         continue;
@@ -148,7 +150,7 @@ class Peer {
         continue;
       }
       Packet p;
-      const proto::ParseError e = proto::decode(buf, static_cast<size_t>(n), p);
+      const proto::ParseError e = proto::decode(buf, static_cast<size_t>(n), p, joints_);
       if (e == proto::ParseError::kCrc) {
         ++rx_.crc_failures;
         continue;
@@ -186,14 +188,29 @@ class Peer {
     a.h.type = Type::kHelloAck;
     a.hello_ack.config_hash = hash_;
     a.hello_ack.command_valid_ticks = static_cast<uint16_t>(c_.run.command_valid_ticks);
-    const bool config = p.hello.config_hash == hash_ && p.hello.joints == proto::kJoints;
+    a.hello_ack.joints = static_cast<uint16_t>(joints_);
+    // The joint count is in the hash too; compared on its own, a refusal can name both counts.
+    const bool joints = p.hello.joints == joints_;
+    const bool config = joints && p.hello.config_hash == hash_;
     // The host's watchdog must be one this bridge's profile allows (0: not stated, ours).
     const bool timeouts = p.hello.command_valid_ticks <= c_.run.command_valid_ticks;
     a.hello_ack.accepted = config && timeouts;
     a.hello_ack.reason = !config     ? proto::Refusal::kConfiguration
                          : !timeouts ? proto::Refusal::kTimeouts
                                      : proto::Refusal::kNone;
-    if (!a.hello_ack.accepted) ++refused_;
+    if (!a.hello_ack.accepted) {
+      ++refused_;
+      last_refusal_ =
+          !joints ? fmt::format(
+                        "the host's arm has {} joints, this plant's {} (allowed: the same; "
+                        "protocol v2 carries 1..{})",
+                        p.hello.joints, joints_, proto::kMaxJoints)
+          : !config
+              ? fmt::format("configuration hash {:016x}, ours {:016x}: periods or limits differ",
+                            p.hello.config_hash, hash_)
+              : fmt::format("a watchdog of {} ticks, ours at most {} ({} profile)",
+                            p.hello.command_valid_ticks, c_.run.command_valid_ticks, o_.profile);
+    }
     if (a.hello_ack.accepted && phase_ == Phase::kWaitHello) {
       valid_ticks_ =
           p.hello.command_valid_ticks ? p.hello.command_valid_ticks : c_.run.command_valid_ticks;
@@ -206,11 +223,12 @@ class Peer {
     sock_.send_packet(a, session_, tx_seq_, rx_, &from);
     if (!o_.quiet)
       fmt::print(stderr,
-                 "vsfc plant: HELLO from {} {} (configuration hash {:016x}, ours {:016x}; "
-                 "timeouts: state {} ticks, command {} ticks, ours at most {}, {} profile)\n",
-                 from.text(), a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.config_hash,
-                 hash_, p.hello.state_timeout_ticks, p.hello.command_valid_ticks,
-                 c_.run.command_valid_ticks, o_.profile);
+                 "vsfc plant: HELLO from {} {} ({} joints, ours {}; configuration hash {:016x}, "
+                 "ours {:016x}; timeouts: state {} ticks, command {} ticks, ours at most {}, {} "
+                 "profile)\n",
+                 from.text(), a.hello_ack.accepted ? "accepted" : "REFUSED", p.hello.joints,
+                 joints_, p.hello.config_hash, hash_, p.hello.state_timeout_ticks,
+                 p.hello.command_valid_ticks, c_.run.command_valid_ticks, o_.profile);
   }
 
   void handle(const Packet& p) {
@@ -380,7 +398,7 @@ class Peer {
   void fill(proto::State& s, const VecN& q, const VecN& qd) {
     s.tick = peer_tick_;
     s.last_cmd_seq = cmd_seq_;
-    for (int i = 0; i < proto::kJoints; ++i) {
+    for (int i = 0; i < joints_; ++i) {
       s.q[static_cast<size_t>(i)] = q[i];
       s.qd[static_cast<size_t>(i)] = qd[i];
       s.tau_applied[static_cast<size_t>(i)] = tau_applied_.size() ? tau_applied_[i] : 0.0;
@@ -563,6 +581,8 @@ class Peer {
   uint64_t t_hello_ = 0;
   long valid_ticks_ = 0, state_timeout_ticks_ = 0;  // agreed in HELLO
   long refused_ = 0;                                // HELLOs refused
+  std::string last_refusal_;                        // why, in words
+  int joints_ = 0;                                  // the plant's arm: the session's count
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0, ft_seq_ = 0, rtt_ns_ = 0;
   uint32_t status_ = 0, cmd_seq_ = 0;
   long silent_ticks_ = 0;

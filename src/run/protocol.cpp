@@ -1,4 +1,4 @@
-// vsfc bridge protocol v1 (include/vsfc/run/protocol.hpp, docs/protocol.md).
+// vsfc bridge protocol v2 (include/vsfc/run/protocol.hpp, docs/protocol.md).
 #include "vsfc/run/protocol.hpp"
 
 #include <arpa/inet.h>
@@ -8,16 +8,20 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <ctime>
 
+#include "vsfc/model/robot_model.hpp"
 #include "vsfc/util/errors.hpp"
 
 static_assert(std::endian::native == std::endian::little,
               "the protocol's byte order is little-endian, as is every supported host");
+static_assert(vsfc::kMaxDof <= vsfc::proto::kMaxJoints,
+              "every arm a model can describe must fit the protocol's joint arrays");
 
 namespace vsfc::proto {
 
@@ -32,7 +36,8 @@ struct Out {
     std::memcpy(p + n, &v, sizeof v);
     n += sizeof v;
   }
-  void put6(const std::array<double, 6>& a) {
+  template <size_t N>
+  void put_all(const std::array<double, N>& a) {
     for (double v : a) put(v);
   }
   void pad(size_t k) {
@@ -50,7 +55,8 @@ struct In {
     n += sizeof v;
     return v;
   }
-  void get6(std::array<double, 6>& a) {
+  template <size_t N>
+  void get_all(std::array<double, N>& a) {
     for (double& v : a) v = get<double>();
   }
 };
@@ -73,6 +79,8 @@ const char* to_string(ParseError e) {
       return "length does not match the type";
     case ParseError::kCrc:
       return "CRC mismatch";
+    case ParseError::kJointPadding:
+      return "a joint entry beyond the session's joint count is not zero";
   }
   return "?";
 }
@@ -88,9 +96,9 @@ size_t payload_size(Type t) {
     case Type::kEnableAck:
       return 8;
     case Type::kState:
-      return 8 + 4 * 5 + 4 + 8 * 6 * 4;  // 224
+      return 8 + 4 * 5 + 4 + 8 * kMaxJoints * 3 + 8 * 6;  // 368
     case Type::kCommand:
-      return 4 + 2 + 2 + 8 * 6 * 3;  // 152
+      return 4 + 2 + 2 + 8 * kMaxJoints * 3;  // 296
     case Type::kStop:
     case Type::kFault:
       return 4;
@@ -125,7 +133,8 @@ size_t encode(const Packet& p, uint8_t* buf) {
       o.put(p.hello_ack.accepted);
       o.put(static_cast<uint8_t>(p.hello_ack.reason));
       o.put(p.hello_ack.command_valid_ticks);
-      o.pad(4);
+      o.put(p.hello_ack.joints);
+      o.pad(2);
       break;
     case Type::kEnableAck:
       o.put(p.enable_ack.enable_tick);
@@ -138,18 +147,18 @@ size_t encode(const Packet& p, uint8_t* buf) {
       o.put(p.state.rtt_ns);
       o.pad(4);
       o.pad(4);
-      o.put6(p.state.q);
-      o.put6(p.state.qd);
-      o.put6(p.state.tau_applied);
-      o.put6(p.state.wrench);
+      o.put_all(p.state.q);
+      o.put_all(p.state.qd);
+      o.put_all(p.state.tau_applied);
+      o.put_all(p.state.wrench);
       break;
     case Type::kCommand:
       o.put(p.command.reply_to);
       o.put(static_cast<uint16_t>(p.command.mode));
       o.put(p.command.valid_for_ticks);
-      o.put6(p.command.tau);
-      o.put6(p.command.q_d);
-      o.put6(p.command.qd_d);
+      o.put_all(p.command.tau);
+      o.put_all(p.command.q_d);
+      o.put_all(p.command.qd_d);
       break;
     case Type::kStop:
     case Type::kFault:
@@ -163,7 +172,17 @@ size_t encode(const Packet& p, uint8_t* buf) {
   return o.n;
 }
 
-ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
+namespace {
+// Entries beyond the session's joints must be zero (either sign); NaN is not.
+bool padded(const JointArray& a, int joints) {
+  for (size_t i = static_cast<size_t>(joints); i < a.size(); ++i)
+    if (a[i] != 0.0) return false;
+  return true;
+}
+}  // namespace
+
+ParseError decode(const uint8_t* buf, size_t len, Packet& out, int joints) {
+  joints = std::clamp(joints, 0, kMaxJoints);
   if (len < kHeaderSize + 4) return ParseError::kShort;
   In i{buf};
   out.h.magic = i.get<uint32_t>();
@@ -199,6 +218,7 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
       if (reason > 2) return ParseError::kType;
       out.hello_ack.reason = static_cast<Refusal>(reason);
       out.hello_ack.command_valid_ticks = i.get<uint16_t>();
+      out.hello_ack.joints = i.get<uint16_t>();
       break;
     }
     case Type::kEnableAck:
@@ -211,10 +231,13 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
       out.state.ft_seq = i.get<uint32_t>();
       out.state.rtt_ns = i.get<uint32_t>();
       i.n += 8;
-      i.get6(out.state.q);
-      i.get6(out.state.qd);
-      i.get6(out.state.tau_applied);
-      i.get6(out.state.wrench);
+      i.get_all(out.state.q);
+      i.get_all(out.state.qd);
+      i.get_all(out.state.tau_applied);
+      i.get_all(out.state.wrench);
+      if (!padded(out.state.q, joints) || !padded(out.state.qd, joints) ||
+          !padded(out.state.tau_applied, joints))
+        return ParseError::kJointPadding;
       break;
     case Type::kCommand: {
       out.command.reply_to = i.get<uint32_t>();
@@ -222,9 +245,12 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
       if (mode > 2) return ParseError::kType;
       out.command.mode = static_cast<Mode>(mode);
       out.command.valid_for_ticks = i.get<uint16_t>();
-      i.get6(out.command.tau);
-      i.get6(out.command.q_d);
-      i.get6(out.command.qd_d);
+      i.get_all(out.command.tau);
+      i.get_all(out.command.q_d);
+      i.get_all(out.command.qd_d);
+      if (!padded(out.command.tau, joints) || !padded(out.command.q_d, joints) ||
+          !padded(out.command.qd_d, joints))
+        return ParseError::kJointPadding;
       break;
     }
     case Type::kStop:
@@ -239,7 +265,7 @@ ParseError decode(const uint8_t* buf, size_t len, Packet& out) {
 }
 
 const char* first_non_finite(const Packet& p, int& index, double& value) {
-  auto check = [&](const std::array<double, 6>& a) {
+  auto check = [&](const auto& a) {
     for (size_t i = 0; i < a.size(); ++i)
       if (!std::isfinite(a[i])) {
         index = static_cast<int>(i);
@@ -311,11 +337,11 @@ std::string LinkCounters::text() const {
 
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
                      const double* qd_max) {
-  std::string s = fmt::format("vsfc-protocol-1;joints={};T_P_ns={};divider={};units=SI", joints,
-                              position_period_ns, divider);
+  std::string s = fmt::format("vsfc-protocol-{};joints={};T_P_ns={};divider={};units=SI", kVersion,
+                              joints, position_period_ns, divider);
   for (int i = 0; i < joints; ++i) s += fmt::format(";tau_max={:.9g}", tau_max[i]);
   for (int i = 0; i < joints; ++i) s += fmt::format(";qd_max={:.9g}", qd_max[i]);
-  uint64_t h = 1469598103934665603ull;
+  uint64_t h = 14695981039346656037ull;  // FNV-1a 64 offset basis (v1 had a digit missing)
   for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
   return h;
 }

@@ -7,6 +7,7 @@
 
 #include "backends.hpp"
 #include "log_table.hpp"
+#include "vsfc/case/assemble.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -15,13 +16,20 @@ namespace {
 /// A recorded run fed back through the controller; the loop compares its commands with the log.
 class ReplayPort : public RobotPort {
  public:
-  /// Reads the whole log up front, so a cycle only copies one recorded state.
-  explicit ReplayPort(const std::string& path) : path_(path) {
+  /// Reads the whole log up front, so a cycle only copies one recorded state. The log must have
+  /// the case's joint count (joints, 1..kMaxDof).
+  ReplayPort(const std::string& path, int joints) : path_(path), joints_(joints) {
     const detail::LogTable t = detail::read_log_table(path, &warnings_);
     for (const char* k : {"robot_tick", "ft_seq", "wrench_S_x_N", "status"})
       if (!t.has(k))
         throw InputError(
             fmt::format("{}: column {} missing; replay needs a log written by vsfc run", path, k));
+    if (t.joints != joints)
+      throw InputError(
+          fmt::format("--robot replay:{}: the log has {} joint columns (q1_rad .. q{}_rad); the "
+                      "case's arm has {} "
+                      "joints, so the log must have exactly {}",
+                      path, t.joints, t.joints, joints, joints));
     for (size_t r = 0; r < t.rows.size(); ++r) {
       if (t.get(r, "phase", 0) == 3) continue;  // link lost: no state arrived in that cycle
       const TrajectoryRow row = detail::row_of(t, r);
@@ -47,7 +55,7 @@ class ReplayPort : public RobotPort {
   }
   void enable() override {}
   void write(const RobotCommand& cmd) override {
-    for (int i = 0; i < 6; ++i)
+    for (int i = 0; i < joints_; ++i)
       max_diff_ = std::max(max_diff_, std::abs(cmd.tau[i] - logged_tau_[i]));
   }
   bool stop(uint32_t) override { return true; }
@@ -60,6 +68,7 @@ class ReplayPort : public RobotPort {
  private:
   std::vector<std::string> warnings_;
   std::string path_;
+  int joints_ = 0;
   std::vector<RobotState> states_;
   std::vector<VecN> taus_;
   size_t i_ = 0;
@@ -69,8 +78,8 @@ class ReplayPort : public RobotPort {
 
 }  // namespace
 
-std::unique_ptr<RobotPort> detail::make_replay_port(const std::string& path) {
-  return std::make_unique<ReplayPort>(path);
+std::unique_ptr<RobotPort> detail::make_replay_port(const std::string& path, const Case& c) {
+  return std::make_unique<ReplayPort>(path, static_cast<int>(robot_description(c).joints.size()));
 }
 
 }  // namespace vsfc

@@ -14,18 +14,17 @@
 namespace vsfc {
 
 uint64_t case_config_hash(const Case& c) {
+  // The model checks 1..kMaxDof joints, and every such arm fits the protocol (protocol.cpp).
   const RobotModel m(robot_description(c));
   const ControllerParams p = controller_params(c);
-  if (m.dof() != proto::kJoints)
-    throw InputError(
-        fmt::format("protocol v1 carries {} joints; the robot has {}", proto::kJoints, m.dof()));
-  double tau[proto::kJoints], qd[proto::kJoints];
-  for (int i = 0; i < proto::kJoints; ++i) {
-    tau[i] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
-    qd[i] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
+  const int n = m.dof();
+  proto::JointArray tau{}, qd{};
+  for (int i = 0; i < n; ++i) {
+    tau[static_cast<size_t>(i)] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
+    qd[static_cast<size_t>(i)] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
   }
-  return proto::config_hash(proto::kJoints, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)),
-                            p.divider, tau, qd);
+  return proto::config_hash(n, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)), p.divider,
+                            tau.data(), qd.data());
 }
 
 void apply_profile(Case& c, const std::string& profile) {

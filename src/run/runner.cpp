@@ -41,7 +41,6 @@ void (*g_leave)() = nullptr;
 struct Setup {
   Setup(const Case& case_in, const RunOptions& o)
       : c(profiled(case_in, o)), params(controller_params(c)), nominal(nominal_description(c)) {
-    if (nominal.dof() != 6) throw InputError("vsfc run drives 6-joint arms");
     // o.duration_s < 0: the case's; otherwise the range of simulate.duration_s, (0, 3600] s: the
     // loop reserves its timing samples for the whole run (24 bytes a cycle) before it starts.
     if (!(o.duration_s < 0) && !(o.duration_s > 0 && o.duration_s <= 3600))
@@ -134,6 +133,7 @@ class Run {
   const RunConfig& rc_ = setup_.c.run;
   const ControllerParams& params_ = setup_.params;
   const RobotModel& nominal_ = setup_.nominal;
+  const int n_ = nominal_.dof();  // joints of every state, command and log row
   const double TP_ = params_.T_P();
   const uint64_t TP_ns_ = static_cast<uint64_t>(std::llround(TP_ * 1e9));
   const SafetyLimits lim_;
@@ -333,9 +333,9 @@ void Run::enable() {
   wake_.reserve(static_cast<size_t>(setup_.K + 16));
   compute_.reserve(static_cast<size_t>(setup_.K + 16));
   rtt_.reserve(static_cast<size_t>(setup_.K + 16));
-  cmd_.tau = VecN::Zero(6);
+  cmd_.tau = VecN::Zero(n_);
   cmd_.valid_for_ticks = static_cast<uint16_t>(rc_.command_valid_ticks);
-  in_.q = VecN::Zero(6), in_.qd = VecN::Zero(6);
+  in_.q = VecN::Zero(n_), in_.qd = VecN::Zero(n_);
   next_ = proto::now_ns();
 }
 
@@ -460,7 +460,7 @@ bool Run::cycle() {
   command(tau);
   const int64_t comp = static_cast<int64_t>(proto::now_ns() - t_rx);
   account(lat, comp);
-  log_cycle(cmd_.mode == proto::Mode::kHold ? VecN(VecN::Zero(6)) : tau, s_.tick,
+  log_cycle(cmd_.mode == proto::Mode::kHold ? VecN(VecN::Zero(n_)) : tau, s_.tick,
             static_cast<double>(lat) * 1e-3, static_cast<double>(comp) * 1e-3, std::max(0L, missed),
             stop_.phase());
   if (g_leave) g_leave();
@@ -495,7 +495,7 @@ void Run::lose_link() {
   }
   forward_kinematics(nominal_, fk_, s_.q);
   p_tool_ = fk_.T_tool.translation();
-  log_cycle(VecN(VecN::Zero(6)), prev_tick_ + static_cast<uint64_t>(rc_.state_timeout_ticks),
+  log_cycle(VecN(VecN::Zero(n_)), prev_tick_ + static_cast<uint64_t>(rc_.state_timeout_ticks),
             silence_ms * 1e3, 0, rc_.state_timeout_ticks - 1, 3);
 }
 

@@ -55,8 +55,10 @@ SafetyLimits safety_limits(const Case& c, const RobotModel& arm, const Controlle
   for (size_t a = 0; a < 3; ++a) lim.workspace_half_size_m[a] = rc.workspace_half_size_m[a];
   lim.tracking_error_max_m = rc.tracking_error_max_m;
   lim.check_joint_limits = rc.check_joint_limits;
-  for (size_t i = 0; i < 6; ++i) {
-    const JointSpec& j = arm.description().joints[i];
+  const int n = arm.dof();
+  lim.q_min_rad = VecN(n), lim.q_max_rad = VecN(n), lim.qd_max_rad_s = VecN(n);
+  for (int i = 0; i < n; ++i) {
+    const JointSpec& j = arm.description().joints[static_cast<size_t>(i)];
     lim.q_min_rad[i] = j.q_min_rad, lim.q_max_rad[i] = j.q_max_rad;
     lim.qd_max_rad_s[i] = j.qd_max_rad_s * rc.joint_velocity_scale;
   }
@@ -136,16 +138,16 @@ SafetyVerdict check_motion(const SafetyInput& in, const ControllerSnapshot& snap
             fmt::format("tool {:.4g} m from its start along task {} (run.workspace_half_size_m "
                         "= {} m)",
                         p[j], kAx[j], lim.workspace_half_size_m[static_cast<size_t>(j)])};
-  for (size_t i = 0; i < 6 && lim.check_joint_limits; ++i)
-    if (outside_joint_range(s.q[static_cast<int>(i)], lim.q_min_rad[i], lim.q_max_rad[i]))
-      return {Trip::kJointLimit,
-              fmt::format("q{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1,
-                          s.q[static_cast<int>(i)], lim.q_min_rad[i], lim.q_max_rad[i])};
-  for (size_t i = 0; i < 6; ++i)
-    if (std::abs(s.qd[static_cast<int>(i)]) > lim.qd_max_rad_s[i])
-      return {Trip::kJointVelocity,
-              fmt::format("|q{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1,
-                          std::abs(s.qd[static_cast<int>(i)]), lim.qd_max_rad_s[i])};
+  // The limits have the arm's joint count, and so has every state a port delivers.
+  const int n = static_cast<int>(lim.q_min_rad.size());
+  for (int i = 0; i < n && lim.check_joint_limits; ++i)
+    if (outside_joint_range(s.q[i], lim.q_min_rad[i], lim.q_max_rad[i]))
+      return {Trip::kJointLimit, fmt::format("q{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1,
+                                             s.q[i], lim.q_min_rad[i], lim.q_max_rad[i])};
+  for (int i = 0; i < static_cast<int>(lim.qd_max_rad_s.size()); ++i)
+    if (std::abs(s.qd[i]) > lim.qd_max_rad_s[i])
+      return {Trip::kJointVelocity, fmt::format("|q{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1,
+                                                std::abs(s.qd[i]), lim.qd_max_rad_s[i])};
   if (snap.saturated_joints > 0)
     return {Trip::kTorqueLimit,
             fmt::format("{} joint torques at their limit", snap.saturated_joints)};

@@ -31,6 +31,21 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
+// The joint count of a header: q1_rad .. qN_rad, each with its rate and torque column.
+int joint_columns(const LogTable& t, const std::string& path, long lineno) {
+  int n = 0;
+  while (t.has(fmt::format("q{}_rad", n + 1))) ++n;
+  if (n > kMaxDof)
+    throw InputError(fmt::format("{}:{}: {} joint columns (q1_rad .. q{}_rad); allowed 1..{}", path,
+                                 lineno, n, n, kMaxDof));
+  for (int i = 1; i <= n; ++i)
+    for (const std::string& c : {fmt::format("qd{}_rad_s", i), fmt::format("tau{}_N_m", i)})
+      if (!t.has(c))
+        throw InputError(fmt::format("{}:{}: column {} missing (the log has q1_rad .. q{}_rad)",
+                                     path, lineno, c, n));
+  return n;
+}
+
 }  // namespace
 
 // A row is complete only when its newline is there: a process killed while writing its log
@@ -68,6 +83,7 @@ LogTable read_log_table(const std::string& path, std::vector<std::string>* warni
       if (!t.has("t_s") || !t.has("q1_rad") || !t.has("h_z_N"))
         throw InputError(fmt::format("{}:{}: not a vsfc trajectory (needs t_s, q1_rad, ..., h_z_N)",
                                      path, lineno));
+      t.joints = joint_columns(t, path, lineno);
       header = true;
       continue;
     }
@@ -91,8 +107,8 @@ LogTable read_log_table(const std::string& path, std::vector<std::string>* warni
 TrajectoryRow row_of(const LogTable& t, size_t r) {
   TrajectoryRow x{};
   x.t = t.get(r, "t_s");
-  x.q = VecN(6), x.qd = VecN(6), x.tau = VecN(6);
-  for (int i = 0; i < 6; ++i) {
+  x.q = VecN(t.joints), x.qd = VecN(t.joints), x.tau = VecN(t.joints);
+  for (int i = 0; i < t.joints; ++i) {
     x.q[i] = t.get(r, fmt::format("q{}_rad", i + 1));
     x.qd[i] = t.get(r, fmt::format("qd{}_rad_s", i + 1));
     x.tau[i] = t.get(r, fmt::format("tau{}_N_m", i + 1));

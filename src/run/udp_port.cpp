@@ -1,4 +1,4 @@
-// The protocol v1 port: HELLO, ENABLE, STATE/COMMAND and STOP over UDP (docs/protocol.md).
+// The protocol v2 port: HELLO, ENABLE, STATE/COMMAND and STOP over UDP (docs/protocol.md).
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -14,12 +14,13 @@
 namespace vsfc {
 namespace {
 
-/// Protocol v1 over UDP.
+/// Protocol v2 over UDP.
 class UdpPort : public RobotPort {
  public:
   UdpPort(const std::string& url, const Case& c) : url_(url), c_(c) {
     proto::parse_udp_url(url, host_, port_, "--robot");
     hash_ = case_config_hash(c);
+    joints_ = static_cast<int>(robot_description(c).joints.size());
     const ControllerParams p = controller_params(c);
     TP_ns_ = static_cast<uint64_t>(std::llround(p.T_P() * 1e9));
     divider_ = p.divider;
@@ -30,6 +31,7 @@ class UdpPort : public RobotPort {
     proto::Packet h;
     h.h.type = proto::Type::kHello;
     h.hello.config_hash = hash_;
+    h.hello.joints = static_cast<uint16_t>(joints_);
     h.hello.divider = static_cast<uint16_t>(divider_);
     h.hello.position_period_ns = TP_ns_;
     h.hello.state_timeout_ticks = static_cast<uint16_t>(c_.run.state_timeout_ticks);
@@ -47,6 +49,11 @@ class UdpPort : public RobotPort {
               url_, c_.run.command_valid_ticks,
               static_cast<double>(c_.run.command_valid_ticks * TP_ns_) * 1e-6,
               a.hello_ack.command_valid_ticks));
+        if (!a.hello_ack.accepted && a.hello_ack.joints != joints_)
+          throw RuntimeFailure(fmt::format(
+              "{}: the robot refused the configuration: it has {} joints, this case's arm {} "
+              "(the arms must be the same)",
+              url_, a.hello_ack.joints, joints_));
         if (!a.hello_ack.accepted)
           throw RuntimeFailure(fmt::format(
               "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
@@ -106,9 +113,9 @@ class UdpPort : public RobotPort {
       s.non_finite_field = proto::first_non_finite(p, s.non_finite_index, s.non_finite_value);
       s.ft_seq = p.state.ft_seq;
       s.rtt_ns = p.state.rtt_ns;
-      s.q = VecN(proto::kJoints);
-      s.qd = VecN(proto::kJoints);
-      for (int i = 0; i < proto::kJoints; ++i) {
+      s.q = VecN(joints_);
+      s.qd = VecN(joints_);
+      for (int i = 0; i < joints_; ++i) {
         s.q[i] = p.state.q[static_cast<size_t>(i)];
         s.qd[i] = p.state.qd[static_cast<size_t>(i)];
       }
@@ -138,7 +145,7 @@ class UdpPort : public RobotPort {
     p.command.reply_to = last_state_seq_;
     p.command.mode = cmd.mode;
     p.command.valid_for_ticks = cmd.valid_for_ticks;
-    for (int i = 0; i < proto::kJoints; ++i) p.command.tau[static_cast<size_t>(i)] = cmd.tau[i];
+    for (int i = 0; i < joints_; ++i) p.command.tau[static_cast<size_t>(i)] = cmd.tau[i];
     send(p);
   }
   bool stop(uint32_t reason) override {
@@ -164,7 +171,7 @@ class UdpPort : public RobotPort {
     // Only the bridge's address is heard: a local process sending from another port can neither
     // forge a state nor answer a HELLO.
     if (!(from == sock_.peer())) return ++rx_.foreign, false;
-    const proto::ParseError e = proto::decode(buf, n, p);
+    const proto::ParseError e = proto::decode(buf, n, p, joints_);
     if (e == proto::ParseError::kCrc) return ++rx_.crc_failures, false;
     if (e != proto::ParseError::kOk) return ++rx_.malformed, false;
     if (!any_session && p.h.session != session_) return ++rx_.wrong_session, false;
@@ -190,6 +197,7 @@ class UdpPort : public RobotPort {
   const Case& c_;
   uint64_t hash_ = 0, TP_ns_ = 0;
   int divider_ = 6;
+  int joints_ = 0;  // the case's arm: the session's joint count
   proto::UdpSocket sock_;
   proto::LinkCounters rx_;
   uint32_t session_ = 0, tx_seq_ = 0, last_state_seq_ = 0;

@@ -1,4 +1,4 @@
-// Fuzz target of the protocol v1 parser (libFuzzer entry point). Built with clang's
+// Fuzz target of the protocol v2 parser (libFuzzer entry point). Built with clang's
 // -fsanitize=fuzzer it runs under libFuzzer; tests/run/protocol_test.cpp also drives it with
 // seeded mutations of valid packets and with CRC-valid attacks (sequence jumps, NaN, Inf and
 // 1e308 in the payload), so every CI run exercises it.
@@ -16,9 +16,10 @@ void check_finite(const vsfc::proto::Packet& p) {
   int index = -1;
   double value = 0;
   const char* field = vsfc::proto::first_non_finite(p, index, value);
-  if (field && (std::isfinite(value) || index < 0 || index > 5)) __builtin_trap();
+  if (field && (std::isfinite(value) || index < 0 || index >= vsfc::proto::kMaxJoints))
+    __builtin_trap();
   bool all = true;
-  auto scan = [&](const std::array<double, 6>& a) {
+  auto scan = [&](const auto& a) {
     for (double v : a) all = all && std::isfinite(v);
   };
   if (p.h.type == vsfc::proto::Type::kState) {

@@ -1,7 +1,9 @@
-// The bridge side of protocol v1 (vsfc plant) against a host written from docs/protocol.md, for
-// what vsfc run never sends: sequence jumps, commands out of the arm's limits or not finite.
+// The bridge side of protocol v2 (vsfc plant) against a host written from docs/protocol.md, for
+// what vsfc run never sends: sequence jumps, commands out of the arm's limits or not finite, a
+// HELLO for another joint count, joint entries beyond the session's.
 // The plant runs lock-step in a thread (each tick waits for the answer to its state), so every
 // exchange is deterministic whatever the machine's load.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -72,14 +74,21 @@ class FakeHost {
     }
     return false;
   }
-  void connect() {
+  /// HELLO with the case's hash; joints: the case's arm's count unless given.
+  Packet hello(int joints = 0) {
     Packet h;
     h.h.type = Type::kHello;
     h.hello.config_hash = case_config_hash(c_);
+    h.hello.joints = static_cast<uint16_t>(
+        joints ? joints : static_cast<int>(robot_description(c_).joints.size()));
     h.hello.position_period_ns = 1766667;
     send(h);
     Packet a;
-    ASSERT_TRUE(next(Type::kHelloAck, a));
+    EXPECT_TRUE(next(Type::kHelloAck, a));
+    return a;
+  }
+  void connect() {
+    Packet a = hello();
     ASSERT_TRUE(a.hello_ack.accepted);
     session_ = a.h.session;
     Packet e;
@@ -129,11 +138,11 @@ class FakeHost {
 };
 
 struct Peer {
-  explicit Peer(const Case& c) : port(next_port()) {
+  explicit Peer(const Case& c, double wait_hello_s = 5) : port(next_port()) {
     o.listen = "udp://127.0.0.1:" + std::to_string(port);
     o.realtime = false;
     o.quiet = true;
-    o.wait_hello_s = 5;
+    o.wait_hello_s = wait_hello_s;
     o.profile = "soft";  // a host starved by a loaded machine is not what these tests check
     thread = std::thread([this, &c] {
       try {
@@ -263,6 +272,61 @@ TEST(Bridge, ABadCommandIsRejectedWithAFaultAndTheArmHolds) {
     EXPECT_TRUE(peer.rep.fault);
     EXPECT_NE(peer.rep.end.find("rejected a COMMAND"), std::string::npos) << peer.rep.end;
     EXPECT_NE(peer.rep.end.find(b.named), std::string::npos) << peer.rep.end;
+  }
+}
+
+// A HELLO for another joint count is refused as a configuration (reason 1), the HELLO_ACK says
+// the bridge's count, and the bridge names both (also for counts the protocol cannot carry).
+TEST(Bridge, AHelloWithAnotherJointCountIsRefusedNamingBothCounts) {
+  const Case c = bridge_case();
+  for (const int joints : {7, 5, 13, 0xFFFF}) {
+    SCOPED_TRACE(joints);
+    Peer peer(c, /*wait_hello_s=*/0.5);
+    FakeHost h(c, peer.port);
+    const Packet a = h.hello(joints);
+    EXPECT_FALSE(a.hello_ack.accepted);
+    EXPECT_EQ(a.hello_ack.reason, proto::Refusal::kConfiguration);
+    EXPECT_EQ(a.hello_ack.joints, 6);
+    peer.join();
+    EXPECT_TRUE(peer.error.empty()) << peer.error;
+    EXPECT_NE(
+        peer.rep.end.find(fmt::format("the host's arm has {} joints, this plant's 6", joints)),
+        std::string::npos)
+        << peer.rep.end;
+    EXPECT_NE(peer.rep.end.find("protocol v2 carries 1..12"), std::string::npos) << peer.rep.end;
+  }
+}
+
+// A COMMAND with a joint entry beyond the session's six (here tau[6], q_d[11]) is malformed:
+// dropped and counted, never applied; the session goes on with the next valid command.
+TEST(Bridge, ACommandWithAnEntryBeyondTheSessionsJointsIsDropped) {
+  const Case c = bridge_case();
+  Peer peer(c);
+  FakeHost h(c, peer.port);
+  h.connect();
+  Packet st;
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(h.exchange(&st));
+  Packet bad = FakeHost::hold_at(st);
+  bad.command.mode = proto::Mode::kTorque;
+  bad.command.tau[6] = 50;
+  ASSERT_TRUE(h.exchange(&st, &bad));
+  Packet nan = FakeHost::hold_at(st);
+  nan.command.q_d[11] = std::nan("");
+  ASSERT_TRUE(h.exchange(&st, &nan));
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(h.exchange(&st));
+  EXPECT_EQ(st.state.status & (proto::kHolding | proto::kPeerFault | proto::kWatchdog), 0u)
+      << st.state.status;
+  h.stop();
+  peer.join();
+  EXPECT_TRUE(peer.error.empty()) << peer.error;
+  EXPECT_FALSE(peer.rep.fault) << peer.rep.end;
+  EXPECT_EQ(h.faults, 0);
+  EXPECT_EQ(counter(peer.rep.link, "malformed"), 2) << peer.rep.link;
+  // Its STATEs carry six joints: every entry beyond is zero.
+  for (size_t j = 6; j < proto::kMaxJoints; ++j) {
+    EXPECT_EQ(st.state.q[j], 0.0);
+    EXPECT_EQ(st.state.qd[j], 0.0);
+    EXPECT_EQ(st.state.tau_applied[j], 0.0);
   }
 }
 

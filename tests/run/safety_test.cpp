@@ -13,14 +13,14 @@
 namespace vsfc {
 namespace {
 
-SafetyLimits limits() {
+SafetyLimits limits(int joints = 6) {
   SafetyLimits l;
   l.force_limit_N = 30;
   l.workspace_half_size_m = {0.05, 0.05, 0.05};
   l.tracking_error_max_m = 0.01;
   l.check_joint_limits = true;
-  l.q_min_rad.fill(-2), l.q_max_rad.fill(2);
-  l.qd_max_rad_s.fill(1);
+  l.q_min_rad = VecN::Constant(joints, -2), l.q_max_rad = VecN::Constant(joints, 2);
+  l.qd_max_rad_s = VecN::Constant(joints, 1);
   l.stale_ticks = 18;
   l.stale_sensor_periods = 3;
   l.command_valid_ticks = 10;
@@ -34,13 +34,13 @@ SafetyLimits limits() {
 struct Cycle {
   RobotState s;
   Vec3 force_S = Vec3::Zero();
-  VecN tau = VecN::Zero(6);
+  VecN tau;
   Vec3 p = Vec3::Zero();
   long since_sample = 0;
   ControllerSnapshot snap;
-  SafetyLimits lim = limits();
-  Cycle() {
-    s.q = VecN::Zero(6), s.qd = VecN::Zero(6);
+  SafetyLimits lim;
+  explicit Cycle(int joints = 6) : tau(VecN::Zero(joints)), lim(limits(joints)) {
+    s.q = VecN::Zero(joints), s.qd = VecN::Zero(joints);
     s.status = proto::kEnabled;
   }
   SafetyVerdict check() const {
@@ -151,6 +151,32 @@ TEST(Safety, JointLimitTripsOutsideTheRangeReadModuloATurn) {
   expect_none(c.check());
 }
 
+// A 7-joint arm: the seventh joint is checked like the others (range, rate), and the limits
+// have one entry per joint.
+TEST(Safety, TheSeventhJointOfASevenJointArmIsChecked) {
+  Cycle c(7);
+  expect_none(c.check());
+  c.s.q[6] = 2.001;
+  expect_trip(c.check(), Trip::kJointLimit, "q7 = 2.001 rad outside [-2, 2] rad");
+  c.s.q[6] = 0;
+  c.s.qd[6] = 1.001;
+  expect_trip(c.check(), Trip::kJointVelocity, "|q7'| = 1.001 rad/s > 1 rad/s");
+  c.s.qd[6] = 0.999;
+  c.lim.q_max_rad[6] = 0.5;  // each joint has its own limit
+  c.s.q[6] = 0.501;
+  expect_trip(c.check(), Trip::kJointLimit, "q7 = 0.501 rad outside [-2, 0.5] rad");
+  c.s.q[6] = 0.499;
+  c.s.q[5] = 0.501;  // the sixth keeps its own
+  expect_none(c.check());
+  Cycle t(7);
+  t.tau[6] = std::nan("");
+  expect_trip(t.check(), Trip::kNonFinite, "NaN or Inf in the commanded torque");
+  Cycle q(7);
+  q.s.q[6] = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(state_finite(q.s, q.force_S));
+  EXPECT_EQ(q.check().trip, Trip::kNonFinite);
+}
+
 TEST(Safety, JointVelocityTripsAboveTheScaledLimit) {
   Cycle c;
   c.s.qd[1] = -0.999;
@@ -224,14 +250,44 @@ TEST(Safety, LimitsAreBuiltFromTheCaseAndTheArm) {
   EXPECT_EQ(l.stale_ticks, c.run.stale_sensor_periods * p.divider);
   EXPECT_EQ(l.period_s, p.T_P());
   EXPECT_EQ(l.profile, "soft");
-  for (size_t i = 0; i < 6; ++i) {
-    const JointSpec& j = arm.description().joints[i];
+  ASSERT_EQ(l.q_min_rad.size(), 6);
+  ASSERT_EQ(l.q_max_rad.size(), 6);
+  ASSERT_EQ(l.qd_max_rad_s.size(), 6);
+  for (int i = 0; i < 6; ++i) {
+    const JointSpec& j = arm.description().joints[static_cast<size_t>(i)];
     EXPECT_EQ(l.qd_max_rad_s[i], 0.5 * j.qd_max_rad_s);
     EXPECT_EQ(l.q_min_rad[i], j.q_min_rad);
     EXPECT_EQ(l.q_max_rad[i], j.q_max_rad);
   }
   for (size_t a = 0; a < 3; ++a)
     EXPECT_EQ(l.workspace_half_size_m[a], c.run.workspace_half_size_m[a]);
+}
+
+// The KUKA iiwa 14 (7 joints, tests/run/data/iiwa14.urdf): a limit for each of its joints, the
+// URDF's values (joint 7: +-3.054 rad, 2.356 rad/s).
+TEST(Safety, LimitsOfASevenJointArmAreBuiltFromItsUrdf) {
+  const Case c = load_case(VSFC_SOURCE_DIR "/tests/run/data/iiwa14-contact.toml",
+                           {"run.joint_velocity_scale=0.5"});
+  const RobotModel arm(nominal_description(c));
+  ASSERT_EQ(arm.dof(), 7);
+  const SafetyLimits l = safety_limits(c, arm, controller_params(c), "strict");
+  ASSERT_EQ(l.q_min_rad.size(), 7);
+  ASSERT_EQ(l.q_max_rad.size(), 7);
+  ASSERT_EQ(l.qd_max_rad_s.size(), 7);
+  EXPECT_EQ(l.q_min_rad[6], -3.05432619099);
+  EXPECT_EQ(l.q_max_rad[6], 3.05432619099);
+  EXPECT_EQ(l.qd_max_rad_s[6], 0.5 * 2.356194490192345);
+  EXPECT_EQ(l.q_max_rad[3], 2.09439510239);
+  // A state of the arm beyond joint 7's range trips, naming it.
+  RobotState s;
+  s.q = VecN::Zero(7), s.qd = VecN::Zero(7);
+  s.q[6] = 3.06;
+  s.status = proto::kEnabled;
+  const Vec3 zero = Vec3::Zero();
+  const VecN tau = VecN::Zero(7);
+  const SafetyVerdict v = check_safety({s, zero, tau, zero, 0}, ControllerSnapshot{}, l);
+  EXPECT_EQ(v.trip, Trip::kJointLimit) << v.reason;
+  EXPECT_EQ(v.reason, "q7 = 3.06 rad outside [-3.054, 3.054] rad");
 }
 
 }  // namespace

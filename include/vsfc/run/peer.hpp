@@ -1,5 +1,5 @@
 #pragma once
-// `vsfc plant CASE --listen udp://HOST:PORT`: the simulated arm behind protocol v1, paced by its
+// `vsfc plant CASE --listen udp://HOST:PORT`: the simulated arm behind protocol v2, paced by its
 // own clock at the position period, with the bridge-side watchdog and fault injection
 // (docs/runner.md, docs/protocol.md).
 #include <cstdint>

@@ -1,6 +1,6 @@
 #pragma once
 // The robot as `vsfc run`'s loop sees it (docs/runner.md): a RobotPort delivers STATEs and takes
-// COMMANDs, in process (sim), over protocol v1 (udp://HOST:PORT) or from a recorded log
+// COMMANDs, in process (sim), over protocol v2 (udp://HOST:PORT) or from a recorded log
 // (replay:LOG). The loop asks the port, never its type, how it is paced and what it is.
 #include <array>
 #include <cstdint>

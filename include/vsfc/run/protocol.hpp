@@ -1,9 +1,11 @@
 #pragma once
-// vsfc bridge protocol v1 (docs/protocol.md): fixed-size little-endian UDP packets between the
+// vsfc bridge protocol v2 (docs/protocol.md): fixed-size little-endian UDP packets between the
 // runner (host) and a bridge next to the arm's controller (or `vsfc plant`).
 //
 // Every packet: a 32-byte header, a type-specific payload, a CRC32 (IEEE 802.3) of both.
 // Units are SI: rad, rad/s, N m, N, s; times in ns of the sender's CLOCK_MONOTONIC.
+// Joint arrays always have kMaxJoints entries on the wire; a session uses the first `joints`
+// (agreed in HELLO), and every entry beyond them must be zero (decode checks it).
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -12,10 +14,14 @@
 namespace vsfc::proto {
 
 constexpr uint32_t kMagic = 0x43465356;  // bytes 'V' 'S' 'F' 'C'
-constexpr uint16_t kVersion = 1;
+constexpr uint16_t kVersion = 2;
 constexpr size_t kHeaderSize = 32;
-constexpr size_t kMaxPacket = 512;
-constexpr int kJoints = 6;
+constexpr size_t kMaxPacket = 512;  ///< the largest packet (STATE) is 404 bytes
+/// Joint entries of every joint array on the wire (a session uses 1..kMaxJoints of them). A
+/// constant of the protocol, not of the build: raising vsfc::kMaxDof must not change the wire.
+constexpr int kMaxJoints = 12;
+/// A session's joint array: entries [joints, kMaxJoints) are zero.
+using JointArray = std::array<double, kMaxJoints>;
 
 enum class Type : uint16_t {
   kHello = 1,      ///< host -> bridge: configuration hash, joint count, periods
@@ -65,7 +71,7 @@ struct Header {
 
 struct Hello {
   uint64_t config_hash = 0;
-  uint16_t joints = kJoints;
+  uint16_t joints = 0;   ///< the host's arm, 1..kMaxJoints; must equal the bridge's
   uint16_t divider = 6;  ///< position ticks per force tick
   /// The host's timeouts (its profile): it stops after this many ticks without a STATE ...
   uint16_t state_timeout_ticks = 0;
@@ -85,24 +91,29 @@ struct HelloAck {
   uint8_t accepted = 0;
   Refusal reason = Refusal::kNone;
   uint16_t command_valid_ticks = 0;  ///< the largest watchdog the bridge allows
+  uint16_t joints = 0;               ///< the bridge's arm (so a refusal can name both counts)
 };
 struct EnableAck {
   uint64_t enable_tick = 0;
 };
 struct State {
-  uint64_t tick = 0;          ///< the bridge's position-tick counter: the clock
-  uint32_t last_cmd_seq = 0;  ///< seq of the last COMMAND applied
-  uint32_t status = 0;        ///< Status bits
-  uint32_t ft_seq = 0;        ///< force-sample counter: a new sample when it changes
-  uint32_t rtt_ns = 0;        ///< previous STATE sent -> its COMMAND received (0: none)
-  std::array<double, kJoints> q{}, qd{}, tau_applied{};
+  uint64_t tick = 0;               ///< the bridge's position-tick counter: the clock
+  uint32_t last_cmd_seq = 0;       ///< seq of the last COMMAND applied
+  uint32_t status = 0;             ///< Status bits
+  uint32_t ft_seq = 0;             ///< force-sample counter: a new sample when it changes
+  uint32_t rtt_ns = 0;             ///< previous STATE sent -> its COMMAND received (0: none)
+  JointArray q{};                  ///< rad
+  JointArray qd{};                 ///< rad/s
+  JointArray tau_applied{};        ///< N m
   std::array<double, 6> wrench{};  ///< sensor frame, N and N m, as the sensor delivers it
 };
 struct Command {
   uint32_t reply_to = 0;  ///< seq of the STATE this answers
   Mode mode = Mode::kHold;
   uint16_t valid_for_ticks = 3;  ///< expiry: after this many ticks without a new one, hold
-  std::array<double, kJoints> tau{}, q_d{}, qd_d{};
+  JointArray tau{};              ///< N m (TORQUE)
+  JointArray q_d{};              ///< rad (POSITION)
+  JointArray qd_d{};             ///< rad/s (POSITION)
 };
 struct Stop {
   uint32_t reason = 0;
@@ -127,6 +138,7 @@ enum class ParseError {
   kType,
   kLength,
   kCrc,
+  kJointPadding,  ///< a joint entry beyond the session's joint count is not zero
 };
 const char* to_string(ParseError e);
 
@@ -135,12 +147,16 @@ size_t payload_size(Type t);
 /// Encodes a packet of type p.h.type into buf (>= kMaxPacket bytes); returns its size. The
 /// header's payload_len is set from the type.
 size_t encode(const Packet& p, uint8_t* buf);
-/// Decodes and checks magic, version, type, length and CRC; never reads past len.
-ParseError decode(const uint8_t* buf, size_t len, Packet& out);
+/// Decodes and checks magic, version, type, length and CRC; never reads past len. In a STATE or
+/// COMMAND every joint entry at index >= joints (the session's count, 1..kMaxJoints) must be
+/// zero, else kJointPadding: a sender that fills them disagrees about the arm. The default
+/// checks none (a receiver that has no session yet).
+ParseError decode(const uint8_t* buf, size_t len, Packet& out, int joints = kMaxJoints);
 
-/// The first f64 field of p's payload that is NaN or infinite ("wrench", index 3), or nullptr
-/// when all are finite. Every field counts, also one the packet's mode does not use: a sender
-/// that puts NaN anywhere is broken. Allocation-free (the host calls it in its loop).
+/// The first f64 field of p's payload that is NaN or infinite ("wrench", index 3, 0-based in
+/// 0..kMaxJoints-1), or nullptr when all are finite. Every field counts, also one the packet's mode
+/// does not use: a sender that puts NaN anywhere is broken. Allocation-free (the host calls it in
+/// its loop).
 const char* first_non_finite(const Packet& p, int& index, double& value);
 
 /// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320); crc32("123456789") = 0xCBF43926.
@@ -170,8 +186,9 @@ struct LinkCounters {
   std::string text() const;
 };
 
-/// The configuration hash both sides compare in HELLO: joint count, periods, divider and the
-/// arm's limits (FNV-1a 64 of a canonical text, docs/protocol.md).
+/// The configuration hash both sides compare in HELLO: the protocol version, joint count,
+/// periods, divider and the arm's limits, `joints` entries of tau_max (N m) and qd_max (rad/s)
+/// each (FNV-1a 64 of a canonical text, docs/protocol.md).
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
                      const double* qd_max);
 

@@ -1,6 +1,6 @@
 #pragma once
 // What a host and a bridge must agree on before a session: the configuration hash of protocol
-// v1 and the real-time profile's timeouts (docs/runner.md, docs/protocol.md). Shared by `vsfc
+// v2 and the real-time profile's timeouts (docs/runner.md, docs/protocol.md). Shared by `vsfc
 // run` and `vsfc plant`.
 #include <cstdint>
 #include <string>
@@ -9,8 +9,9 @@
 
 namespace vsfc {
 
-/// The configuration hash of protocol v1 for a case (joint count, periods, the arm's limits).
-/// Throws InputError when the arm does not have protocol v1's joint count.
+/// The configuration hash of protocol v2 for a case: its arm's joint count n (1..kMaxDof), the
+/// periods, and the n torque and n speed limits. Throws InputError for an arm the case cannot
+/// describe (as robot_description does).
 uint64_t case_config_hash(const Case& c);
 
 /// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for

@@ -3,7 +3,7 @@
 //
 // The loop owns timing, limits and logging; the controller is the HybridController object that
 // `simulate` uses, stepped with what the robot reports (encoders, joint rates, the sensor's
-// wrench) and nothing else. A RobotPort is the robot: in process (sim), over protocol v1
+// wrench) and nothing else. A RobotPort is the robot: in process (sim), over protocol v2
 // (udp://HOST:PORT) or a recorded log (replay:LOG).
 //
 // The loop's parts have headers of their own, included here for the CLI and the tests: port.hpp

@@ -37,8 +37,9 @@ struct SafetyLimits {
   std::array<double, 3> workspace_half_size_m{};  ///< box around the tool's start, task frame
   double tracking_error_max_m = 0;                ///< |X_r - X| on any task axis, m
   bool check_joint_limits = true;
-  std::array<double, 6> q_min_rad{}, q_max_rad{};  ///< the arm's joint range
-  std::array<double, 6> qd_max_rad_s{};            ///< the arm's qd_max x run.joint_velocity_scale
+  /// Per joint, the arm's dof() entries each (RobotState::q and qd have as many): the joint
+  /// range (rad) and the arm's qd_max x run.joint_velocity_scale (rad/s). Empty: no joint checks.
+  VecN q_min_rad, q_max_rad, qd_max_rad_s;
   /// Position ticks without a new force sample that are still fine (more trip):
   /// run.stale_sensor_periods force periods.
   long stale_ticks = 0;
@@ -49,7 +50,7 @@ struct SafetyLimits {
   std::string profile;            ///< the real-time profile that set command_valid_ticks
 };
 
-/// The limits of a run of case c (its profile already applied) on arm (6 joints), whose
+/// The limits of a run of case c (its profile already applied) on arm (any dof()), whose
 /// controller runs with params.
 SafetyLimits safety_limits(const Case& c, const RobotModel& arm, const ControllerParams& params,
                            const std::string& profile);
