@@ -1,5 +1,7 @@
 // The runner's cycle allocates nothing: read the state, check the limits, step the controller,
-// send the command, push the log record (an in-process peer and the sim port).
+// send the command, push the log record (an in-process peer and the sim port), on the 6-joint
+// paper case and on a 7-joint arm (tests/run/data/iiwa14-contact.toml; skipped while the
+// simulator or the controller refuse 7 joints).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -7,6 +9,7 @@
 #include <thread>
 
 #include "common/alloc_counter.hpp"
+#include "vsfc/control/controller.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/run/peer.hpp"
 #include "vsfc/run/runner.hpp"
@@ -30,8 +33,25 @@ vsfc::Case small() {
                           "measurement.noise_std_N=0.01", "measurement.delay_s=0.0106"});
 }
 
-TEST(NoAlloc, RunnerCycleOverUdp) {
-  const vsfc::Case c = small();
+vsfc::Case seven() {
+  return vsfc::load_case(VSFC_SOURCE_DIR "/tests/run/data/iiwa14-contact.toml",
+                         {"simulate.duration_s=0.5", "measurement.noise_std_N=0.01"});
+}
+
+// Why the simulator or the controller refuse the arm ("... 6-joint ..."); empty once they take it.
+std::string six_joint_refusal(const vsfc::Case& c) {
+  try {
+    vsfc::SampledPlant plant(c);
+    vsfc::HybridController controller(vsfc::RobotModel(vsfc::nominal_description(c)),
+                                      vsfc::controller_params(c));
+  } catch (const vsfc::InputError& e) {
+    if (std::string(e.what()).find("6-joint") != std::string::npos) return e.what();
+    throw;
+  }
+  return {};
+}
+
+void cycle_over_udp(const vsfc::Case& c) {
   vsfc::PeerOptions po;
   po.listen = "udp://127.0.0.1:" + std::to_string(30000 + ::getpid() % 20000);
   po.realtime = false;
@@ -53,8 +73,7 @@ TEST(NoAlloc, RunnerCycleOverUdp) {
   EXPECT_EQ(g_total, 0) << "allocations in " << g_cycles << " cycles";
 }
 
-TEST(NoAlloc, RunnerCycleWithTheSimPortAndItsPlant) {
-  const vsfc::Case c = small();
+void cycle_with_the_sim_port(const vsfc::Case& c) {
   vsfc::RunOptions ro;
   ro.robot = "sim:max";
   ro.rt = "off";
@@ -66,6 +85,26 @@ TEST(NoAlloc, RunnerCycleWithTheSimPortAndItsPlant) {
   EXPECT_TRUE(r.completed) << r.reason;
   EXPECT_GT(g_cycles, 250);
   EXPECT_EQ(g_total, 0) << "allocations in " << g_cycles << " cycles (CVODE and the plant)";
+}
+
+TEST(NoAlloc, RunnerCycleOverUdp) {
+  cycle_over_udp(small());
+}
+
+TEST(NoAlloc, RunnerCycleWithTheSimPortAndItsPlant) {
+  cycle_with_the_sim_port(small());
+}
+
+TEST(NoAlloc, RunnerCycleOverUdpOnASevenJointArm) {
+  const vsfc::Case c = seven();
+  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
+  cycle_over_udp(c);
+}
+
+TEST(NoAlloc, RunnerCycleWithTheSimPortOnASevenJointArm) {
+  const vsfc::Case c = seven();
+  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
+  cycle_with_the_sim_port(c);
 }
 
 }  // namespace

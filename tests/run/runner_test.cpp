@@ -21,9 +21,12 @@
 #include <memory>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
+#include "vsfc/control/controller.hpp"
 #include "vsfc/io/case.hpp"
 #include "vsfc/run/peer.hpp"
+#include "vsfc/run/run_log.hpp"
 
 namespace vsfc {
 namespace {
@@ -696,6 +699,312 @@ TEST(Runner, ConfigurationMismatchIsRefused) {
     ADD_FAILURE() << "no error";
   } catch (const RuntimeFailure& e) {
     EXPECT_NE(std::string(e.what()).find("refused the configuration"), std::string::npos);
+  }
+  peer.join();
+}
+
+// ---- n joints ----
+
+const char* kIiwaCase = VSFC_SOURCE_DIR "/tests/run/data/iiwa14-contact.toml";
+
+// Why the simulator or the controller refuse a 7-joint arm (their message says "6-joint"), or
+// empty once they take it: the end-to-end runs of a 7-joint arm skip only while that lasts.
+std::string six_joint_refusal(const Case& c) {
+  try {
+    SampledPlant plant(c);
+    HybridController controller(RobotModel(nominal_description(c)), controller_params(c));
+  } catch (const InputError& e) {
+    if (std::string(e.what()).find("6-joint") != std::string::npos) return e.what();
+    throw;
+  }
+  return {};
+}
+
+// A bridge that answers the first HELLO with HELLO_ACK from an arm of `joints` joints, and then,
+// if it accepted, streams STATEs whose joint entries beyond `joints` are `beyond` (not zero).
+struct FakeBridge {
+  FakeBridge(int joints, bool accept, double beyond) : port(next_port()) {
+    sock.bind("127.0.0.1", port);
+    thread = std::thread([=, this] {
+      uint8_t buf[proto::kMaxPacket];
+      proto::Endpoint from;
+      proto::Packet h;
+      for (;;) {
+        const long n = sock.receive(buf, sizeof buf, 2000000000, &from);
+        if (n < 0) return;
+        if (proto::decode(buf, static_cast<size_t>(n), h) == proto::ParseError::kOk &&
+            h.h.type == proto::Type::kHello)
+          break;
+      }
+      hello_joints = h.hello.joints;
+      sock.set_peer(from);
+      proto::Packet a;
+      a.h.type = proto::Type::kHelloAck;
+      a.hello_ack.accepted = accept;
+      a.hello_ack.reason = accept ? proto::Refusal::kNone : proto::Refusal::kConfiguration;
+      a.hello_ack.joints = static_cast<uint16_t>(joints);
+      a.hello_ack.config_hash = 0x1234;
+      sock.send_packet(a, 7, seq, tx);
+      for (long k = 0; accept && k < 300; ++k) {  // 0.5 s of STATEs, then silence
+        proto::Packet s;
+        s.h.type = proto::Type::kState;
+        s.state.tick = static_cast<uint64_t>(k + 1);
+        s.state.status = proto::kMonitoring;
+        for (size_t j = static_cast<size_t>(joints); j < proto::kMaxJoints; ++j)
+          s.state.q[j] = beyond;
+        sock.send_packet(s, 7, seq, tx);
+        std::this_thread::sleep_for(std::chrono::microseconds(1767));
+      }
+    });
+  }
+  ~FakeBridge() { join(); }
+  void join() {
+    if (thread.joinable()) thread.join();
+  }
+  int port;
+  proto::UdpSocket sock;
+  proto::LinkCounters tx;
+  uint32_t seq = 0;
+  int hello_joints = -1;
+  std::thread thread;
+};
+
+// The host says its arm's joint count in HELLO; a bridge of another arm refuses, and the host
+// names both counts.
+TEST(Runner, ARobotWithAnotherJointCountRefusesAndTheHostNamesBoth) {
+  const Case c = short_case();
+  FakeBridge bridge(7, /*accept=*/false, 0);
+  RunOptions ro;
+  ro.robot = "udp://127.0.0.1:" + std::to_string(bridge.port);
+  ro.rt = "off";
+  try {
+    run_robot(c, ro);
+    ADD_FAILURE() << "no error";
+  } catch (const RuntimeFailure& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "the robot refused the configuration: it has 7 joints, this case's arm 6"),
+              std::string::npos)
+        << e.what();
+  }
+  bridge.join();
+  EXPECT_EQ(bridge.hello_joints, 6);
+}
+
+// A bridge whose STATEs carry a joint entry beyond the session's six: every one is dropped as
+// malformed, so monitoring sees no state and the run stops before ENABLE (link_lost).
+TEST(Runner, StatesWithEntriesBeyondTheSessionsJointsAreDroppedAsMalformed) {
+  const Case c = short_case();
+  FakeBridge bridge(6, /*accept=*/true, 0.25);
+  RunOptions ro;
+  ro.robot = "udp://127.0.0.1:" + std::to_string(bridge.port);
+  ro.rt = "off";
+  const RunReport r = run_robot(c, ro);
+  EXPECT_EQ(r.trip, Trip::kLinkLost) << r.reason;
+  EXPECT_NE(r.reason.find("while monitoring (0 received)"), std::string::npos) << r.reason;
+  EXPECT_GT(counter(r.link, "malformed"), 10) << r.link;
+}
+
+// More joints than the model (and the protocol) carry is bad input naming the key, the count and
+// the allowed range, before anything is connected.
+TEST(Runner, AnArmOfThirteenJointsIsRefusedAsBadInput) {
+  std::vector<std::string> sets = {"robot.model=\"dh\""};
+  std::string joints = "robot.joint=[";
+  for (int i = 0; i < 13; ++i) joints += std::string(i ? ", " : "") + "{a_m = 0.1, mass_kg = 1.0}";
+  sets.push_back(joints + "]");
+  RunOptions ro;
+  ro.robot = "sim:max";
+  ro.rt = "off";
+  try {
+    run_robot(load_case(VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", sets), ro);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("robot.joint"), std::string::npos) << m;
+    EXPECT_NE(m.find("13"), std::string::npos) << m;
+    EXPECT_NE(m.find("1..12"), std::string::npos) << m;
+  }
+}
+
+// A run log of a 7-joint arm, written here (the trajectory writer's header has q1..q6 until the
+// simulator takes 7 joints): simulate's columns with q7_rad, qd7_rad_s and tau7_N_m added, and
+// the runner's.
+std::string seven_joint_log(const std::string& path, int rows, double tau7) {
+  std::string h = run_record_header();
+  for (const char* after : {"q6_rad", "qd6_rad_s", "tau6_N_m"}) {
+    const std::string col = std::string(after);
+    const std::string seventh = col.substr(0, col.find('6')) + "7" + col.substr(col.find('6') + 1);
+    const size_t at = h.find(col) + col.size();
+    h.insert(at, "," + seventh);
+  }
+  const size_t cols = static_cast<size_t>(std::count(h.begin(), h.end(), ',')) + 1;
+  std::ofstream out(path);
+  out << "# vsfc run: 7-joint test log\n" << h << "\n";
+  for (int r = 0; r < rows; ++r) {
+    for (size_t k = 0; k < cols; ++k) {
+      // q_i = 0.01 i + r, the 7th torque tau7, every other column its index (all finite).
+      const std::string name = [&] {
+        size_t b = 0;
+        for (size_t n = 0; n < k; ++n) b = h.find(',', b) + 1;
+        return h.substr(b, h.find(',', b) - b);
+      }();
+      double v = static_cast<double>(k);
+      if (name.rfind("q", 0) == 0 && name.find("_rad") != std::string::npos && name[1] != 'd')
+        v = 0.01 * std::stoi(name.substr(1)) + r;
+      if (name == "tau7_N_m") v = tau7;
+      if (name == "phase" || name == "trip" || name == "status") v = 0;
+      if (name == "robot_tick") v = r + 1;
+      out << (k ? "," : "") << v;
+    }
+    out << "\n";
+  }
+  return path;
+}
+
+// Replay reads a 7-joint log as 7-joint states and compares all 7 torques; a log with another
+// joint count than the case's arm is bad input naming the file and both counts.
+TEST(Runner, ReplayOfASevenJointLogCarriesSevenJoints) {
+  const Case c7 = load_case(kIiwaCase);
+  const std::string log =
+      seven_joint_log("/tmp/vsfc_replay7_" + std::to_string(::getpid()) + ".csv", 3, /*tau7=*/2.5);
+  std::unique_ptr<RobotPort> port = make_port("replay:" + log, c7);
+  RobotState s;
+  ASSERT_TRUE(port->read(s, 0));
+  ASSERT_EQ(s.q.size(), 7);
+  ASSERT_EQ(s.qd.size(), 7);
+  EXPECT_DOUBLE_EQ(s.q[6], 0.07);
+  EXPECT_DOUBLE_EQ(s.q[0], 0.01);
+  RobotCommand cmd;
+  cmd.tau = VecN::Zero(7);
+  ASSERT_TRUE(port->read(s, 0));
+  EXPECT_DOUBLE_EQ(s.q[6], 1.07);
+  for (int i = 0; i < 6; ++i) cmd.tau[i] = 15 + i;  // the log's tau1..tau6: their column indices
+  cmd.tau[6] = 2.5;
+  port->write(cmd);
+  EXPECT_EQ(port->max_command_diff_N_m(), 0);
+  cmd.tau[6] = 2.0;  // the seventh torque is compared too
+  port->write(cmd);
+  EXPECT_EQ(port->max_command_diff_N_m(), 0.5);
+  // The 6-joint paper case cannot replay it, nor the 7-joint case a 6-joint log.
+  for (const auto& [url, cs, have, want] :
+       {std::tuple{"replay:" + log, short_case(), 7, 6}, std::tuple{std::string(), c7, 6, 7}}) {
+    std::string u = url;
+    if (u.empty()) {
+      RunOptions ro;
+      ro.robot = "sim:max";
+      ro.rt = "off";
+      ro.log = log + ".six.csv";
+      ro.duration_s = 0.05;
+      run_robot(short_case(), ro);
+      u = "replay:" + ro.log;
+    }
+    try {
+      make_port(u, cs);
+      ADD_FAILURE() << "no error for " << u;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(
+                    fmt::format("--robot {}: the log has {} joint columns (q1_rad .. q{}_rad); "
+                                "the case's arm has {} joints",
+                                u, have, have, want)),
+                std::string::npos)
+          << e.what();
+    }
+  }
+  std::filesystem::remove(log);
+  std::filesystem::remove(log + ".six.csv");
+}
+
+// A log header with 13 joints, or with a joint's rate column missing, is refused naming it.
+TEST(Runner, ALogWithThirteenJointsOrAMissingJointColumnIsRefused) {
+  const std::string path = "/tmp/vsfc_log13_" + std::to_string(::getpid()) + ".csv";
+  std::string h = "t_s";
+  for (int i = 1; i <= 13; ++i) h += fmt::format(",q{}_rad,qd{}_rad_s,tau{}_N_m", i, i, i);
+  h += ",h_z_N";
+  std::ofstream(path) << h << "\n";
+  try {
+    read_trajectory_log(path);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              path + ":1: 13 joint columns (q1_rad .. q13_rad); allowed 1..12");
+  }
+  std::ofstream(path) << "t_s,q1_rad,q2_rad,qd1_rad_s,tau1_N_m,tau2_N_m,h_z_N\n";
+  try {
+    read_trajectory_log(path);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              path + ":1: column qd2_rad_s missing (the log has q1_rad .. q2_rad)");
+  }
+  std::filesystem::remove(path);
+}
+
+// The sim port on the 7-joint arm, and the replay of its log. Skips while the simulator or the
+// controller refuse 7 joints.
+TEST(Runner, SevenJointArmOnTheSimPortAndItsReplay) {
+  const Case c = load_case(kIiwaCase);
+  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
+  const SimulationResult sim = simulate(c);
+  RunOptions ro;
+  ro.robot = "sim:max";
+  ro.rt = "off";
+  ro.log = "/tmp/vsfc_run_sim7_" + std::to_string(::getpid()) + ".csv";
+  const RunReport r = run_robot(c, ro);
+  EXPECT_TRUE(r.completed) << r.reason;
+  const auto log = read_trajectory_csv(ro.log);
+  ASSERT_EQ(log.size(), sim.rows.size());
+  for (size_t i = 0; i < log.size(); ++i) {
+    ASSERT_EQ(log[i].q.size(), 7) << i;
+    ASSERT_EQ(log[i].tau, sim.rows[i].tau) << i;
+  }
+  RunOptions rp;
+  rp.robot = "replay:" + ro.log;
+  rp.rt = "off";
+  const RunReport rr = run_robot(c, rp);
+  EXPECT_EQ(rr.trip, Trip::kNone) << rr.reason;
+  EXPECT_LE(rr.replay_max_diff, 1e-9);
+  std::filesystem::remove(ro.log);
+}
+
+// vsfc run against vsfc plant on loopback, both on the 7-joint arm: protocol v2 carries 7 joints
+// bit for bit, so the run is simulate's. Skips while the simulator or the controller refuse 7
+// joints.
+TEST(Runner, SevenJointArmOverLoopbackReproducesSimulate) {
+  const Case c = load_case(kIiwaCase);
+  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
+  const SimulationResult sim = simulate(c);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/false, nullptr, "soft");
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  ASSERT_EQ(o.log.size(), sim.rows.size());
+  for (size_t i = 0; i < sim.rows.size(); ++i) {
+    ASSERT_EQ(o.log[i].q.size(), 7) << i;
+    ASSERT_EQ(o.log[i].q, sim.rows[i].q) << i;
+    ASSERT_EQ(o.log[i].tau, sim.rows[i].tau) << i;
+  }
+  cleanup(o);
+}
+
+// A 7-joint host against a 6-joint vsfc plant: the plant refuses, the host names both counts.
+// Skips while the controller refuses 7 joints (the host never gets to its HELLO).
+TEST(Runner, SevenJointHostAgainstASixJointPlantIsRefused) {
+  const Case c7 = load_case(kIiwaCase);
+  if (const std::string why = six_joint_refusal(c7); !why.empty()) GTEST_SKIP() << why;
+  const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+  PeerOptions po;
+  po.listen = url;
+  po.quiet = true;
+  po.wait_hello_s = 1;
+  const Case c6 = short_case();
+  std::thread peer([&] { run_peer(c6, po); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  RunOptions ro;
+  ro.robot = url;
+  ro.rt = "off";
+  try {
+    run_robot(c7, ro);
+    ADD_FAILURE() << "no error";
+  } catch (const RuntimeFailure& e) {
+    EXPECT_NE(std::string(e.what()).find("it has 6 joints, this case's arm 7"), std::string::npos)
+        << e.what();
   }
   peer.join();
 }
