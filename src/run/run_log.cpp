@@ -10,8 +10,8 @@
 
 namespace vsfc {
 
-std::string run_record_header() {
-  return trajectory_csv_header(6) +
+std::string run_record_header(int joints) {
+  return trajectory_csv_header(joints) +
          ",cycle,robot_tick,state_seq,ft_seq,status,wrench_S_x_N,wrench_S_y_N,wrench_S_z_N,"
          "wake_latency_us,compute_us,round_trip_us,missed_ticks,phase,trip";
 }
@@ -23,11 +23,12 @@ void append_run_record(std::string& out, const RunRecord& r) {
                      r.wrench[2], r.wake_us, r.compute_us, r.rtt_us, r.missed, r.phase, r.trip);
 }
 
-LogWriter::LogWriter(const std::string& path, const std::string& header_comment, size_t capacity)
+LogWriter::LogWriter(const std::string& path, const std::string& header_comment, int joints,
+                     size_t capacity)
     : ring_(capacity) {
   if (path.empty()) return;
   out_ = std::make_unique<OutputFile>(path, "--log", OutputFile::Temp::Partial);
-  out_->write(header_comment + run_record_header() + "\n");
+  out_->write(header_comment + run_record_header(joints) + "\n");
   if (!out_->sync()) throw RuntimeFailure(fmt::format("--log {}: cannot write", path));
   thread_ = std::thread([this] { drain(); });
 }

@@ -190,7 +190,8 @@ Run::Run(const Case& case_in, const RunOptions& o)
                       TP_, case_config_hash(c_))),
       // The ring holds up to 16384 records (29 s at the paper's T_P; about 1 kB each): a writer
       // stalled longer drops rows, counted. Nothing grows while the loop runs.
-      log_(o.log, header_, static_cast<size_t>(std::min<long>(setup_.K + 16, 1 << 14))),
+      log_(o.log, header_, setup_.nominal.dof(),
+           static_cast<size_t>(std::min<long>(setup_.K + 16, 1 << 14))),
       rt_obtained_(apply_realtime(o.rt, static_cast<int>(rc_.rt_priority))),
       last_(static_cast<size_t>(rc_.fault_dump_cycles)) {
   rep_.rt_obtained = rt_obtained_;
@@ -207,7 +208,7 @@ void Run::end_log(Trip t, const std::string& trailer) {
   log_.finish(trailer);
   rep_.log_dropped = log_.dropped();
   if (t == Trip::kNone || o_.log.empty()) return;
-  std::string dump = header_ + run_record_header() + "\n";
+  std::string dump = header_ + run_record_header(setup_.nominal.dof()) + "\n";
   last_.append_csv(dump);
   rep_.fault_dump = o_.log + ".fault.csv";
   write_file_atomic(rep_.fault_dump, dump + trailer);

@@ -38,18 +38,6 @@ vsfc::Case seven() {
                          {"simulate.duration_s=0.5", "measurement.noise_std_N=0.01"});
 }
 
-// Why the simulator or the controller refuse the arm ("... 6-joint ..."); empty once they take it.
-std::string six_joint_refusal(const vsfc::Case& c) {
-  try {
-    vsfc::SampledPlant plant(c);
-    vsfc::HybridController controller(vsfc::RobotModel(vsfc::nominal_description(c)),
-                                      vsfc::controller_params(c));
-  } catch (const vsfc::InputError& e) {
-    if (std::string(e.what()).find("6-joint") != std::string::npos) return e.what();
-    throw;
-  }
-  return {};
-}
 
 void cycle_over_udp(const vsfc::Case& c) {
   vsfc::PeerOptions po;
@@ -97,13 +85,11 @@ TEST(NoAlloc, RunnerCycleWithTheSimPortAndItsPlant) {
 
 TEST(NoAlloc, RunnerCycleOverUdpOnASevenJointArm) {
   const vsfc::Case c = seven();
-  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
   cycle_over_udp(c);
 }
 
 TEST(NoAlloc, RunnerCycleWithTheSimPortOnASevenJointArm) {
   const vsfc::Case c = seven();
-  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
   cycle_with_the_sim_port(c);
 }
 

@@ -707,18 +707,6 @@ TEST(Runner, ConfigurationMismatchIsRefused) {
 
 const char* kIiwaCase = VSFC_SOURCE_DIR "/tests/run/data/iiwa14-contact.toml";
 
-// Why the simulator or the controller refuse a 7-joint arm (their message says "6-joint"), or
-// empty once they take it: the end-to-end runs of a 7-joint arm skip only while that lasts.
-std::string six_joint_refusal(const Case& c) {
-  try {
-    SampledPlant plant(c);
-    HybridController controller(RobotModel(nominal_description(c)), controller_params(c));
-  } catch (const InputError& e) {
-    if (std::string(e.what()).find("6-joint") != std::string::npos) return e.what();
-    throw;
-  }
-  return {};
-}
 
 // A bridge that answers the first HELLO with HELLO_ACK from an arm of `joints` joints, and then,
 // if it accepted, streams STATEs whose joint entries beyond `joints` are `beyond` (not zero).
@@ -825,17 +813,9 @@ TEST(Runner, AnArmOfThirteenJointsIsRefusedAsBadInput) {
   }
 }
 
-// A run log of a 7-joint arm, written here (the trajectory writer's header has q1..q6 until the
-// simulator takes 7 joints): simulate's columns with q7_rad, qd7_rad_s and tau7_N_m added, and
-// the runner's.
+// A run log of a 7-joint arm, written here: the runner's header for 7 joints and made-up rows.
 std::string seven_joint_log(const std::string& path, int rows, double tau7) {
-  std::string h = run_record_header();
-  for (const char* after : {"q6_rad", "qd6_rad_s", "tau6_N_m"}) {
-    const std::string col = std::string(after);
-    const std::string seventh = col.substr(0, col.find('6')) + "7" + col.substr(col.find('6') + 1);
-    const size_t at = h.find(col) + col.size();
-    h.insert(at, "," + seventh);
-  }
+  const std::string h = run_record_header(7);
   const size_t cols = static_cast<size_t>(std::count(h.begin(), h.end(), ',')) + 1;
   std::ofstream out(path);
   out << "# vsfc run: 7-joint test log\n" << h << "\n";
@@ -942,7 +922,6 @@ TEST(Runner, ALogWithThirteenJointsOrAMissingJointColumnIsRefused) {
 // controller refuse 7 joints.
 TEST(Runner, SevenJointArmOnTheSimPortAndItsReplay) {
   const Case c = load_case(kIiwaCase);
-  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
   const SimulationResult sim = simulate(c);
   RunOptions ro;
   ro.robot = "sim:max";
@@ -970,7 +949,6 @@ TEST(Runner, SevenJointArmOnTheSimPortAndItsReplay) {
 // joints.
 TEST(Runner, SevenJointArmOverLoopbackReproducesSimulate) {
   const Case c = load_case(kIiwaCase);
-  if (const std::string why = six_joint_refusal(c); !why.empty()) GTEST_SKIP() << why;
   const SimulationResult sim = simulate(c);
   const Outcome o = run_against_peer(c, {}, /*realtime=*/false, nullptr, "soft");
   EXPECT_TRUE(o.run.completed) << o.run.reason;
@@ -987,7 +965,6 @@ TEST(Runner, SevenJointArmOverLoopbackReproducesSimulate) {
 // Skips while the controller refuses 7 joints (the host never gets to its HELLO).
 TEST(Runner, SevenJointHostAgainstASixJointPlantIsRefused) {
   const Case c7 = load_case(kIiwaCase);
-  if (const std::string why = six_joint_refusal(c7); !why.empty()) GTEST_SKIP() << why;
   const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
   PeerOptions po;
   po.listen = url;

@@ -29,8 +29,9 @@ struct RunRecord {
   int phase = 0;    ///< 0 running, 1 unloading, 2 holding, 3 link lost (repeats the last state)
 };
 
-/// The CSV header line of a run log (no newline): simulate's columns, then the runner's.
-std::string run_record_header();
+/// The CSV header line of a run log of an arm with `joints` joints (no newline): simulate's
+/// columns, then the runner's.
+std::string run_record_header(int joints);
 /// Appends r as one CSV line (with its newline).
 void append_run_record(std::string& out, const RunRecord& r);
 
@@ -44,7 +45,8 @@ class LogWriter {
  public:
   /// Writes header_comment (its own '#' lines) and the column header, synced, and starts the
   /// writer thread. Throws InputError / RuntimeFailure when the log cannot be written.
-  LogWriter(const std::string& path, const std::string& header_comment, size_t capacity);
+  LogWriter(const std::string& path, const std::string& header_comment, int joints,
+            size_t capacity);
   /// Without finish() (an exception): the rows written so far stay in LOG.partial.
   ~LogWriter();
   LogWriter(const LogWriter&) = delete;
