@@ -8,6 +8,8 @@
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <sstream>
 
 #include "vsfc/util/errors.hpp"
@@ -28,6 +30,22 @@ Eigen::Isometry3d to_iso(const urdf::Pose& p) {
 
 bool moves(const urdf::Joint& j) {
   return j.type == urdf::Joint::REVOLUTE || j.type == urdf::Joint::CONTINUOUS;
+}
+
+bool lockable(const urdf::Joint& j) {
+  return moves(j) || j.type == urdf::Joint::PRISMATIC;
+}
+
+const char* unit_of(const urdf::Joint& j) {
+  return j.type == urdf::Joint::PRISMATIC ? "m" : "rad";
+}
+
+/// The positions a lock may take, for messages: "[lo, hi] m", or "any finite number" for a
+/// continuous joint (which has no position limit).
+std::string lock_range(const urdf::Joint& j) {
+  if (j.type == urdf::Joint::CONTINUOUS || !j.limits) return "any finite number rad";
+  return fmt::format("[{}, {}] {}", format_number(j.limits->lower), format_number(j.limits->upper),
+                     unit_of(j));
 }
 
 const char* type_name(int t) {
@@ -166,10 +184,62 @@ void check_urdf_numbers(const std::string& path, const TiXmlDocument& doc) {
   if (const TiXmlElement* root = doc.RootElement()) check(check, root, "robot");
 }
 
+/// The locks by joint name, each checked against the file: the joint exists, can be locked (it
+/// would move otherwise), is locked once, and the value is inside its limits.
+std::map<std::string, const LockedJoint*> check_locks(const std::string& path,
+                                                      const urdf::ModelInterface& model,
+                                                      const TiXmlDocument& doc,
+                                                      const std::vector<LockedJoint>& locked) {
+  std::map<std::string, const LockedJoint*> out;
+  for (const LockedJoint& lock : locked) {
+    const urdf::JointConstSharedPtr j = model.getJoint(lock.name);
+    if (!j) {
+      // The joints that can be locked, in file order (<joint> elements of <robot> only: a
+      // <transmission> names joints too).
+      std::string names;
+      for (const TiXmlElement* e = doc.RootElement() ? doc.RootElement()->FirstChildElement("joint")
+                                                     : nullptr;
+           e; e = e->NextSiblingElement("joint")) {
+        const char* n = e->Attribute("name");
+        const urdf::JointConstSharedPtr k = n ? model.getJoint(n) : nullptr;
+        if (k && lockable(*k)) names += (names.empty() ? "" : ", ") + k->name;
+      }
+      throw LockedJointError(fmt::format(
+          "{} = \"{}\" is not a joint of {}; allowed: {}", lock.name_label, clip_text(lock.name),
+          path,
+          names.empty() ? "(the file has no joint that can be locked)" : clip_text(names, 300)));
+    }
+    if (!lockable(*j))
+      throw LockedJointError(
+          fmt::format("{} = \"{}\" is a {} joint of {}; allowed: a revolute, continuous or "
+                      "prismatic joint (a fixed joint is merged without a lock)",
+                      lock.name_label, lock.name, type_name(j->type), path));
+    if (const auto [it, fresh] = out.emplace(lock.name, &lock); !fresh)
+      throw LockedJointError(fmt::format(
+          "{} = \"{}\" locks the joint a second time (first by {}); allowed: one lock per joint",
+          lock.name_label, lock.name, it->second->name_label));
+    const bool limited = j->type != urdf::Joint::CONTINUOUS && j->limits;
+    if (!std::isfinite(lock.value) ||
+        (limited && !(lock.value >= j->limits->lower && lock.value <= j->limits->upper)))
+      throw LockedJointError(fmt::format(
+          "{} = {} is outside the limits of {} joint '{}' in {}; allowed: {}", lock.value_label,
+          format_number(lock.value), type_name(j->type), lock.name, path, lock_range(*j)));
+  }
+  return out;
+}
+
 }  // namespace
 
 RobotDescription load_urdf(const std::string& path, const std::string& base_link,
                            const std::string& tip_link, const std::string& tip_option) {
+  UrdfOptions o;
+  o.base_link = base_link;
+  o.tip_link = tip_link;
+  o.tip_option = tip_option;
+  return load_urdf(path, o);
+}
+
+RobotDescription load_urdf(const std::string& path, const UrdfOptions& options) {
   const std::string xml = read_text_file(path, "URDF file", kMaxCaseBytes);
   // The XML is read once: its numbers are checked before urdfdom reads them, and what urdfdom
   // returns is checked against it (a link whose <inertial> it dropped would be massless).
@@ -193,13 +263,15 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
           "{}:{}: link '{}': urdfdom could not read its <inertial> (it would be massless)", path,
           l->Row(), name));
   }
+  const std::map<std::string, const LockedJoint*> locks =
+      check_locks(path, *model, doc, options.locked);
   const urdf::LinkConstSharedPtr root = model->getRoot();
-  const std::string base = base_link.empty() ? root->name : base_link;
+  const std::string base = options.base_link.empty() ? root->name : options.base_link;
   if (!model->getLink(base))
     throw InputError(fmt::format("{}: base link '{}' does not exist", path, base));
 
-  // Default tip: follow moving joints down from the base; it must be unambiguous.
-  std::string tip = tip_link;
+  // Default tip: follow the links down from the base; it must be unambiguous.
+  std::string tip = options.tip_link;
   if (tip.empty()) {
     urdf::LinkConstSharedPtr l = model->getLink(base);
     for (;;) {
@@ -207,7 +279,7 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
       for (const auto& c : l->child_links) {
         if (next)
           throw InputError(fmt::format("{}: link '{}' has several children; name the tip link ({})",
-                                       path, l->name, tip_option));
+                                       path, l->name, options.tip_option));
         next = c;
       }
       if (!next) break;
@@ -228,6 +300,25 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
   }
   std::reverse(path_joints.begin(), path_joints.end());
 
+  // A fixed joint, or a locked one at its value: the transform parent link -> child link.
+  // Moving joints give nullopt.
+  auto rigid = [&](const urdf::Joint& j) -> std::optional<Eigen::Isometry3d> {
+    const Eigen::Isometry3d origin = to_iso(j.parent_to_joint_origin_transform);
+    if (j.type == urdf::Joint::FIXED) return origin;
+    const auto it = locks.find(j.name);
+    if (it == locks.end()) return std::nullopt;
+    const Eigen::Vector3d axis(j.axis.x, j.axis.y, j.axis.z);
+    if (!axis.allFinite() || !(axis.stableNorm() > 1e-12) || !std::isfinite(axis.stableNorm()))
+      throw InputError(fmt::format("{}: joint '{}' has a zero or non-finite axis", path, j.name));
+    const double v = it->second->value;
+    Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+    if (j.type == urdf::Joint::PRISMATIC)
+      motion.translation() = v * axis.stableNormalized();
+    else
+      motion.linear() = Eigen::AngleAxisd(v, axis.stableNormalized()).toRotationMatrix();
+    return origin * motion;
+  };
+
   RobotDescription r;
   r.name = model->getName();
   r.source = path;
@@ -235,23 +326,33 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
   std::vector<std::string> on_path{base};
   for (const auto& j : path_joints) on_path.push_back(j->child_link_name);
 
-  // The body of a moving joint collects its child link and every link hung on it by fixed joints
-  // (off the path as well); moving joints off the path make the robot a tree: refused.
+  // The body of a moving joint collects its child link and every link hung on it by fixed or
+  // locked joints, off the path and below the tip as well. A joint that would move there is
+  // refused: dropping it loses its links' masses, and any position assumed for it is a guess.
   auto collect = [&](auto&& self, const urdf::Link& link, const Eigen::Isometry3d& T_body_link,
                      MassAcc& acc) -> void {
     acc.add(link, T_body_link);
-    if (link.name == tip) return;  // what hangs below the tip is not part of the chain
     for (const auto& cj : link.child_joints) {
       const bool next_on_path =
           std::find(on_path.begin(), on_path.end(), cj->child_link_name) != on_path.end();
       if (next_on_path) continue;
-      if (cj->type != urdf::Joint::FIXED)
+      const std::optional<Eigen::Isometry3d> T = rigid(*cj);
+      if (!T) {
+        if (!lockable(*cj))
+          throw InputError(fmt::format(
+              "{}: joint '{}' ({}) branches off the chain {} -> {} at link '{}'; only serial "
+              "chains are supported (fixed and locked side branches are merged)",
+              path, cj->name, type_name(cj->type), base, tip, link.name));
+        const std::string mimic =
+            cj->mimic ? fmt::format(" (it mimics '{}'; lock both)", cj->mimic->joint_name) : "";
         throw InputError(fmt::format(
-            "{}: joint '{}' ({}) branches off the chain {} -> {}; only serial chains are "
-            "supported (fixed side branches are merged)",
-            path, cj->name, type_name(cj->type), base, tip));
-      self(self, *model->getLink(cj->child_link_name),
-           T_body_link * to_iso(cj->parent_to_joint_origin_transform), acc);
+            "{}: joint '{}' ({}) hangs off the chain {} -> {} at link '{}' and is not locked{}; "
+            "lock it with {} (name \"{}\", value in {}) so that its links' masses are kept, or "
+            "choose a tip link beyond it",
+            path, cj->name, type_name(cj->type), base, tip, link.name, mimic, options.lock_option,
+            cj->name, lock_range(*cj)));
+      }
+      self(self, *model->getLink(cj->child_link_name), T_body_link * *T, acc);
     }
   };
 
@@ -260,21 +361,23 @@ RobotDescription load_urdf(const std::string& path, const std::string& base_link
   accs.reserve(path_joints.size());
   Eigen::Isometry3d T_body_current = Eigen::Isometry3d::Identity();  // current link in last body
   for (const auto& j : path_joints) {
-    const Eigen::Isometry3d origin = to_iso(j->parent_to_joint_origin_transform);
-    if (j->type == urdf::Joint::FIXED) {
-      pending = pending * origin;
+    if (const std::optional<Eigen::Isometry3d> T = rigid(*j)) {
+      pending = pending * *T;
       if (last_acc) {
-        T_body_current = T_body_current * origin;
+        T_body_current = T_body_current * *T;
         // Fixed links after a moving joint belong to that joint's body.
         collect(collect, *model->getLink(j->child_link_name), T_body_current, *last_acc);
       }
       continue;
     }
     if (!moves(*j))
-      throw InputError(
-          fmt::format("{}: joint '{}' is {}; only revolute, continuous and fixed "
-                      "joints are supported",
-                      path, j->name, type_name(j->type)));
+      throw InputError(fmt::format(
+          "{}: joint '{}' is {}; only revolute, continuous and fixed joints are supported{}", path,
+          j->name, type_name(j->type),
+          lockable(*j) ? fmt::format(" (lock it with {} to hold it at a position in {})",
+                                     options.lock_option, lock_range(*j))
+                       : std::string()));
+    const Eigen::Isometry3d origin = to_iso(j->parent_to_joint_origin_transform);
     JointSpec js;
     js.name = j->name;
     js.pre = pending * origin;

@@ -50,8 +50,21 @@ TEST(Urdf, DefaultBaseAndTipAreRootAndSingleLeaf) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("link3"), std::string::npos) << e.what();
   }
-  const RobotDescription to_link4 = load_urdf(kPumaUrdf, "", "link4");
+  // A tip inside the arm leaves joints 5 and 6 hanging off it: they move, so they are refused
+  // rather than dropped with their links' masses; locked, they join link 4's body.
+  try {
+    load_urdf(kPumaUrdf, "", "link4");
+    FAIL() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("joint 'joint5'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("robot.locked_joints"), std::string::npos) << e.what();
+  }
+  UrdfOptions o;
+  o.tip_link = "link4";
+  o.locked = {{"joint5", 0.0, "joint5", "joint5"}, {"joint6", 0.0, "joint6", "joint6"}};
+  const RobotDescription to_link4 = load_urdf(kPumaUrdf, o);
   EXPECT_EQ(to_link4.joints.size(), 4u);
+  EXPECT_NEAR(to_link4.joints[3].link.mass_kg, 0.82 + 0.34 + 0.09, 1e-12);
 }
 
 class UrdfFile : public ::testing::Test {
