@@ -76,6 +76,9 @@ RobotDescription build_robot_description(const Case& c) {
   if (r.model != "urdf" && !r.urdf.empty())
     throw err("robot.urdf",
               fmt::format("is only used with robot.model = \"urdf\" (model is \"{}\")", r.model));
+  if (r.model != "urdf" && !r.locked_joints.empty())
+    throw err("robot.locked_joints",
+              fmt::format("is only used with robot.model = \"urdf\" (model is \"{}\")", r.model));
   RobotDescription d;
   if (r.model == "dh") {
     if (r.joint.empty()) throw err("robot.joint", "needs at least one [[robot.joint]] entry");
@@ -90,8 +93,25 @@ RobotDescription build_robot_description(const Case& c) {
     d.source = c.file.empty() ? "case" : c.file;
   } else if (r.model == "urdf") {
     if (r.urdf.empty()) throw err("robot.urdf", "is required with robot.model = \"urdf\"");
+    UrdfOptions o;
+    o.base_link = r.base_link;
+    o.tip_link = r.tip_link;
+    for (size_t i = 0; i < r.locked_joints.size(); ++i) {
+      const std::string key = fmt::format("robot.locked_joints[{}]", i + 1);
+      // A lock without a value would hold the joint at 0 without anyone having said so.
+      if (!c.provenance.contains(key + ".value"))
+        throw err(key, fmt::format("(joint \"{}\") needs a value (rad or m)",
+                                   clip_text(r.locked_joints[i].name)));
+      o.locked.push_back(
+          {.name = r.locked_joints[i].name,
+           .value = r.locked_joints[i].value,
+           .name_label = fmt::format("{}: {}.name", c.where(key + ".name"), key),
+           .value_label = fmt::format("{}: {}.value", c.where(key + ".value"), key)});
+    }
     try {
-      d = load_urdf(r.urdf, r.base_link, r.tip_link);  // load_case resolved relative paths
+      d = load_urdf(r.urdf, o);  // load_case resolved relative paths
+    } catch (const LockedJointError&) {
+      throw;  // it names the lock's file and line already
     } catch (const InputError& e) {
       throw InputError(fmt::format("{}: robot.urdf: {}", c.where("robot.urdf"), e.what()));
     }

@@ -48,12 +48,23 @@ void DhJointConfig::visit(V& v) {
 }
 
 template <class V>
+void LockedJointConfig::visit(V& v) {
+  v.text("name", name, "URDF joint to hold still (revolute, continuous or prismatic)");
+  v.number(
+      "value", value,
+      Num{.unit = "rad or m", .help = "its position (required): rad if it turns, m if it slides"});
+}
+
+template <class V>
 void RobotConfig::visit(V& v) {
   v.choice("model", model, {"puma560", "puma260", "dh", "urdf"},
            "built-in arm, a DH table ([[robot.joint]]) or a URDF file");
   v.text("urdf", urdf, "URDF file, relative to the case file (model = \"urdf\")");
   v.text("base_link", base_link, "URDF base link (empty: the root link)");
   v.text("tip_link", tip_link, "URDF tip link (empty: the single leaf)");
+  v.table_array("locked_joints", locked_joints,
+                "URDF joints held at a position, one entry per joint (model = \"urdf\"): fixed "
+                "there, their links' masses kept");
   v.choice("dh_convention", dh_convention, {"standard", "modified"},
            "DH convention of [[robot.joint]] (model = \"dh\")");
   v.vec3("gravity_m_s2", gravity_m_s2, Num{.unit = "m/s^2", .help = "gravity in the base frame"});

@@ -31,11 +31,22 @@ struct DhJointConfig {
   bool operator==(const DhJointConfig&) const = default;
 };
 
+/// One [[robot.locked_joints]] entry: a URDF joint held at a position (robot.model = "urdf").
+struct LockedJointConfig {
+  std::string name;
+  double value = 0.0;  ///< rad (revolute, continuous) or m (prismatic)
+
+  template <class V>
+  void visit(V& v);
+  bool operator==(const LockedJointConfig&) const = default;
+};
+
 /// [robot]: which arm, where it stands, what it carries as fixed tool.
 struct RobotConfig {
   std::string model = "puma560";
   std::string urdf;
   std::string base_link, tip_link;
+  std::vector<LockedJointConfig> locked_joints;
   std::string dh_convention = "standard";
   Eigen::Vector3d gravity_m_s2{0.0, 0.0, -9.81};
   Eigen::Vector3d base_xyz_m = Eigen::Vector3d::Zero(), base_rpy_rad = Eigen::Vector3d::Zero();
