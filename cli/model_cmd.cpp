@@ -22,6 +22,7 @@ struct ModelOptions {
   std::string q, qd, qdd, wrench;
   std::string wrench_frame = "base";
   std::string base_link, tip_link;
+  std::vector<std::string> locks;  ///< NAME=VALUE
   bool no_friction = false, no_rotor = false, json = false;
   std::vector<std::string> sets;
 };
@@ -55,13 +56,48 @@ VecN parse_vector(const std::string& text, int n, const char* option, const char
 }
 
 Case resolve_case(const ModelOptions& o) {
+  const std::filesystem::path p(o.robot);
+  if (!o.locks.empty() && p.extension() != ".urdf")
+    throw InputError(
+        fmt::format("--lock is only used with a .urdf (got '{}'); a case file locks joints with "
+                    "[[robot.locked_joints]] name = ..., value = ...",
+                    clip_text(o.robot, 80)));
   const auto names = builtin_names();
   if (std::find(names.begin(), names.end(), o.robot) != names.end())
     return builtin_case(o.robot, o.sets);
-  const std::filesystem::path p(o.robot);
   if (p.extension() == ".urdf") {
+    UrdfOptions u;
+    u.base_link = o.base_link;
+    u.tip_link = o.tip_link;
+    u.tip_option = "--tip-link";
+    u.lock_option = "--lock NAME=VALUE";
+    for (const std::string& l : o.locks) {
+      const size_t eq = l.find('=');
+      const std::string value = eq == std::string::npos ? "" : l.substr(eq + 1);
+      char* end = nullptr;
+      const double v = std::strtod(value.c_str(), &end);
+      if (eq == std::string::npos || eq == 0 || value.empty() || *end != '\0' || !std::isfinite(v))
+        throw InputError(fmt::format(
+            "--lock {}: expected NAME=VALUE with a finite number (rad, or m for a prismatic joint)",
+            clip_text(l, 80)));
+      u.locked.push_back({.name = l.substr(0, eq),
+                          .value = v,
+                          .name_label = "--lock " + clip_text(l, 80) + ": name",
+                          .value_label = "--lock " + clip_text(l, 80) + ": value"});
+    }
     // Read here first, so that a URDF error names the file and the flags, not case keys.
-    (void)load_urdf(std::filesystem::absolute(p).string(), o.base_link, o.tip_link, "--tip-link");
+    (void)load_urdf(std::filesystem::absolute(p).string(), u);
+    if (!o.locks.empty()) {
+      // --set cannot add entries to an array of tables, so the locks go in as a case text.
+      std::string text =
+          fmt::format("[robot]\nmodel = \"urdf\"\nurdf = {}\nbase_link = {}\ntip_link = {}\n",
+                      schema::toml_string(std::filesystem::absolute(p)),
+                      schema::toml_string(o.base_link), schema::toml_string(o.tip_link));
+      for (const LockedJoint& l : u.locked)
+        text += fmt::format("[[robot.locked_joints]]\nname = {}\nvalue = {}\n",
+                            schema::toml_string(l.name), schema::toml_number(l.value));
+      return load_case_text(text, "(vsfc model flags)", o.sets);
+    }
     std::vector<std::string> sets = {
         "robot.model=urdf", "robot.urdf=" + schema::toml_string(std::filesystem::absolute(p)),
         "robot.base_link=" + schema::toml_string(o.base_link),
@@ -212,6 +248,9 @@ void setup_model(CLI::App& app, Runner& run) {
       ->check(CLI::IsMember({"base", "tool"}));
   m->add_option("--base-link", o->base_link, "URDF base link (with a .urdf)");
   m->add_option("--tip-link", o->tip_link, "URDF tip link (with a .urdf)");
+  m->add_option("--lock", o->locks,
+                "URDF joint held at a position, NAME=VALUE (rad, or m if prismatic); repeatable "
+                "(with a .urdf)");
   m->add_flag("--no-friction", o->no_friction, "Leave joint friction out");
   m->add_flag("--no-rotor", o->no_rotor, "Leave rotor inertia out");
   m->add_flag("--json", o->json,
