@@ -22,7 +22,7 @@ vsfc_test(test_dynamics
 vsfc_test(test_kdl dynamics/kdl_test.cpp)
 target_include_directories(test_kdl SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(test_kdl PRIVATE ${orocos_kdl_LIBRARIES})
-vsfc_test(test_model model/urdf_test.cpp model/robot_model_test.cpp)
+vsfc_test(test_model model/urdf_test.cpp model/urdf_arms_test.cpp model/robot_model_test.cpp)
 vsfc_test(test_io io/case_test.cpp util/svg_test.cpp io/hardening_test.cpp)
 vsfc_test(test_sim sim/simulate_test.cpp sim/continuous_test.cpp)
 find_package(Threads REQUIRED)
