@@ -43,8 +43,7 @@ struct Loop {
   Eigen::VectorXd y, ydot;
   ControllerInput in;
   Loop() {
-    VecN g(6);
-    for (int i = 0; i < 6; ++i) g[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
+    const VecN g = start_seed(c, plant.model().description());
     y = plant.equilibrium_state(3.0, g);
     ydot.resize(y.size());
     in = ideal_input(plant, y.data());

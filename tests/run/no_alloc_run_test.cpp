@@ -38,7 +38,6 @@ vsfc::Case seven() {
                          {"simulate.duration_s=0.5", "measurement.noise_std_N=0.01"});
 }
 
-
 void cycle_over_udp(const vsfc::Case& c) {
   vsfc::PeerOptions po;
   po.listen = "udp://127.0.0.1:" + std::to_string(30000 + ::getpid() % 20000);

@@ -707,7 +707,6 @@ TEST(Runner, ConfigurationMismatchIsRefused) {
 
 const char* kIiwaCase = VSFC_SOURCE_DIR "/tests/run/data/iiwa14-contact.toml";
 
-
 // A bridge that answers the first HELLO with HELLO_ACK from an arm of `joints` joints, and then,
 // if it accepted, streams STATEs whose joint entries beyond `joints` are `beyond` (not zero).
 struct FakeBridge {

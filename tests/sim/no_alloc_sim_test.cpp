@@ -21,8 +21,7 @@ TEST(NoAlloc, PlantRhsAndControllerStep) {
       Plant plant(plant_description(c), plant_params(c));
       const RobotModel nominal(nominal_description(c));
       HybridController ctl(nominal, controller_params(c));
-      VecN q_guess(6);
-      for (int i = 0; i < 6; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
+      const VecN q_guess = start_seed(c, plant.model().description());
       Eigen::VectorXd y = plant.equilibrium_state(3.0, q_guess), ydot(plant.state_size());
       double g[Plant::kNumRoots];
       const ControllerInput in = ideal_input(plant, y.data());
@@ -52,8 +51,7 @@ TEST(NoAlloc, ContinuousModelRhsAndRoots) {
   const RobotModel nominal(nominal_description(c));
   ControllerParams params = controller_params(c);
   HybridController ctl(nominal, params);
-  VecN q_guess(6);
-  for (int i = 0; i < 6; ++i) q_guess[i] = c.simulate.q_guess_rad[static_cast<size_t>(i)];
+  const VecN q_guess = start_seed(c, plant.model().description());
   const Eigen::VectorXd yp = plant.equilibrium_state(3.0, q_guess);
   ContinuousModel m(plant, ctl);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(m.size()), xdot(m.size());
