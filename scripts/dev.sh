@@ -71,6 +71,10 @@ case "$cmd" in
     ctest --test-dir "$build" --output-on-failure -j "$jobs"
     # The cases' own expectations (settling, overshoot, chattering, certificate, sweeps).
     "$build/vsfc" check "$root"/cases/*.toml
+    # A short tuning of a 7-joint arm, and its tuned case's own hold-out check.
+    "$build/vsfc" optimize "$root/cases/iiwa14-table.toml" --quiet \
+      -o "$build/iiwa14-table-tuned.toml"
+    "$build/vsfc" check "$build/iiwa14-table-tuned.toml"
     ;;
   bench)
     install_missing "${tool_packages[@]}" "${test_packages[@]}"

@@ -90,6 +90,11 @@ void ExpectConfig::visit(V& v) {
   v.number("overshoot_pct_max", overshoot_pct_max, ov);
   v.number("ripple_pp_N_max", ripple_pp_N_max, ch);
   v.number("steady_state_error_N_max", steady_state_error_N_max, ss);
+  Num pe = lim;
+  pe.unit = "rad",
+  pe.help = "null-space posture error max_i |q_n,i - q_i| over the run at most (more than 6 "
+            "joints)";
+  v.number("posture_error_rad_max", posture_error_rad_max, pe);
   v.optional_boolean("certified", certified,
                      "the sampled-loop certificate (on its grid over the box) must be this");
   v.integer("sweep_samples", sweep_samples,

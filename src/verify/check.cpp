@@ -65,7 +65,8 @@ void check_simulation(const Case& c, Verdicts& row) {
   const ExpectConfig& e = c.expect;
   const bool needs_sim = std::isfinite(e.settling_time_s_max) ||
                          std::isfinite(e.overshoot_pct_max) || std::isfinite(e.ripple_pp_N_max) ||
-                         std::isfinite(e.steady_state_error_N_max);
+                         std::isfinite(e.steady_state_error_N_max) ||
+                         std::isfinite(e.posture_error_rad_max);
   if (!needs_sim) return;
   Case cs = c;
   cs.simulate.duration_s = spec_duration_s(c);
@@ -86,6 +87,11 @@ void check_simulation(const Case& c, Verdicts& row) {
         "|steady_state_error_N| <=", fmt::format("{} N", e.steady_state_error_N_max),
         fmt::format("{:.4f} N", std::abs(s.steady_state_error_N)),
         std::abs(s.steady_state_error_N) <= e.steady_state_error_N_max);
+  if (std::isfinite(e.posture_error_rad_max))
+    row("expect.posture_error_rad_max", "posture_error_max_rad <=",
+        fmt::format("{} rad", e.posture_error_rad_max),
+        fmt::format("{:.4g} rad", s.posture_error_max_rad),
+        s.posture_error_max_rad <= e.posture_error_rad_max);
 }
 
 SweepReport check_sweep(const Case& c, const CheckOptions& o, const std::string& method,

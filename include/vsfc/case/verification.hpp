@@ -46,6 +46,7 @@ struct ExpectConfig {
   double overshoot_pct_max = kInf;
   double ripple_pp_N_max = kInf;           ///< steady ripple (peak to peak over the spec window)
   double steady_state_error_N_max = kInf;  ///< on |steady_state_error_N|
+  double posture_error_rad_max = kInf;     ///< null-space posture error over the run (n > 6)
   std::optional<bool> certified;           ///< the sampled-loop certificate over the box
   long holdout_samples = 0;  ///< > 0: a hold-out sweep (sobol, holdout_seed) of this size
   long holdout_seed = 0;     ///< Sobol scramble seed of the hold-out (one the optimizer never used)
