@@ -162,7 +162,7 @@ if(VSFC_BUILD_BENCH)
   add_subdirectory(tests/bench)
 endif()
 if(VSFC_BUILD_FUZZERS)
-  # fuzz_case: the case reader and --set (tests/fuzz/case_fuzz.cpp); fuzz_packet: protocol v1.
+  # fuzz_case: the case reader and --set (tests/fuzz/case_fuzz.cpp); fuzz_packet: protocol v2.
   foreach(target case packet)
     add_executable(fuzz_${target} tests/fuzz/${target}_fuzz.cpp)
     target_include_directories(fuzz_${target} PRIVATE tests/fuzz)

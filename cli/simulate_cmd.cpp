@@ -67,7 +67,7 @@ int run_simulate(const SimulateOptions& o) {
       s.torque_saturated_ticks, s.dls_ticks, s.sensor_saturated_samples);
   if (const int n = r.rows.empty() ? 6 : static_cast<int>(r.rows.front().q.size()); n > 6)
     fmt::print(
-        "  null-space posture   max |q_n - q| = {:.4f} rad over the run ({} joints, K_pn {:g} "
+        "  null-space posture   max |q_n - q| = {:.3g} rad over the run ({} joints, K_pn {:g} "
         "1/s^2, K_vn {:g} 1/s)\n",
         s.posture_error_max_rad, n, c.controller.posture_Kp_1_per_s2,
         c.controller.posture_Kv_1_per_s);

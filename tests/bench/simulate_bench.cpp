@@ -1,6 +1,7 @@
 // One 5 s simulation of the paper's Fig. 4 and Fig. 5 cases (Release build), and the pieces
 // that dominate it: the plant right-hand side and the controller step.
-// Target from issue 3: the 5 s paper case in at most 50 ms wall on one core.
+// Target from issue 3: the 5 s paper case in at most 50 ms wall on one core. Issue 13: a 7-joint
+// arm within 1.3x of a 6-joint one per tick (the *_table cases: same controller, same ticks).
 #include <benchmark/benchmark.h>
 
 #include "vsfc/control/controller.hpp"
@@ -32,17 +33,23 @@ BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig4_sign_sampled, "paper-fig4-sign.toml
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig5_cont_sampled, "paper-fig5-cont.toml", "sampled")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatePaperCase, ur5_6_joints, "ur5-table.toml", "sampled")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatePaperCase, iiwa14_7_joints, "iiwa14-table.toml", "sampled")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatePaperCase, panda_7_joints, "panda-table.toml", "sampled")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig4_sign_continuous, "paper-fig4-sign.toml", "continuous")
     ->Unit(benchmark::kMillisecond);
 
 struct Loop {
-  Case c = load_case(kDir + "paper-fig4-sign.toml");
+  Case c;
   Plant plant{plant_description(c), plant_params(c)};
   RobotModel nominal{nominal_description(c)};
   HybridController ctl{nominal, controller_params(c)};
   Eigen::VectorXd y, ydot;
   ControllerInput in;
-  Loop() {
+  explicit Loop(const char* file) : c(load_case(kDir + file)) {
     const VecN g = start_seed(c, plant.model().description());
     y = plant.equilibrium_state(3.0, g);
     ydot.resize(y.size());
@@ -51,19 +58,23 @@ struct Loop {
   }
 };
 
-void BM_PlantRhs(benchmark::State& s) {
-  Loop l;
+void BM_PlantRhs(benchmark::State& s, const char* file) {
+  Loop l(file);
   for (auto _ : s) {
     l.plant.rhs(l.y.data(), l.ydot.data());
     benchmark::DoNotOptimize(l.ydot.data());
   }
 }
-BENCHMARK(BM_PlantRhs);
+BENCHMARK_CAPTURE(BM_PlantRhs, puma560, "paper-fig4-sign.toml");
+BENCHMARK_CAPTURE(BM_PlantRhs, ur5_6_joints, "ur5-table.toml");
+BENCHMARK_CAPTURE(BM_PlantRhs, iiwa14_7_joints, "iiwa14-table.toml");
 
-void BM_ControllerStep(benchmark::State& s) {
-  Loop l;
+void BM_ControllerStep(benchmark::State& s, const char* file) {
+  Loop l(file);
   for (auto _ : s) benchmark::DoNotOptimize(l.ctl.step(l.in).data());
 }
-BENCHMARK(BM_ControllerStep);
+BENCHMARK_CAPTURE(BM_ControllerStep, puma560, "paper-fig4-sign.toml");
+BENCHMARK_CAPTURE(BM_ControllerStep, ur5_6_joints, "ur5-table.toml");
+BENCHMARK_CAPTURE(BM_ControllerStep, iiwa14_7_joints, "iiwa14-table.toml");
 
 }  // namespace
