@@ -1,7 +1,6 @@
 // The runner's cycle allocates nothing: read the state, check the limits, step the controller,
 // send the command, push the log record (an in-process peer and the sim port), on the 6-joint
-// paper case and on a 7-joint arm (tests/run/data/iiwa14-contact.toml; skipped while the
-// simulator or the controller refuse 7 joints).
+// paper case and on a 7-joint arm (tests/run/data/iiwa14-contact.toml).
 #include <gtest/gtest.h>
 #include <unistd.h>
 

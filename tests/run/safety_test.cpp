@@ -263,7 +263,7 @@ TEST(Safety, LimitsAreBuiltFromTheCaseAndTheArm) {
     EXPECT_EQ(l.workspace_half_size_m[a], c.run.workspace_half_size_m[a]);
 }
 
-// The KUKA iiwa 14 (7 joints, tests/run/data/iiwa14.urdf): a limit for each of its joints, the
+// The KUKA iiwa 14 (7 joints, cases/robots/iiwa14.urdf): a limit for each of its joints, the
 // URDF's values (joint 7: +-3.054 rad, 2.356 rad/s).
 TEST(Safety, LimitsOfASevenJointArmAreBuiltFromItsUrdf) {
   const Case c = load_case(VSFC_SOURCE_DIR "/tests/run/data/iiwa14-contact.toml",
