@@ -125,9 +125,11 @@ void ControllerConfig::visit(V& v) {
   kv.unit = "1/s", kv.help = "velocity gains K_v, task x y z rx ry rz";
   v.list("Kp_1_per_s2", Kp_1_per_s2, kp, 6);
   v.list("Kv_1_per_s", Kv_1_per_s, kv, 6);
-  v.number(
-      "dls_manipulability", dls_manipulability,
-      Num{.unit = "m^3", .min = 0, .help = "|det J| below which damped least squares is used"});
+  v.number("dls_manipulability", dls_manipulability,
+           Num{.unit = "m^3",
+               .min = 0,
+               .help = "manipulability sqrt(det J J^T), abs(det J) for 6 joints, below which "
+                       "damped least squares is used"});
   v.number("dls_damping", dls_damping,
            Num{.unit = "1", .min = 0, .help = "damped least squares lambda"});
   v.boolean("force_feedforward", force_feedforward, "add J^T f_m to the computed torque");

@@ -92,8 +92,9 @@ void ExpectConfig::visit(V& v) {
   v.number("steady_state_error_N_max", steady_state_error_N_max, ss);
   Num pe = lim;
   pe.unit = "rad",
-  pe.help = "null-space posture error max_i |q_n,i - q_i| over the run at most (more than 6 "
-            "joints)";
+  pe.help =
+      "null-space posture error (largest joint deviation from the posture target over the "
+      "run) at most; arms with more than 6 joints";
   v.number("posture_error_rad_max", posture_error_rad_max, pe);
   v.optional_boolean("certified", certified,
                      "the sampled-loop certificate (on its grid over the box) must be this");

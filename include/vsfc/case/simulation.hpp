@@ -78,7 +78,7 @@ struct ControllerConfig {
   std::vector<double> Kv_1_per_s = {40, 40, 40, 40, 40, 40};
   double approach_speed_m_s = 0.002;  ///< approach phase: descent speed along task z
   double contact_threshold_N = 0.5;   ///< approach phase: filtered normal force that ends it
-  double dls_manipulability = 1e-3;   ///< |det J| below which damped least squares is used
+  double dls_manipulability = 1e-3;   ///< manipulability sqrt(det J J^T), m^3: below it, damped LS
   double dls_damping = 0.02;          ///< lambda of damped least squares
   bool force_feedforward = true;      ///< J^T f_m in the computed torque
   // Null-space posture task (more than 6 joints).
