@@ -122,6 +122,7 @@ int run_check(const CheckFlags& f) {
   o.jobs = jobs_flag(f.jobs);
   bool all = true;
   std::vector<std::string> refused;  // cases whose input is bad: named, the others still run
+  size_t unchecked = 0;
   fmt::print("{}\n", check_header_text());
   for (const auto& file : f.files) {
     const std::string name = std::filesystem::path(file).filename().string();
@@ -130,7 +131,13 @@ int run_check(const CheckFlags& f) {
       if (!std::filesystem::is_regular_file(file))
         throw InputError(fmt::format("{}: not a regular file", file));
       o.on_verdict = [&](const ExpectationVerdict& v) { fmt::print("{}\n", v.text(name)); };
-      all = check_expectations(c, o).pass() && all;
+      const CheckResult r = check_expectations(c, o);
+      all = r.pass() && all;
+      // Said, not silently passed: a case without expectations gates nothing.
+      if (r.verdicts.empty()) {
+        fmt::print("{}  no [expect] section: nothing checked\n", name);
+        ++unchecked;
+      }
     } catch (const InputError& e) {
       const std::string what = e.what();
       // Every message names the case; one that came from deeper code gets the file in front.
@@ -142,12 +149,15 @@ int run_check(const CheckFlags& f) {
   }
   if (!refused.empty()) {
     fmt::print("{}\n", check_verdict_text(false));
-    throw InputError(fmt::format("check: {} of {} case{} could not be checked (bad input, listed "
-                                 "above with the cause): {}",
-                                 refused.size(), f.files.size(), f.files.size() == 1 ? "" : "s",
-                                 fmt::join(refused, ", ")));
+    throw InputError(fmt::format(
+        "check: {} of {} case{} could not be checked (bad input, listed "
+        "above with the cause): {}",
+        refused.size(), f.files.size(), f.files.size() == 1 ? "" : "s", fmt::join(refused, ", ")));
   }
-  fmt::print("{}\n", check_verdict_text(all));
+  fmt::print("{}{}\n", check_verdict_text(all),
+             unchecked ? fmt::format(" ({} of {} cases have no [expect] section)", unchecked,
+                                     f.files.size())
+                       : "");
   return all ? 0 : 1;
 }
 
@@ -207,8 +217,10 @@ void setup_verify(CLI::App& app, Runner& run) {
   });
 
   auto k = std::make_shared<CheckFlags>();
-  CLI::App* ck =
-      app.add_subcommand("check", "Check each case's [expect] section; exit 1 if any fails");
+  CLI::App* ck = app.add_subcommand(
+      "check",
+      "Check each case's [expect] section; exit 1 if any fails, 2 if a case cannot run (the others "
+      "are still checked); cases without [expect] are listed as unchecked");
   ck->add_option("CASES", k->files, "Case files")->required();
   add_flag_text(*ck, "--jobs", k->jobs, "Threads for sweeps, 0 to 1024 (default 0: all cores)");
   add_set_option(*ck, k->sets);

@@ -113,7 +113,14 @@ RobotDescription build_robot_description(const Case& c) {
     } catch (const LockedJointError&) {
       throw;  // it names the lock's file and line already
     } catch (const InputError& e) {
-      throw InputError(fmt::format("{}: robot.urdf: {}", c.where("robot.urdf"), e.what()));
+      // Name the key the cause is in: a link name, else the file.
+      const std::string m = e.what();
+      const char* key = m.find("tip link") != std::string::npos ||
+                                m.find("is not below the base link") != std::string::npos
+                            ? "robot.tip_link"
+                        : m.find("base link") != std::string::npos ? "robot.base_link"
+                                                                   : "robot.urdf";
+      throw InputError(fmt::format("{}: {}: {}", c.where(key), key, m));
     }
   } else {
     d = builtin_description(r.model);

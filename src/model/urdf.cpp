@@ -267,8 +267,15 @@ RobotDescription load_urdf(const std::string& path, const UrdfOptions& options) 
       check_locks(path, *model, doc, options.locked);
   const urdf::LinkConstSharedPtr root = model->getRoot();
   const std::string base = options.base_link.empty() ? root->name : options.base_link;
+  // A misspelt link name: say which links there are (the file's order, clipped).
+  auto link_names = [&] {
+    std::string names;
+    for (const auto& [name, link] : model->links_) names += (names.empty() ? "" : ", ") + name;
+    return clip_text(names, 240);
+  };
   if (!model->getLink(base))
-    throw InputError(fmt::format("{}: base link '{}' does not exist", path, base));
+    throw InputError(fmt::format("{}: base link '{}' does not exist; links in the file: {}", path,
+                                 base, link_names()));
 
   // Default tip: follow the links down from the base; it must be unambiguous.
   std::string tip = options.tip_link;
@@ -288,7 +295,9 @@ RobotDescription load_urdf(const std::string& path, const UrdfOptions& options) 
     tip = l->name;
   }
   urdf::LinkConstSharedPtr tip_l = model->getLink(tip);
-  if (!tip_l) throw InputError(fmt::format("{}: tip link '{}' does not exist", path, tip));
+  if (!tip_l)
+    throw InputError(fmt::format("{}: tip link '{}' does not exist; links in the file: {}", path,
+                                 tip, link_names()));
 
   // Path from the tip up to the base.
   std::vector<urdf::JointConstSharedPtr> path_joints;
