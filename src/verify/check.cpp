@@ -88,8 +88,8 @@ void check_simulation(const Case& c, Verdicts& row) {
         fmt::format("{:.4f} N", std::abs(s.steady_state_error_N)),
         std::abs(s.steady_state_error_N) <= e.steady_state_error_N_max);
   if (std::isfinite(e.posture_error_rad_max))
-    row("expect.posture_error_rad_max", "posture_error_max_rad <=",
-        fmt::format("{} rad", e.posture_error_rad_max),
+    row("expect.posture_error_rad_max",
+        "posture_error_max_rad <=", fmt::format("{} rad", e.posture_error_rad_max),
         fmt::format("{:.4g} rad", s.posture_error_max_rad),
         s.posture_error_max_rad <= e.posture_error_rad_max);
 }
@@ -153,6 +153,14 @@ CheckResult check_expectations(const Case& c, const CheckOptions& o) {
   result.case_name = std::filesystem::path(c.file).filename().string();
   Verdicts row(result, o);
   const ExpectConfig& e = c.expect;
+  // A case that cannot run is bad input, not a row of failures (or a certificate that "does not
+  // apply"): refused here with its cause, before any expectation.
+  const bool any = std::isfinite(e.settling_time_s_max) || std::isfinite(e.overshoot_pct_max) ||
+                   std::isfinite(e.ripple_pp_N_max) || std::isfinite(e.steady_state_error_N_max) ||
+                   std::isfinite(e.posture_error_rad_max) || e.certified.has_value() ||
+                   e.sweep_samples > 0 || e.holdout_samples > 0;
+  if (!any) return result;  // listed as unchecked by the caller
+  check_runnable(c);
   check_simulation(c, row);
   if (e.certified) {
     const Certificate cert = certify(c);

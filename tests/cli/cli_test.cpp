@@ -190,6 +190,45 @@ TEST(Cli, CheckFailsOnABrokenExpectation) {
   EXPECT_NE(bad.out.find("FAIL"), std::string::npos);
 }
 
+TEST(Cli, CheckNamesACaseThatCannotRunChecksTheOthersAndListsUncheckedOnes) {
+  // planar-2r-dh has 2 joints (refused by the controller, exit 2), puma560-pedestal has no
+  // [expect] (listed, not passed silently), fig4 is checked between them.
+  const std::string dir = std::string(VSFC_SOURCE_DIR) + "/cases/";
+  const Result r = run("check " + dir + "planar-2r-dh.toml " + dir + "paper-fig4-sign.toml " + dir +
+                       "puma560-pedestal.toml");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_NE(r.out.find("planar-2r-dh.toml  ERROR"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("has 2 joints"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("at least 6 revolute joints"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("paper-fig4-sign.toml               settling_time_s"), std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("puma560-pedestal.toml  no [expect] section: nothing checked"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("1 of 3 cases could not be checked"), std::string::npos) << r.out;
+}
+
+TEST(Cli, SimulateAndVerifyRefuseATwoJointArmBeforeSampling) {
+  // The message comes before any sample: no progress line, the file and the key, exit 2.
+  const std::string planar = std::string(VSFC_SOURCE_DIR) + "/cases/planar-2r-dh.toml";
+  for (const std::string cmd : {"verify", "simulate --no-plot"}) {
+    const Result r = run(cmd + " " + planar);
+    EXPECT_EQ(r.status, 2) << cmd << ": " << r.out;
+    EXPECT_NE(r.out.find("planar-2r-dh.toml:4: robot 'dh'"), std::string::npos) << cmd << r.out;
+    EXPECT_EQ(r.out.find("samples"), std::string::npos) << cmd << r.out;
+  }
+}
+
+TEST(Cli, MisspeltUrdfLinkNamesItsKeyAndTheFilesLinks) {
+  const std::string ur5 = std::string(VSFC_SOURCE_DIR) + "/cases/ur5-table.toml";
+  const Result tip = run("simulate --no-plot " + ur5 + " --set robot.tip_link=toolO");
+  EXPECT_EQ(tip.status, 2) << tip.out;
+  EXPECT_NE(tip.out.find("--set: robot.tip_link:"), std::string::npos) << tip.out;
+  EXPECT_NE(tip.out.find("links in the file: base, base_link"), std::string::npos) << tip.out;
+  const Result base = run("simulate --no-plot " + ur5 + " --set robot.base_link=wrld");
+  EXPECT_NE(base.out.find("--set: robot.base_link:"), std::string::npos) << base.out;
+}
+
 TEST(Cli, VerifyBadInputExitsTwo) {
   const std::string fig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
   for (const std::string& args : {
