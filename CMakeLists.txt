@@ -64,7 +64,7 @@ vsfc_add_module(NAME dynamics
   SOURCES src/dynamics/kinematics.cpp src/dynamics/dynamics.cpp
   DEPS model util)
 vsfc_add_module(NAME plant
-  SOURCES src/plant/plant.cpp src/plant/sensor_chain.cpp
+  SOURCES src/plant/plant.cpp src/plant/sensor_chain.cpp src/plant/start_pose.cpp
   DEPS dynamics util)
 vsfc_add_module(NAME control
   SOURCES src/control/controller.cpp
@@ -123,6 +123,7 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS cases/paper-fig4-
 add_executable(vsfc
   cli/main.cpp
   cli/simulate_cmd.cpp
+  cli/pose_cmd.cpp
   cli/verify_cmd.cpp
   cli/optimize_cmd.cpp
   cli/run_cmd.cpp

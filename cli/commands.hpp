@@ -15,6 +15,9 @@ void setup_model(CLI::App& app, Runner& run);
 /// `vsfc case show` and `vsfc case keys`.
 void setup_case(CLI::App& app, Runner& run);
 
+/// `vsfc pose`: a start pose within the joint limits, optionally written into the case.
+void setup_pose(CLI::App& app, Runner& run);
+
 /// `vsfc simulate`: the closed loop.
 void setup_simulate(CLI::App& app, Runner& run);
 

@@ -83,6 +83,7 @@ int main(int argc, char** argv) {
   vsfc::cli::setup_model(app, run);
   vsfc::cli::setup_case(app, run);
   vsfc::cli::setup_simulate(app, run);
+  vsfc::cli::setup_pose(app, run);
   vsfc::cli::setup_verify(app, run);
   vsfc::cli::setup_optimize(app, run);
   vsfc::cli::setup_run(app, run);

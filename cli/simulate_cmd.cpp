@@ -65,6 +65,8 @@ int run_simulate(const SimulateOptions& o) {
       "  torque saturated     {} ticks; damped least squares {} ticks; sensor saturated {} "
       "samples\n",
       s.torque_saturated_ticks, s.dls_ticks, s.sensor_saturated_samples);
+  fmt::print("  joint limits         {} rows with a joint outside its range [q_min, q_max]\n",
+             s.joint_limit_rows);
   if (const int n = r.rows.empty() ? 6 : static_cast<int>(r.rows.front().q.size()); n > 6)
     fmt::print(
         "  null-space posture   max |q_n - q| = {:.4f} rad over the run ({} joints, K_pn {:g} "

@@ -64,3 +64,8 @@ add_test(NAME LayerRulesSelfTest
 # rhs() are checked for heap allocations; it counts only while a guard is armed).
 vsfc_test(test_control control/controller_test.cpp common/alloc_counter.cpp)
 vsfc_test(test_plant plant/plant_test.cpp common/alloc_counter.cpp)
+vsfc_test(test_start_pose plant/start_pose_test.cpp)
+# `vsfc pose` on the public arms and its --write; `vsfc simulate` across a joint limit.
+vsfc_test_target(test_pose_cli cli/pose_cli_test.cpp)
+gtest_discover_tests(test_pose_cli DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+add_dependencies(test_pose_cli vsfc)

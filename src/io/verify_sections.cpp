@@ -76,6 +76,8 @@ void SpecConfig::visit(V& v) {
             "a row out of contact fails a sample unless true");
   v.boolean("allow_torque_saturation", allow_torque_saturation,
             "a clipped joint torque fails a sample unless true");
+  v.boolean("allow_joint_limit_excursion", allow_joint_limit_excursion,
+            "a row with a joint outside its range [q_min, q_max] fails a sample unless true");
 }
 
 template <class V>

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "vsfc/plant/start_pose.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -243,11 +244,14 @@ Eigen::VectorXd Plant::approach_state(double height_m, const VecN& q_guess) {
   const Eigen::Vector3d x_tool = p_e_ + height_m * n_W_;
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   if (compliant_) offset = p_.tool.tool_mass_kg * model_->gravity() / p_.tool.stiffness_N_per_m;
-  VecN q = y.head(n_);
-  if (!inverse_kinematics(*model_, *data_, x_tool - offset, R_K_, q))
-    throw InputError(fmt::format("{}: the approach start pose is not reachable",
-                                 p_.origins.where("simulate.approach_height_m")));
-  y.head(n_) = q;
+  const VecN q_contact = y.head(n_);
+  const PoseSolution sol = solve_start_pose(*model_, *data_, x_tool - offset, R_K_, q_contact);
+  if (!sol.ok())
+    throw InputError(
+        fmt::format("{}: the approach start pose ({} m above the surface) is not reachable: {}",
+                    p_.origins.where("simulate.approach_height_m"), format_number(height_m),
+                    pose_failure_text(model_->description(), sol)));
+  y.head(n_) = sol.q;
   if (compliant_) y.segment<3>(2 * n_) = offset;
   contact_ = false;
   if (analog_) y.tail<3>() = sensor(y.data()).force_S;
@@ -277,17 +281,22 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
         p_.origins.where("reference.initial_N"), format_number(force_N), format_number(shift),
         format_number(pen), format_number(env.stiffness_N_per_m),
         compliant_ ? fmt::format(", sensor deflection {} m", format_number(offset.norm())) : ""));
-  VecN q = q_guess;
-  if (!inverse_kinematics(*model_, *data_, goal, R_K_, q))
+  // Within the joint limits: the plain solve's answer when it is in range, else a bounded one.
+  const PoseSolution sol = solve_start_pose(*model_, *data_, goal, R_K_, q_guess);
+  if (!sol.ok())
     throw InputError(fmt::format(
         "{}: the start pose (tool at [{:.6g}, {:.6g}, {:.6g}] m, z into the surface; penetration "
-        "{} m) is not reachable from simulate.q_guess_rad",
+        "{} m) is not reachable from simulate.q_guess_rad ({}): {}; `vsfc pose CASE` searches "
+        "for a start pose within the limits",
         p_.origins.where("environment.surface_point_m"), x_tool.x(), x_tool.y(), x_tool.z(),
-        format_number(pen)));
+        format_number(pen), p_.origins.where("simulate.q_guess_rad"),
+        pose_failure_text(model_->description(), sol)));
+  const VecN& q = sol.q;
   const double manip = manipulability(jacobian(*model_, *data_, q));
   if (manip < p_.singular_manipulability)
     throw InputError(fmt::format(
-        "{}: the start pose is singular (manipulability sqrt(det J J^T) = {:.3g} m^3 < controller.dls_manipulability = "
+        "{}: the start pose is singular (manipulability sqrt(det J J^T) = {:.3g} m^3 < "
+        "controller.dls_manipulability = "
         "{:.3g} m^3); move environment.surface_point_m or change simulate.q_guess_rad",
         p_.origins.where("environment.surface_point_m"), manip, p_.singular_manipulability));
   Eigen::VectorXd y = Eigen::VectorXd::Zero(nx_);

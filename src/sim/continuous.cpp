@@ -326,6 +326,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
     r.saturated = false;
     r.dls = model.last_position_loop().dls;
     r.tau_saturated = model.last_position_loop().saturated_joints;
+    r.joint_limit = joints_outside_limits(plant.model().description(), r.q);
     r.posture_error = model.last_position_loop().posture_error;
     result.rows.push_back(r);
   };

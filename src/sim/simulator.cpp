@@ -385,6 +385,7 @@ SimulationResult simulate(const Case& c) {
       r.force_tick = controller.snapshot().force_tick;
       r.dls = s.dls;
       r.tau_saturated = s.saturated_joints;
+      r.joint_limit = joints_outside_limits(plant.model().description(), r.q);
       r.posture_error = s.posture_error;
       r.saturated = sat;
       result.rows.push_back(r);
@@ -449,6 +450,7 @@ Summary metrics(const Case& c, const std::vector<TrajectoryRow>& rows) {
   s.final_error_N = std::abs(rows.back().f_d[ax] - y.back());
   for (const auto& r : rows) {
     if (r.tau_saturated) ++s.torque_saturated_ticks;
+    if (r.joint_limit) ++s.joint_limit_rows;
     s.posture_error_max_rad = std::max(s.posture_error_max_rad, r.posture_error);
   }
   bool touched = false;
@@ -543,6 +545,7 @@ std::string trajectory_csv_header(int joints) {
     for (const char* a : {"x", "y", "z"}) out += fmt::format(",{}_{}_N", sig, a);
   for (const char* a : {"x", "y", "z"}) out += fmt::format(",X_f_{}_m", a);
   out += ",V_N2,dV_N2,V_dot_N2_s,contact,sensor_saturated,dls,tau_saturated_joints";
+  out += ",joint_limit_joints";
   out += ",posture_error_rad";
   return out;
 }
@@ -557,6 +560,7 @@ void append_trajectory_row(std::string& out, const TrajectoryRow& r) {
   add(r.f_d), add(r.h), add(r.z), add(r.w), add(r.X_f);
   out += fmt::format(",{},{},{},{},{},{},{}", r.V, r.dV, r.V_dot, r.contact ? 1 : 0,
                      r.saturated ? 1 : 0, r.dls ? 1 : 0, r.tau_saturated);
+  out += fmt::format(",{}", r.joint_limit);
   out += fmt::format(",{}", r.posture_error);
 }
 
@@ -579,6 +583,7 @@ std::string summary_json(const Summary& s) {
   j["sliding_band_N"] = s.sliding_band_N;
   j["final_error_N"] = s.final_error_N;
   j["contact_lost_rows"] = s.contact_lost_rows;
+  j["joint_limit_rows"] = s.joint_limit_rows;
   j["posture_error_max_rad"] = s.posture_error_max_rad;
   j["torque_saturated_ticks"] = s.torque_saturated_ticks;
   j["reaching_time_s"] = s.reaching_time_s ? nlohmann::json(*s.reaching_time_s) : nlohmann::json();

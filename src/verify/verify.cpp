@@ -287,6 +287,7 @@ std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s) 
   set(3, s.steady_ripple_pp_N, sp.ripple_pp_N_max > 0 ? sp.ripple_pp_N_max : 2 * band);
   set(4, static_cast<double>(s.contact_lost_rows), sp.allow_contact_loss ? kInf : 0.0);
   set(5, static_cast<double>(s.torque_saturated_ticks), sp.allow_torque_saturation ? kInf : 0.0);
+  set(6, static_cast<double>(s.joint_limit_rows), sp.allow_joint_limit_excursion ? kInf : 0.0);
   return out;
 }
 

@@ -36,6 +36,8 @@ struct SpecConfig {
   double window_s = 1.0;                 ///< the steady window: the last window_s of the run, s
   bool allow_contact_loss = false;       ///< a row out of contact fails the sample unless true
   bool allow_torque_saturation = false;  ///< a clipped torque fails the sample unless true
+  /// A row with a joint outside its range [q_min, q_max] fails the sample unless true.
+  bool allow_joint_limit_excursion = false;
   template <class V>
   void visit(V& v);
 };

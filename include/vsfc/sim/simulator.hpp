@@ -10,6 +10,7 @@
 #include "vsfc/case/assemble.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/plant/plant.hpp"
+#include "vsfc/plant/start_pose.hpp"
 
 namespace vsfc {
 
@@ -39,6 +40,9 @@ struct TrajectoryRow {
   bool force_tick = false;  ///< the force loop ran at this row's tick
   bool dls = false;         ///< damped least squares was used (near a singularity)
   int tau_saturated = 0;    ///< joints whose torque was clipped at their limit
+  /// Joints outside [q_min, q_max] at this row (no margin; modulo a turn for a range narrower
+  /// than one, as the safety monitor reads them: joints_outside_limits, plant/start_pose.hpp).
+  int joint_limit = 0;
   double posture_error = 0;  ///< null-space posture error max_i |q_n,i - q_i|, rad (n > 6)
 };
 
@@ -75,9 +79,11 @@ struct Summary {
   double band_excess_s = 0;
   long torque_saturated_ticks = 0, dls_ticks = 0, sensor_saturated_samples = 0;
   long contact_lost_rows = 0;  ///< rows out of contact after the first contact
+  long joint_limit_rows =
+      0;  ///< rows with some joint outside its range (TrajectoryRow::joint_limit)
   /// Largest null-space posture error max_i |q_n,i - q_i| over the rows, rad (0 for 6 joints).
   double posture_error_max_rad = 0;
-  long switching_events = 0;   ///< continuous mode: events of the sign law (h = 0, sliding exit)
+  long switching_events = 0;  ///< continuous mode: events of the sign law (h = 0, sliding exit)
   double wall_s = 0;
 };
 

@@ -52,10 +52,11 @@ struct ConditionResult {
 };
 
 /// The spec items, in report order.
-inline constexpr int kSpecItems = 6;
+inline constexpr int kSpecItems = 7;
 inline constexpr const char* kSpecNames[kSpecItems] = {
-    "settling", "overshoot", "steady_error", "steady_ripple", "contact", "torque_saturation"};
-inline constexpr const char* kSpecUnits[kSpecItems] = {"s", "%", "N", "N", "rows", "ticks"};
+    "settling", "overshoot",         "steady_error", "steady_ripple",
+    "contact",  "torque_saturation", "joint_limits"};
+inline constexpr const char* kSpecUnits[kSpecItems] = {"s", "%", "N", "N", "rows", "ticks", "rows"};
 
 struct SpecItem {
   bool pass = true;
@@ -65,7 +66,7 @@ struct SpecItem {
 
 /// The spec items of a trajectory (metrics of simulate): settling after every step within the
 /// deadline, overshoot, |steady error| and steady ripple over the window, rows out of contact,
-/// torque-saturated ticks.
+/// torque-saturated ticks, rows with a joint outside its range.
 std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s);
 
 struct SampleResult {
