@@ -43,6 +43,19 @@ Box limit_box(const RobotDescription& d) {
   return b;
 }
 
+/// q with each joint moved by whole turns into its literal [q_min, q_max] where a turn does it
+/// (the bounded solves clamp to the literal box; a PUMA q3 = pi is -pi there).
+VecN literal(const RobotDescription& d, VecN q) {
+  for (int i = 0; i < q.size(); ++i) {
+    const JointSpec& j = d.joints[static_cast<size_t>(i)];
+    if (q[i] >= j.q_min_rad && q[i] <= j.q_max_rad) continue;
+    const double k_lo = std::ceil((j.q_min_rad - q[i]) / kTwoPi);
+    const double k_hi = std::floor((j.q_max_rad - q[i]) / kTwoPi);
+    if (k_lo <= k_hi) q[i] += kTwoPi * (std::abs(k_lo) < std::abs(k_hi) ? k_lo : k_hi);
+  }
+  return q;
+}
+
 Box unbounded(int n) {
   return Box{VecN::Constant(n, -kInf), VecN::Constant(n, kInf)};
 }
@@ -70,6 +83,7 @@ Residual residual_at(const RobotModel& model, RobotData& data, const Eigen::Vect
 bool bounded_newton(const RobotModel& model, RobotData& data, const Eigen::Vector3d& p,
                     const Eigen::Matrix3d& R, int rows, const Box& box, VecN& q) {
   const int n = model.dof();
+  q = literal(model.description(), q);
   for (int i = 0; i < n; ++i) q[i] = std::clamp(q[i], box.lo[i], box.hi[i]);
   const double lambda2 = 1e-6;  // the plain solve's damping, squared
   for (int it = 0; it < 400; ++it) {
@@ -84,7 +98,10 @@ bool bounded_newton(const RobotModel& model, RobotData& data, const Eigen::Vecto
     const Eigen::VectorXd g = J.transpose() * e;  // descent direction of |e|^2 / 2
     for (int i = 0; i < n; ++i)
       if ((q[i] <= box.lo[i] && g[i] < 0) || (q[i] >= box.hi[i] && g[i] > 0)) J.col(i).setZero();
-    const Eigen::MatrixXd A = J * J.transpose() + lambda2 * Eigen::MatrixXd::Identity(rows, rows);
+    // Damping grows with the error (Sugihara's Levenberg-Marquardt rule): far starts take
+    // gradient-like steps, not wild ones along near-singular directions.
+    const double damping = lambda2 + 0.05 * e.squaredNorm();
+    const Eigen::MatrixXd A = J * J.transpose() + damping * Eigen::MatrixXd::Identity(rows, rows);
     Eigen::VectorXd dq = J.transpose() * A.ldlt().solve(e);
     const double big = dq.cwiseAbs().maxCoeff();
     if (!std::isfinite(big)) return false;
@@ -92,6 +109,27 @@ bool bounded_newton(const RobotModel& model, RobotData& data, const Eigen::Vecto
     for (int i = 0; i < n; ++i) q[i] = std::clamp(q[i] + dq[i], box.lo[i], box.hi[i]);
   }
   return false;
+}
+
+/// An in-range solution from start q: the bounded solve, else the unbounded one (which converges
+/// from more starts) when whole turns bring it into range. q is the bounded solve's end point
+/// when neither gives one.
+bool solve_in_range(const RobotModel& model, RobotData& data, const Eigen::Vector3d& p,
+                    const Eigen::Matrix3d& R, const Box& box, const VecN& seed, VecN& q) {
+  const RobotDescription& d = model.description();
+  const VecN q0 = q;
+  if (bounded_newton(model, data, p, R, 6, box, q)) {
+    wrap_joints(d, seed, q);
+    q = literal(d, q);
+    return true;
+  }
+  VecN u = q0;
+  if (!bounded_newton(model, data, p, R, 6, unbounded(model.dof()), u)) return false;
+  wrap_joints(d, seed, u);
+  u = literal(d, u);
+  if (!within_limits(d, u)) return false;
+  q = u;
+  return true;
 }
 
 /// The starts of the bounded solves: the seed, `near` (if given), the mid-range pose, then
@@ -250,16 +288,15 @@ PoseSolution solve_start_pose(const RobotModel& model, RobotData& data, const Ei
       return s;
     }
   }
-  const VecN& near = opts.near.size() == n ? opts.near : seed;
+  const VecN near = literal(d, opts.near.size() == n ? opts.near : seed);
   const std::vector<VecN> from =
       starts(d, seed, opts.near, opts.random_starts, opts.seed, /*whole_box=*/false);
   double nearest = kInf, best_miss = kInf;
   for (const VecN& q0 : from) {
     VecN q = q0;
-    const bool conv = bounded_newton(model, data, p, R, 6, box, q);
+    const bool conv = solve_in_range(model, data, p, R, box, seed, q);
     const Residual r = residual_at(model, data, p, R, q, box);
     if (conv) {
-      wrap_joints(d, seed, q);
       const double dist = (q - near).norm();
       if (dist < nearest) {
         nearest = dist;
@@ -330,9 +367,7 @@ PoseSearchResult find_start_pose(const RobotModel& model, RobotData& data, const
   std::vector<Found> found;
   for (const VecN& q0 : from) {
     VecN q = q0;
-    if (!bounded_newton(model, data, p, R, 6, box, q)) continue;
-    wrap_joints(d, seed, q);
-    if (!within_limits(d, q)) continue;
+    if (!solve_in_range(model, data, p, R, box, seed, q)) continue;
     const bool seen = std::any_of(found.begin(), found.end(), [&](const Found& f) {
       return (f.q - q).cwiseAbs().maxCoeff() < 1e-6;
     });
@@ -357,7 +392,7 @@ PoseSearchResult find_start_pose(const RobotModel& model, RobotData& data, const
     const double floor_score = opts.near_share * found[pick].score.score_m3;
     double nearest = kInf;
     for (size_t k = 0; k < found.size(); ++k) {
-      const double dist = (found[k].q - opts.near).norm();
+      const double dist = (found[k].q - literal(d, opts.near)).norm();
       if (found[k].score.score_m3 >= floor_score && dist < nearest) nearest = dist, pick = k;
     }
   }

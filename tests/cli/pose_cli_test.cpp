@@ -173,8 +173,9 @@ TEST(PoseCli, SimulateCountsRowsWithAJointOutsideItsRange) {
   ASSERT_NE(at, std::string::npos);
   const double q0 = q3.front();
   const double cut = q0 + 1e-12;
-  urdf.replace(at, elbow.size(),
-               fmt::format(R"(lower="{:.17g}" upper="{:.17g}")", std::nextafter(q0, -HUGE_VAL), cut));
+  urdf.replace(
+      at, elbow.size(),
+      fmt::format(R"(lower="{:.17g}" upper="{:.17g}")", std::nextafter(q0, -HUGE_VAL), cut));
   write(dir / "ur5-cut.urdf", urdf);
   std::string text = slurp((dir / "ur5.toml").string());
   text.replace(text.find(kRobots + "ur5.urdf"), (kRobots + "ur5.urdf").size(),

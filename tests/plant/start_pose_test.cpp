@@ -160,7 +160,7 @@ RobotDescription planar6() {
   d.name = "planar6";
   for (int i = 0; i < 6; ++i) {
     JointSpec j;
-    j.name = "j" + std::to_string(i + 1);
+    j.name = fmt::format("j{}", i + 1);
     set_dh_kinematics(j, DhRow{.d_m = 0, .a_m = 0.2, .alpha_rad = 0, .offset_rad = 0},
                       DhConvention::kStandard);
     j.link.mass_kg = 1.0;
