@@ -115,11 +115,11 @@ RobotDescription build_robot_description(const Case& c) {
     } catch (const InputError& e) {
       // Name the key the cause is in: a link name, else the file.
       const std::string m = e.what();
-      const char* key = m.find("tip link") != std::string::npos ||
+      const char* key = m.find(": tip link '") != std::string::npos ||
                                 m.find("is not below the base link") != std::string::npos
                             ? "robot.tip_link"
-                        : m.find("base link") != std::string::npos ? "robot.base_link"
-                                                                   : "robot.urdf";
+                        : m.find(": base link '") != std::string::npos ? "robot.base_link"
+                                                                       : "robot.urdf";
       throw InputError(fmt::format("{}: {}: {}", c.where(key), key, m));
     }
   } else {
@@ -138,6 +138,8 @@ RobotDescription build_robot_description(const Case& c) {
   };
   per_joint("tau_max_N_m", r.tau_max_N_m, [](JointSpec& j, double x) { j.tau_max_N_m = x; });
   per_joint("qd_max_rad_s", r.qd_max_rad_s, [](JointSpec& j, double x) { j.qd_max_rad_s = x; });
+  per_joint("q_min_rad", r.q_min_rad, [](JointSpec& j, double x) { j.q_min_rad = x; });
+  per_joint("q_max_rad", r.q_max_rad, [](JointSpec& j, double x) { j.q_max_rad = x; });
   per_joint("rotor_inertia_kg_m2", r.rotor_inertia_kg_m2,
             [](JointSpec& j, double x) { j.rotor_inertia_kg_m2 = x; });
   per_joint("gear_ratio", r.gear_ratio, [&](JointSpec& j, double x) {

@@ -88,6 +88,15 @@ void RobotConfig::visit(V& v) {
              .min_open = true,
              .allow_inf = true,
              .help = "per-joint speed limits; empty keeps the model's"});
+  v.list("q_min_rad", q_min_rad,
+         Num{.unit = "rad",
+             .allow_inf = true,
+             .help = "per-joint lower position limits (e.g. a narrower safe range); empty keeps "
+                     "the model's"});
+  v.list("q_max_rad", q_max_rad,
+         Num{.unit = "rad",
+             .allow_inf = true,
+             .help = "per-joint upper position limits; empty keeps the model's"});
   v.list("rotor_inertia_kg_m2", rotor_inertia_kg_m2,
          Num{.unit = "kg m^2",
              .min = 0,

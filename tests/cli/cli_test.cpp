@@ -191,13 +191,19 @@ TEST(Cli, CheckFailsOnABrokenExpectation) {
 }
 
 TEST(Cli, CheckNamesACaseThatCannotRunChecksTheOthersAndListsUncheckedOnes) {
-  // planar-2r-dh has 2 joints (refused by the controller, exit 2), puma560-pedestal has no
-  // [expect] (listed, not passed silently), fig4 is checked between them.
+  // A 2-joint arm with an expectation (refused by the controller: exit 2, named), fig4 checked
+  // after it, puma560-pedestal without [expect] (listed as unchecked, not passed silently).
   const std::string dir = std::string(VSFC_SOURCE_DIR) + "/cases/";
-  const Result r = run("check " + dir + "planar-2r-dh.toml " + dir + "paper-fig4-sign.toml " + dir +
-                       "puma560-pedestal.toml");
+  const std::string planar = "/tmp/vsfc_check_planar_" + std::to_string(::getpid()) + ".toml";
+  {
+    std::ofstream out(planar);
+    out << slurp(dir + "planar-2r-dh.toml") << "\n[expect]\nsettling_time_s_max = 3.0\n";
+  }
+  const Result r =
+      run("check " + planar + " " + dir + "paper-fig4-sign.toml " + dir + "puma560-pedestal.toml");
+  std::filesystem::remove(planar);
   EXPECT_EQ(r.status, 2) << r.out;
-  EXPECT_NE(r.out.find("planar-2r-dh.toml  ERROR"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("ERROR"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("has 2 joints"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("at least 6 revolute joints"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("paper-fig4-sign.toml               settling_time_s"), std::string::npos)

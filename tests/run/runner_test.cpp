@@ -516,7 +516,13 @@ TEST(Runner, EveryStopReasonIsInTheLogAndTheFaultDump) {
       {Trip::kSensorSaturated, "udp", {}, sat},
       {Trip::kForceLimit, "udp", {}, spike},
       {Trip::kWorkspace, "sim:max", {"run.workspace_half_size_m=[1e-7, 1e-7, 1e-7]"}, {}},
-      {Trip::kJointLimit, "sim:max", {"run.check_joint_limits=true"}, {}},
+      // The start pose has q2 = 0.42609 rad and pressing harder lowers it by 6e-5 rad: a lower
+      // limit just below the start is crossed during the run (the PUMA's other ranges kept).
+      {Trip::kJointLimit,
+       "sim:max",
+       {"run.check_joint_limits=true",
+        "robot.q_min_rad=[-2.7925, 0.42608, -3.927, -1.9199, -1.7453, -4.6426]"},
+       {}},
       {Trip::kJointVelocity,
        "sim:max",
        {"robot.qd_max_rad_s=[1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]"},

@@ -51,7 +51,8 @@ struct RobotConfig {
   Eigen::Vector3d gravity_m_s2{0.0, 0.0, -9.81};
   Eigen::Vector3d base_xyz_m = Eigen::Vector3d::Zero(), base_rpy_rad = Eigen::Vector3d::Zero();
   Eigen::Vector3d tool_xyz_m = Eigen::Vector3d::Zero(), tool_rpy_rad = Eigen::Vector3d::Zero();
-  std::vector<double> tau_max_N_m, qd_max_rad_s, rotor_inertia_kg_m2, gear_ratio;
+  std::vector<double> tau_max_N_m, qd_max_rad_s, q_min_rad, q_max_rad, rotor_inertia_kg_m2,
+      gear_ratio;
   std::vector<DhJointConfig> joint;
 
   template <class V>
