@@ -256,6 +256,18 @@ ControllerParams controller_params(const Case& c) {
   p.approach = c.simulate.start == "approach";
   p.approach_speed = k.approach_speed_m_s;
   p.contact_threshold = k.contact_threshold_N;
+  if (c.robot.interface == "joint_position") {
+    p.interface = ControllerParams::Interface::kJointPosition;
+    p.K_ik = Vec6(k.ik_gain_1_per_s.data());
+    // q_d integrates the IK rate at T_P: a gain above 1/T_P overshoots the error each tick.
+    for (int j = 0; j < 6; ++j)
+      if (!(p.K_ik[j] * p.T_P() <= 1.0))
+        throw InputError(fmt::format(
+            "{}: controller.ik_gain_1_per_s[{}] = {} 1/s; allowed with robot.interface = "
+            "\"joint_position\": [0, 1/T_P = {}] 1/s (controller.position_period_s = {} s)",
+            c.where("controller.ik_gain_1_per_s"), j + 1, format_number(p.K_ik[j]),
+            format_number(1.0 / p.T_P()), format_number(p.T_P())));
+  }
   return p;
 }
 
@@ -277,8 +289,32 @@ RobotDescription plant_description(const Case& c) {
   return d;
 }
 
+RobotDescription servo_description(const Case& c) {
+  // The arm as its own controller knows it: the simulated arm (its true links and rotors, the
+  // tool it was configured with) without the unknown payload and without friction.
+  Case known = c;
+  known.plant.payload_mass_kg = 0;
+  known.plant.payload_inertia_kg_m2.assign(6, 0.0);
+  return plant_description(known);
+}
+
+JointServoParams joint_servo_params(const Case& c) {
+  JointServoParams s;
+  const RobotConfig& r = c.robot;
+  s.enabled = r.interface == "joint_position";
+  s.omega_rad_s = 2 * M_PI * r.servo_bandwidth_hz;
+  s.zeta = r.servo_damping;
+  if (!s.enabled) return s;  // a torque arm has no servo: its keys are not used
+  const double TP = c.controller.position_period_s;
+  s.delay_ticks = static_cast<int>(whole_multiple(r.servo_delay_s, TP, "robot.servo_delay_s", c,
+                                                  "controller.position_period_s", 0,
+                                                  kMaxServoDelayTicks));
+  return s;
+}
+
 PlantParams plant_params(const Case& c) {
   PlantParams p;
+  p.servo = joint_servo_params(c);
   const EnvironmentConfig& e = c.environment;
   ContactParams& k = p.contact;
   k.surface_point_W_m = e.surface_point_m;

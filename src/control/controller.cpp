@@ -37,6 +37,13 @@ std::string ControllerParams::invalid() const {
   if (!(posture_Kv >= 0) || !std::isfinite(posture_Kv))
     return fmt::format("posture_Kv = {} 1/s must be >= 0", posture_Kv);
   if (!posture.allFinite()) return "posture must be finite";
+  if (interface == Interface::kJointPosition) {
+    // q_d integrates q'_d at T_P: K T_P <= 1 keeps that integration of the IK error monotone.
+    for (int j = 0; j < 6; ++j)
+      if (!(K_ik[j] >= 0) || !(K_ik[j] * T_P() <= 1.0))
+        return fmt::format("K_ik[{}] = {} 1/s must be in [0, 1/T_P = {}] 1/s", j, K_ik[j],
+                           1.0 / T_P());
+  }
   return "";
 }
 
@@ -60,6 +67,9 @@ HybridController::HybridController(const RobotModel& nominal, const ControllerPa
   q_post_ = VecN::Zero(n);
   qdd0_ = VecN::Zero(n);
   Y_.setZero(n, 6);
+  q_set_ = VecN::Zero(n);
+  qd_set_ = VecN::Zero(n);
+  q_next_ = VecN::Zero(n);
 }
 
 void HybridController::begin_unload(double ramp_s) {
@@ -112,6 +122,9 @@ void HybridController::reset(const ControllerInput& first) {
   approaching_ = p_.approach;
   V_prev_ = 0;
   snap_ = ControllerSnapshot{};
+  q_set_ = first.q;
+  q_next_ = first.q;
+  qd_set_.setZero();
 }
 
 double HybridController::law(int j, double h, double fe, double st_v) const {
@@ -167,7 +180,7 @@ const VecN& HybridController::step(const ControllerInput& in) {
       V_prev_ = 0;
     } else {
       const Vec3 Xr(0, 0, p_.approach_speed * t), Xr_d(0, 0, p_.approach_speed);
-      position_torque(in.q, in.qd, Xr, Xr_d, Vec3::Zero(), f_m_, loop_);
+      position_command(in.q, in.qd, Xr, Xr_d, Vec3::Zero(), f_m_);
       snap_.force_tick = false;
       snap_.X_f = Xr;
       return finish_step(f_d);
@@ -221,8 +234,68 @@ const VecN& HybridController::step(const ControllerInput& in) {
   }
   Xr += Xc_;
 
-  position_torque(in.q, in.qd, Xr, Xr_d, Xr_dd, f_m_, loop_);
+  position_command(in.q, in.qd, Xr, Xr_d, Xr_dd, f_m_);
   return finish_step(f_d);
+}
+
+void HybridController::position_command(const VecN& q, const VecN& qd, const Vec3& Xr,
+                                        const Vec3& Xr_d, const Vec3& Xr_dd, const Vec3& f_ff_K) {
+  if (joint_position())
+    position_setpoint(q, Xr, Xr_d, loop_);
+  else
+    position_torque(q, qd, Xr, Xr_d, Xr_dd, f_ff_K, loop_);
+}
+
+void HybridController::position_setpoint(const VecN& q, const Vec3& Xr, const Vec3& Xr_d,
+                                         PositionLoopSignals& out) {
+  const Mat6N& J = jacobian(model_, data_, q, Frame::kBase);
+  const Eigen::Matrix3d R = data_.T_tool.linear();
+  const Vec3 p = data_.T_tool.translation();
+  const Eigen::Matrix3d RKt = p_.R_K.transpose();
+  // The same task-frame errors as the torque path; the rotation error holds the start pose.
+  const Vec3 X = RKt * (p - p0_);
+  const Vec3 eR = RKt * rotation_vector(R0_ * R.transpose());
+  Vec3 v_lin, v_rot;
+  for (int j = 0; j < 3; ++j) {
+    v_lin[j] = Xr_d[j] + p_.K_ik[j] * (Xr[j] - X[j]);
+    v_rot[j] = p_.K_ik[3 + j] * eR[j];
+    out.task_error[j] = Xr[j] - X[j];
+    out.task_error[3 + j] = eR[j];
+  }
+  Vec6 v;
+  v.head<3>() = p_.R_K * v_lin;
+  v.tail<3>() = p_.R_K * v_rot;
+  out.saturated_joints = 0;  // no torque is commanded: the arm's drives saturate on their own
+  const int n = model_.dof();
+  const double l2 = p_.dls_damping * p_.dls_damping;
+  if (n == 6) {
+    const Eigen::Matrix<double, 6, 6> J6 = J;
+    out.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
+    if (out.dls) {
+      const Eigen::Matrix<double, 6, 6> A =
+          J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
+      qd_set_ = J6.transpose() * A.ldlt().solve(v);
+    } else {
+      qd_set_ = J6.partialPivLu().solve(v);
+    }
+  } else {
+    // The posture task at rate level: the acceleration task K_pn e - K_vn q' at q'' = 0 moves
+    // at q' = (K_pn / K_vn) e. Projected through J^+ so the tool rate stays v*.
+    const double g = p_.posture_Kv > 0 ? p_.posture_Kp / p_.posture_Kv : 0.0;
+    out.posture_error = 0;
+    for (int i = 0; i < n; ++i) {
+      const double e = q_post_[i] - q[i];
+      qdd0_[i] = g * e;  // scratch: the posture rate q'_0, rad/s
+      out.posture_error = std::max(out.posture_error, std::abs(e));
+    }
+    Eigen::Matrix<double, 6, 6> A = J * J.transpose();
+    out.dls = std::sqrt(std::max(0.0, A.determinant())) < p_.dls_manipulability;
+    if (out.dls) A += l2 * Eigen::Matrix<double, 6, 6>::Identity();
+    const Vec6 r = v - J * qdd0_;
+    qd_set_ = qdd0_ + J.transpose() * A.ldlt().solve(r);
+  }
+  q_set_ = q_next_;
+  q_next_ = q_set_ + p_.T_P() * qd_set_;
 }
 
 const VecN& HybridController::finish_step(const Vec3& f_d) {

@@ -95,6 +95,28 @@ void RobotConfig::visit(V& v) {
   v.list("gear_ratio", gear_ratio,
          Num{.unit = "1", .help = "per-joint gear ratio G; empty keeps the model's"});
   v.table_array("joint", joint, "DH table, one entry per joint, base to tip (model = \"dh\")");
+  v.choice("interface", interface, {"torque", "joint_position"},
+           "what the arm's controller takes: joint torques, or joint set-points (q_d, q_d') that "
+           "its own servo tracks (industrial arms: UR, KUKA RSI, ABB EGM); simulate, verify and "
+           "run all use it");
+  v.number("servo_bandwidth_hz", servo_bandwidth_hz,
+           Num{.unit = "Hz",
+               .min = 0,
+               .max = 1000,
+               .min_open = true,
+               .help = "interface = \"joint_position\": the arm's joint servo bandwidth w / 2 pi"});
+  v.number("servo_damping", servo_damping,
+           Num{.unit = "1",
+               .min = 0,
+               .max = 10,
+               .min_open = true,
+               .help = "interface = \"joint_position\": the servo's damping ratio zeta"});
+  v.number("servo_delay_s", servo_delay_s,
+           Num{.unit = "s",
+               .min = 0,
+               .max = 1,
+               .help = "interface = \"joint_position\": set-point delay, a whole multiple of "
+                       "controller.position_period_s"});
 }
 
 VSFC_SCHEMA_INSTANTIATE(RobotConfig)

@@ -139,6 +139,12 @@ void ControllerConfig::visit(V& v) {
            Num{.unit = "1/s^2", .min = 0, .help = "null-space posture stiffness K_pn"});
   v.number("posture_Kv_1_per_s", posture_Kv_1_per_s,
            Num{.unit = "1/s", .min = 0, .help = "null-space posture damping K_vn"});
+  v.list("ik_gain_1_per_s", ik_gain_1_per_s,
+         Num{.unit = "1/s",
+             .min = 0,
+             .help = "robot.interface = \"joint_position\": differential-IK gain K of v* = X_r' "
+                     "+ K (X_r - X), task x y z rx ry rz; K T_P at most 1"},
+         6);
   t.unit = "s", t.help = "surface time constant T_s, task x y z";
   v.list("surface_time_constant_s", surface_time_constant_s, t, 3);
   ks.unit = "1", ks.help = "surface gain K_s, task x y z";

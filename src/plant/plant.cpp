@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "vsfc/util/errors.hpp"
@@ -76,7 +77,9 @@ void PlantParams::validate() const {
                                  origins.where("environment.surface_normal")));
 }
 
-Plant::Plant(const RobotDescription& robot, const PlantParams& p) : p_(p) {
+Plant::Plant(const RobotDescription& robot, const PlantParams& p,
+             const RobotDescription* servo_model)
+    : p_(p) {
   model_ = std::make_unique<RobotModel>(robot);
   data_ = std::make_unique<RobotData>(*model_);
   n_ = model_->dof();
@@ -90,6 +93,39 @@ Plant::Plant(const RobotDescription& robot, const PlantParams& p) : p_(p) {
   tau_ = VecN::Zero(n_);
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
+  servo_on_ = p.servo.enabled;
+  if (servo_on_) {
+    if (!servo_model || static_cast<int>(servo_model->joints.size()) != n_)
+      throw InputError("the joint servo needs its model of the arm, with the arm's joints");
+    if (!(p.servo.omega_rad_s > 0) || !std::isfinite(p.servo.omega_rad_s) || !(p.servo.zeta > 0))
+      throw InputError(fmt::format("the joint servo's bandwidth {} rad/s and damping {} must be > 0",
+                                   p.servo.omega_rad_s, p.servo.zeta));
+    servo_model_ = std::make_unique<RobotModel>(*servo_model);
+    servo_data_ = std::make_unique<RobotData>(*servo_model_);
+    sq_ = VecN::Zero(n_);
+    sqd_ = VecN::Zero(n_);
+    sacc_ = VecN::Zero(n_);
+    stau_ = VecN::Zero(n_);
+    tau_max_ = VecN::Zero(n_);
+    for (int i = 0; i < n_; ++i) tau_max_[i] = robot.joints[static_cast<size_t>(i)].tau_max_N_m;
+  }
+}
+
+const VecN& Plant::servo_torque(double t, const double* y) {
+  for (int i = 0; i < n_; ++i) {
+    q_[i] = y[i];
+    qd_[i] = y[n_ + i];
+  }
+  const double w = p_.servo.omega_rad_s, w2 = w * w, d = 2.0 * p_.servo.zeta * w, s = t - st0_;
+  for (int i = 0; i < n_; ++i)
+    sacc_[i] = w2 * (sq_[i] + sqd_[i] * s - q_[i]) + d * (sqd_[i] - qd_[i]);
+  // The servo's model knows the arm's inertia, its rotors and gravity; friction and the payload
+  // are disturbances its loop rejects only as far as its bandwidth allows.
+  DynamicsOptions o = p_.dynamics;
+  o.friction = false;
+  stau_ = rnea(*servo_model_, *servo_data_, q_, qd_, sacc_, o);
+  for (int i = 0; i < n_; ++i) stau_[i] = std::clamp(stau_[i], -tau_max_[i], tau_max_[i]);
+  return stau_;
 }
 
 Eigen::Vector3d Plant::contact_point(const double* y) {
@@ -150,14 +186,16 @@ void Plant::evaluate(const double* y, Forces& out) {
                  : Eigen::Vector3d::Zero();
 }
 
-int Plant::rhs(const double* y, double* ydot) {
+int Plant::rhs(double t, const double* y, double* ydot) {
+  // The servo's torque first: it leaves q_, qd_ at y, and evaluate() sets them again.
+  const VecN& tau = servo_on_ ? servo_torque(t, y) : tau_;
   Forces F;
   evaluate(y, F);  // leaves FK, J of the arm in data_
   Vec6 w = Vec6::Zero();
   // The wrench the arm's tool point exerts: on the tool mass (compliant) or on the environment.
   w.head<3>() = compliant_ ? F.spring : Eigen::Vector3d(-F.contact);
   const Mat6N J = data_->J;
-  if (!forward_dynamics(*model_, *data_, q_, qd_, tau_, p_.dynamics, w, Frame::kBase)) return 1;
+  if (!forward_dynamics(*model_, *data_, q_, qd_, tau, p_.dynamics, w, Frame::kBase)) return 1;
   for (int i = 0; i < n_; ++i) {
     ydot[i] = qd_[i];
     ydot[n_ + i] = data_->qdd[i];

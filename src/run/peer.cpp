@@ -41,6 +41,8 @@ class Peer {
     TP_ = p.T_P();
     TP_ns_ = static_cast<uint64_t>(std::llround(TP_ * 1e9));
     hash_ = case_config_hash(c);
+    other_hash_ = case_config_hash(c, other_interface(c));
+    servo_ = sp_.joint_position();
     joints_ = sp_.plant().dof();
     std::string host;
     int port = 0;
@@ -205,8 +207,14 @@ class Peer {
                         "the host's arm has {} joints, this plant's {} (allowed: the same; "
                         "protocol v2 carries 1..{})",
                         p.hello.joints, joints_, proto::kMaxJoints)
+          : !config && p.hello.config_hash == other_hash_
+              ? fmt::format("the host commands {}, this plant's arm takes {} (robot.interface = "
+                            "\"{}\"; allowed: the same interface on both sides)",
+                            servo_ ? "torques" : "joint set-points",
+                            servo_ ? "joint set-points" : "torques", c_.robot.interface)
           : !config
-              ? fmt::format("configuration hash {:016x}, ours {:016x}: periods or limits differ",
+              ? fmt::format("configuration hash {:016x}, ours {:016x}: periods, limits or command "
+                            "mode differ",
                             p.hello.config_hash, hash_)
               : fmt::format("a watchdog of {} ticks, ours at most {} ({} profile)",
                             p.hello.command_valid_ticks, c_.run.command_valid_ticks, o_.profile);
@@ -291,6 +299,10 @@ class Peer {
     if (const char* f = proto::first_non_finite(p, i, v))
       return fmt::format("{}[{}] = {} is not finite", f, i, format_number(v));
     const auto& joints = sp_.plant().model().description().joints;
+    // An arm with a joint servo takes set-points only: a torque would bypass its servo.
+    if (servo_ && cmd.mode == proto::Mode::kTorque)
+      return "a TORQUE command; this arm takes joint set-points (POSITION, robot.interface = "
+             "\"joint_position\")";
     for (size_t j = 0; j < joints.size() && j < cmd.tau.size(); ++j) {
       if (cmd.mode == proto::Mode::kTorque && std::abs(cmd.tau[j]) > drive_limit(j))
         return fmt::format("tau[{}] = {} N m beyond the arm's limit {} N m", j,
@@ -527,6 +539,7 @@ class Peer {
           cmd_ ? plant_tick_ - cmd_tick_ < cmd_->valid_for_ticks : plant_tick_ < valid_ticks_;
       if (!valid) enter_hold(true);
     }
+    if (servo_) return servo_tick(n);
     if (phase_ == Phase::kEnabled && !cmd_) {
       VecN q(n);
       for (int i = 0; i < n; ++i) q[i] = sp_.y()[i];
@@ -563,6 +576,31 @@ class Peer {
     return true;
   }
 
+  // The rest of a tick of an arm with a joint servo: the command's set-points, or the measured
+  // position at rest while there is none or while holding, all through the servo (and its delay)
+  // as in simulate; then integrate.
+  bool servo_tick(int n) {
+    VecN q(n), qd = VecN::Zero(n);
+    for (int i = 0; i < n; ++i) q[i] = sp_.y()[i];
+    if (phase_ == Phase::kEnabled && cmd_ && cmd_->mode == proto::Mode::kHold) enter_hold(false);
+    if (phase_ == Phase::kEnabled && cmd_) {
+      for (int i = 0; i < n; ++i)
+        q[i] = cmd_->q_d[static_cast<size_t>(i)], qd[i] = cmd_->qd_d[static_cast<size_t>(i)];
+    } else if (phase_ == Phase::kHolding) {
+      q = q_hold_;
+      if (plant_tick_ - hold_since_ >= c_.run.hold_ticks) {
+        phase_ = Phase::kDisabled;
+        if (end_reason_.empty()) end_reason_ = "held, then disabled";
+        return true;
+      }
+    }
+    sp_.apply_setpoint(q, qd);
+    tau_applied_ = sp_.applied_torque();
+    sp_.advance(plant_tick_);
+    ++plant_tick_;
+    return true;
+  }
+
   const Case& c_;
   const PeerOptions& o_;
   const PeerFaults& f_;
@@ -577,6 +615,8 @@ class Peer {
   PeerReport rep_;
   Phase phase_ = Phase::kWaitHello;
   double TP_ = 0;
+  bool servo_ = false;  // the arm takes joint set-points (its own servo)
+  uint64_t other_hash_ = 0;  // our configuration with the other interface: names a mismatch
   uint64_t TP_ns_ = 0, hash_ = 0, enable_tick_ = 0, peer_tick_ = 0, last_state_ns_ = 0;
   uint64_t t_hello_ = 0;
   long valid_ticks_ = 0, state_timeout_ticks_ = 0;  // agreed in HELLO

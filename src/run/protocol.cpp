@@ -336,11 +336,12 @@ std::string LinkCounters::text() const {
 }
 
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
-                     const double* qd_max) {
+                     const double* qd_max, bool joint_position) {
   std::string s = fmt::format("vsfc-protocol-{};joints={};T_P_ns={};divider={};units=SI", kVersion,
                               joints, position_period_ns, divider);
   for (int i = 0; i < joints; ++i) s += fmt::format(";tau_max={:.9g}", tau_max[i]);
   for (int i = 0; i < joints; ++i) s += fmt::format(";qd_max={:.9g}", qd_max[i]);
+  if (joint_position) s += ";command=position";
   uint64_t h = 14695981039346656037ull;  // FNV-1a 64 offset basis (v1 had a digit missing)
   for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
   return h;

@@ -13,7 +13,7 @@
 
 namespace vsfc {
 
-uint64_t case_config_hash(const Case& c) {
+uint64_t case_config_hash(const Case& c, const char* interface) {
   // The model checks 1..kMaxDof joints, and every such arm fits the protocol (protocol.cpp).
   const RobotModel m(robot_description(c));
   const ControllerParams p = controller_params(c);
@@ -23,8 +23,9 @@ uint64_t case_config_hash(const Case& c) {
     tau[static_cast<size_t>(i)] = m.description().joints[static_cast<size_t>(i)].tau_max_N_m;
     qd[static_cast<size_t>(i)] = m.description().joints[static_cast<size_t>(i)].qd_max_rad_s;
   }
+  const std::string mode = interface ? interface : c.robot.interface;
   return proto::config_hash(n, static_cast<uint64_t>(std::llround(p.T_P() * 1e9)), p.divider,
-                            tau.data(), qd.data());
+                            tau.data(), qd.data(), mode == "joint_position");
 }
 
 void apply_profile(Case& c, const std::string& profile) {

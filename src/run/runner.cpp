@@ -52,6 +52,14 @@ struct Setup {
           "--replay-tolerance {}: allowed [0.0, inf) N m, a finite number (NaN, inf or a negative "
           "tolerance would disable the replay check)",
           format_number(o.replay_tolerance)));
+    // A replay compares the logged torques with the controller's; a set-point arm commands none
+    // and its log has no set-point columns yet.
+    if (o.robot.rfind("replay:", 0) == 0 && c.robot.interface != "torque")
+      throw InputError(fmt::format(
+          "{}: robot.interface = \"{}\": --robot replay:LOG compares commanded torques, and an "
+          "arm that takes joint set-points is commanded none; replay supports robot.interface = "
+          "\"torque\" only",
+          c.where("robot.interface"), clip_text(c.robot.interface)));
     duration_s = o.duration_s >= 0 ? o.duration_s : c.simulate.duration_s;
     K = std::lround(duration_s / params.T_P());
   }
@@ -335,6 +343,8 @@ void Run::enable() {
   compute_.reserve(static_cast<size_t>(setup_.K + 16));
   rtt_.reserve(static_cast<size_t>(setup_.K + 16));
   cmd_.tau = VecN::Zero(n_);
+  cmd_.q_d = VecN::Zero(n_);
+  cmd_.qd_d = VecN::Zero(n_);
   cmd_.valid_for_ticks = static_cast<uint16_t>(rc_.command_valid_ticks);
   in_.q = VecN::Zero(n_), in_.qd = VecN::Zero(n_);
   next_ = proto::now_ns();
@@ -398,8 +408,11 @@ long Run::take_state() {
 // disables; with a sensor, link or robot fault it holds and disables at once.
 void Run::check(const VecN& tau) {
   const Vec3 p = params_.R_K.transpose() * p_tool_ - p0_;
-  SafetyVerdict v =
-      check_safety({s_, in_.force_S, tau, p, since_sample_}, controller_.snapshot(), lim_);
+  const bool sp = controller_.joint_position();
+  SafetyVerdict v = check_safety({s_, in_.force_S, tau, p, since_sample_,
+                                  sp ? &controller_.q_setpoint() : nullptr,
+                                  sp ? &controller_.qd_setpoint() : nullptr},
+                                 controller_.snapshot(), lim_);
   if (v.trip == Trip::kNone && g_stop_requested && !stop_.tripped())
     v = {Trip::kOperator, "operator stop (SIGINT or SIGTERM)"};
   if (v.trip == Trip::kPeerFault) watchdog_trip_ = v.watchdog;
@@ -422,6 +435,11 @@ void Run::command(const VecN& tau) {
           "replay: commanded torque differs from the log by {:.3g} N m at "
           "t = {:.4f} s (tolerance {:.3g} N m)",
           port_->max_command_diff_N_m(), static_cast<double>(k_) * TP_, o_.replay_tolerance);
+  } else if (stop_.commands_torque() && controller_.joint_position()) {
+    cmd_.mode = proto::Mode::kPosition;
+    cmd_.q_d = controller_.q_setpoint();  // fixed-capacity vectors: no allocation
+    cmd_.qd_d = controller_.qd_setpoint();
+    port_->write(cmd_);
   } else if (stop_.commands_torque()) {
     cmd_.mode = proto::Mode::kTorque;
     cmd_.tau = tau;

@@ -129,7 +129,11 @@ SafetyVerdict check_motion(const SafetyInput& in, const ControllerSnapshot& snap
   const RobotState& s = in.state;
   const Vec3& p = in.p_task_m;
   int j = 0;
-  if (!in.tau.allFinite()) return {Trip::kNonFinite, "NaN or Inf in the commanded torque"};
+  const bool setpoints = in.q_d && in.qd_d;
+  if (!setpoints && !in.tau.allFinite())
+    return {Trip::kNonFinite, "NaN or Inf in the commanded torque"};
+  if (setpoints && !(in.q_d->allFinite() && in.qd_d->allFinite()))
+    return {Trip::kNonFinite, "NaN or Inf in the commanded joint set-points"};
   if (snap.f_m.cwiseAbs().maxCoeff(&j) > lim.force_limit_N)
     return {Trip::kForceLimit, fmt::format("|f_{}| = {:.4g} N > run.force_limit_N = {} N", kAx[j],
                                            snap.f_m[j], lim.force_limit_N)};
@@ -144,10 +148,23 @@ SafetyVerdict check_motion(const SafetyInput& in, const ControllerSnapshot& snap
     if (outside_joint_range(s.q[i], lim.q_min_rad[i], lim.q_max_rad[i]))
       return {Trip::kJointLimit, fmt::format("q{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1,
                                              s.q[i], lim.q_min_rad[i], lim.q_max_rad[i])};
+  // A set-point is a command: beyond the joint range it would drive the arm into its stops.
+  for (int i = 0; setpoints && i < n && lim.check_joint_limits; ++i)
+    if (outside_joint_range((*in.q_d)[i], lim.q_min_rad[i], lim.q_max_rad[i]))
+      return {Trip::kJointLimit,
+              fmt::format("set-point q_d{} = {:.4g} rad outside [{:.4g}, {:.4g}] rad", i + 1,
+                          (*in.q_d)[i], lim.q_min_rad[i], lim.q_max_rad[i])};
   for (int i = 0; i < static_cast<int>(lim.qd_max_rad_s.size()); ++i)
     if (std::abs(s.qd[i]) > lim.qd_max_rad_s[i])
       return {Trip::kJointVelocity, fmt::format("|q{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1,
                                                 std::abs(s.qd[i]), lim.qd_max_rad_s[i])};
+  // The set-point rate, the position interface's counterpart of the torque limit below: the
+  // servo follows it, so a rate beyond the speed limit is a joint_velocity trip before it moves.
+  for (int i = 0; setpoints && i < static_cast<int>(lim.qd_max_rad_s.size()); ++i)
+    if (std::abs((*in.qd_d)[i]) > lim.qd_max_rad_s[i])
+      return {Trip::kJointVelocity,
+              fmt::format("set-point rate |q_d{}'| = {:.4g} rad/s > {:.4g} rad/s", i + 1,
+                          std::abs((*in.qd_d)[i]), lim.qd_max_rad_s[i])};
   if (snap.saturated_joints > 0)
     return {Trip::kTorqueLimit,
             fmt::format("{} joint torques at their limit", snap.saturated_joints)};

@@ -31,7 +31,15 @@ class SimPort : public RobotPort {
   void enable() override { enabled_ = true; }
   void write(const RobotCommand& cmd) override {
     if (!enabled_) return;
-    sp_.apply(cmd.tau);
+    if (!sp_.joint_position()) {
+      sp_.apply(cmd.tau);
+    } else if (cmd.mode == proto::Mode::kPosition) {
+      sp_.apply_setpoint(cmd.q_d, cmd.qd_d);
+    } else {  // HOLD: the arm's servo holds the measured position at rest
+      const int n = sp_.plant().dof();
+      q_hold_ = Eigen::Map<const Eigen::VectorXd>(sp_.y(), n);
+      sp_.apply_setpoint(q_hold_, VecN::Zero(n));
+    }
     sp_.advance(k_++);
   }
   bool stop(uint32_t) override { return true; }
@@ -43,6 +51,7 @@ class SimPort : public RobotPort {
 
  private:
   SampledPlant sp_, monitor_;
+  VecN q_hold_;
   bool realtime_, enabled_ = false;
   long k_ = 0, mk_ = 0;
   uint64_t tick_ = 0;

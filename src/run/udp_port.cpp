@@ -54,10 +54,19 @@ class UdpPort : public RobotPort {
               "{}: the robot refused the configuration: it has {} joints, this case's arm {} "
               "(the arms must be the same)",
               url_, a.hello_ack.joints, joints_));
+        if (!a.hello_ack.accepted &&
+            a.hello_ack.config_hash == case_config_hash(c_, other_interface(c_)))
+          throw RuntimeFailure(fmt::format(
+              "{}: the robot refused the configuration: it takes {}, this case commands {} "
+              "(robot.interface = \"{}\"; the robot's configuration is this case's with "
+              "robot.interface = \"{}\")",
+              url_, c_.robot.interface == "torque" ? "joint set-points (POSITION)" : "torques",
+              c_.robot.interface == "torque" ? "torques" : "joint set-points",
+              c_.robot.interface, other_interface(c_)));
         if (!a.hello_ack.accepted)
           throw RuntimeFailure(fmt::format(
               "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "
-              "joint count, periods or limits differ",
+              "joint count, periods, limits or command mode differ",
               url_, hash_, a.hello_ack.config_hash));
         session_ = a.h.session;
         return;
@@ -146,6 +155,11 @@ class UdpPort : public RobotPort {
     p.command.mode = cmd.mode;
     p.command.valid_for_ticks = cmd.valid_for_ticks;
     for (int i = 0; i < joints_; ++i) p.command.tau[static_cast<size_t>(i)] = cmd.tau[i];
+    if (cmd.mode == proto::Mode::kPosition)
+      for (int i = 0; i < joints_; ++i) {
+        p.command.q_d[static_cast<size_t>(i)] = cmd.q_d[i];
+        p.command.qd_d[static_cast<size_t>(i)] = cmd.qd_d[i];
+      }
     send(p);
   }
   bool stop(uint32_t reason) override {

@@ -258,6 +258,14 @@ SimulationResult simulate_continuous(const Case& c_in) {
         fmt::format("{}: simulate.mode = \"continuous\" supports the sign, cont and sat laws, not "
                     "controller.law = \"super_twisting\"",
                     c_in.where("simulate.mode")));
+  // Its model is the torque loop's closed form (the controller's position_torque inside the
+  // ODE); the set-point loop is sampled by nature (differential IK at T_P).
+  if (c_in.robot.interface != "torque")
+    throw InputError(fmt::format(
+        "{}: simulate.mode = \"continuous\" models an arm that takes torques, not robot.interface "
+        "= \"{}\" (its set-points come from differential IK at T_P: use simulate.mode = "
+        "\"sampled\")",
+        c_in.where("simulate.mode"), clip_text(c_in.robot.interface)));
   if (c_in.simulate.start != "contact")
     throw InputError(
         fmt::format("{}: simulate.mode = \"continuous\" starts in contact (simulate.start "

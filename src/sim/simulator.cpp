@@ -17,8 +17,8 @@ namespace vsfc {
 
 namespace {
 
-int rhs_cb(sunrealtype, N_Vector y, N_Vector ydot, void* ud) {
-  return static_cast<Plant*>(ud)->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
+int rhs_cb(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
+  return static_cast<Plant*>(ud)->rhs(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
 }
 
 int root_cb(sunrealtype, N_Vector y, sunrealtype* g, void* ud) {
@@ -43,7 +43,7 @@ struct JacobianCache {
 
 namespace {
 
-int jac_cb(sunrealtype, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vector, N_Vector,
+int jac_cb(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vector, N_Vector,
            N_Vector) {
   Plant* plant = static_cast<Plant*>(ud);
   JacobianCache& c = *plant->jacobian_cache;
@@ -57,7 +57,7 @@ int jac_cb(sunrealtype, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vecto
     for (long j = 0; j < n; ++j) {
       const double inc = 1.5e-8 * std::max(std::abs(y0[j]), c.scale[j]);
       c.y[j] = y0[j] + inc;
-      if (plant->rhs(c.y.data(), c.f1.data()) != 0) return 1;
+      if (plant->rhs(t, c.y.data(), c.f1.data()) != 0) return 1;
       c.J.col(j) = (c.f1 - Eigen::Map<const Eigen::VectorXd>(f0, n)) / inc;
       c.y[j] = y0[j];
     }
@@ -158,9 +158,16 @@ TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, 
 
 struct SampledPlant::Impl {
   explicit Impl(const Case& c)
-      : plant(plant_description(c), plant_params(c)), params(controller_params(c)) {}
+      : servo_model(servo_description(c)),
+        plant(plant_description(c), plant_params(c), &servo_model),
+        params(controller_params(c)) {}
+  RobotDescription servo_model;  ///< the joint servo's model of the arm (joint_position)
   Plant plant;
   ControllerParams params;
+  // The servo's set-points in flight: a ring of delay + 1 entries (q_d rad, q'_d rad/s), the one
+  // sent at tick k applied from tick k + delay; before the first, the start pose at rest.
+  std::vector<VecN> q_ring, qd_ring;
+  long sent = 0;
   JacobianCache jac;
   std::unique_ptr<Cvode> cv;
   std::unique_ptr<SensorChain> chain;
@@ -203,6 +210,12 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   m.enc = c.measurement.encoder_resolution_rad;
   m.in.q = VecN::Zero(n);
   m.in.qd = VecN::Zero(n);
+  if (plant.servo()) {
+    const size_t slots = static_cast<size_t>(plant_params(c).servo.delay_ticks) + 1;
+    m.q_ring.assign(slots, VecN(y0.head(n)));
+    m.qd_ring.assign(slots, VecN::Zero(n));
+    plant.set_setpoint(m.q_ring[0], m.qd_ring[0], 0.0);
+  }
 }
 
 SampledPlant::~SampledPlant() {
@@ -230,7 +243,32 @@ const ControllerInput& SampledPlant::measure(long k, bool& saturated) {
 }
 
 void SampledPlant::apply(const VecN& tau) {
+  if (m_->plant.servo())
+    throw InputError(
+        "this arm takes joint set-points (robot.interface = \"joint_position\"), not torques");
   m_->plant.set_torque(tau);
+}
+
+void SampledPlant::apply_setpoint(const VecN& q_d, const VecN& qd_d) {
+  Impl& m = *m_;
+  if (!m.plant.servo())
+    throw InputError("this arm takes joint torques (robot.interface = \"torque\"), not set-points");
+  // Tick k writes slot k mod (delay + 1); the slot after it holds the set-point of tick
+  // k - delay, or the start pose while fewer than delay have been sent.
+  const long slots = static_cast<long>(m.q_ring.size());
+  const size_t in = static_cast<size_t>(m.sent % slots);
+  const size_t out = static_cast<size_t>((m.sent + 1) % slots);
+  m.q_ring[in] = q_d;  // fixed-capacity vectors: no allocation
+  m.qd_ring[in] = qd_d;
+  ++m.sent;
+  m.plant.set_setpoint(m.q_ring[out], m.qd_ring[out], m.t);
+}
+
+void SampledPlant::apply(const HybridController& controller) {
+  if (controller.joint_position())
+    apply_setpoint(controller.q_setpoint(), controller.qd_setpoint());
+  else
+    apply(controller.torque());
 }
 
 namespace {
@@ -301,6 +339,16 @@ void SampledPlant::move_surface(double d_m) {
   m.jac.valid = false;
 }
 
+bool SampledPlant::joint_position() const {
+  return m_->plant.servo();
+}
+
+VecN SampledPlant::applied_torque() {
+  Impl& m = *m_;
+  if (!m.plant.servo()) return m.plant.held_torque();
+  return m.plant.servo_torque(m.t, m.cv->y());
+}
+
 Plant& SampledPlant::plant() {
   return m_->plant;
 }
@@ -367,7 +415,7 @@ SimulationResult simulate(const Case& c) {
     if (k == 0) controller.reset(in);
     const double* y = sp.y();
     const VecN& tau = controller.step(in);
-    sp.apply(tau);
+    sp.apply(controller);
     if (controller.snapshot().saturated_joints) ++saturated_ticks;
     if (controller.snapshot().dls) ++dls_ticks;
     if (controller.snapshot().force_tick && !controller.snapshot().approach)

@@ -37,12 +37,19 @@ RobotDescription plant_description(const Case& c);
 
 /// Contact, tool and sensor electronics, and the simulated arm's dynamics options of a case.
 PlantParams plant_params(const Case& c);
+/// robot.interface = "joint_position": the arm's joint servo (bandwidth, damping, delay as a
+/// whole number of position periods, checked naming robot.servo_delay_s); disabled otherwise.
+JointServoParams joint_servo_params(const Case& c);
+/// The joint servo's own model of the arm: plant_description(c) without the payload (the arm's
+/// controller knows its links, rotors and configured tool, not what the tool carries).
+RobotDescription servo_description(const Case& c);
 
 /// Bounds of the counts derived from case values (ticks, rows, delay samples): beyond them a
 /// run would take hours or memory without bound, so they are input errors (exit 2).
 inline constexpr long kMaxTicks = 100'000'000;     ///< position ticks of one simulation
 inline constexpr long kMaxRows = 2'500'000;        ///< trajectory rows kept in memory (~1.7 GB)
 inline constexpr long kMaxDelaySamples = 100'000;  ///< sensor delay, in sensor samples
+inline constexpr long kMaxServoDelayTicks = 10'000;  ///< joint servo set-point delay, ticks
 
 /// value / period as a whole count in [min_count, max_count]; throws InputError naming `key`
 /// (its file and line), the value and the allowed range otherwise (not finite, out of range,

@@ -53,6 +53,14 @@ struct RobotConfig {
   Eigen::Vector3d tool_xyz_m = Eigen::Vector3d::Zero(), tool_rpy_rad = Eigen::Vector3d::Zero();
   std::vector<double> tau_max_N_m, qd_max_rad_s, rotor_inertia_kg_m2, gear_ratio;
   std::vector<DhJointConfig> joint;
+  // What the arm's own controller accepts (docs/theory.md, "Force control through a position
+  // interface"): joint torques, or joint set-points tracked by its servo, modelled as a
+  // second-order loop of bandwidth servo_bandwidth_hz (Hz), damping ratio servo_damping (1) and a
+  // set-point delay servo_delay_s (s, a whole number of position periods).
+  std::string interface = "torque";  ///< torque | joint_position
+  double servo_bandwidth_hz = 10.0;
+  double servo_damping = 1.0;
+  double servo_delay_s = 0.0;
 
   template <class V>
   void visit(V& v);

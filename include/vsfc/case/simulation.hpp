@@ -85,6 +85,9 @@ struct ControllerConfig {
   std::vector<double> posture_rad;   ///< target, one per joint; empty: the start pose
   double posture_Kp_1_per_s2 = 25.0;  ///< K_pn
   double posture_Kv_1_per_s = 10.0;   ///< K_vn
+  /// robot.interface = "joint_position": gain K of the differential IK v* = X_r' + K (X_r - X),
+  /// task x y z rx ry rz, 1/s.
+  std::vector<double> ik_gain_1_per_s = {10, 10, 10, 10, 10, 10};
   // Force loop, per force-controlled task axis x, y, z.
   std::vector<double> surface_time_constant_s = {0.02, 0.02, 0.02};     ///< T_s
   std::vector<double> surface_gain = {0.5, 0.5, 0.5};                   ///< K_s (dimensionless)

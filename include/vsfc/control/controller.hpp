@@ -14,6 +14,12 @@
 //   q''* = q''_0 + J^#(a* - J' q' - J q''_0), J^# = D^-1 J^T (J D^-1 J^T)^-1 the dynamically
 //   consistent inverse, q''_0 = K_pn (q_n - q) - K_vn q' the null-space posture task,
 //   tau = D^ q''* + C^ q' + G^ + J^T f_m (nominal model, computed by RNEA), saturated.
+// Joint-position interface (Interface::kJointPosition, for arms that take only set-points):
+//   the same X_r, X_r' become joint set-points by differential IK at T_P, in the task frame with
+//   the start orientation held: v* = X_r' + K (X_r - X), w* = K_R e_R; q'_d = J^-1 [v*; w*]
+//   (damped least squares near singularities); with n > 6 joints q'_d = q'_0 + J^+ ([v*; w*] -
+//   J q'_0), J^+ = J^T (J J^T)^-1, q'_0 = (K_pn / K_vn)(q_n - q) the posture task at rate level;
+//   q_d integrates q'_d (q_d,0 = q at reset(), q_d,k+1 = q_d,k + T_P q'_d,k). No torque then.
 #include <array>
 #include <string>
 
@@ -56,6 +62,11 @@ struct ControllerSnapshot {
 struct ControllerParams {
   double T_F = 0.0106;  ///< force period, s
   int divider = 6;      ///< T_P = T_F / divider
+  /// What the arm takes: joint torques (step() returns them), or joint set-points (step()
+  /// returns zero torques; q_setpoint() and qd_setpoint() hold the command).
+  enum class Interface { kTorque, kJointPosition } interface = Interface::kTorque;
+  /// Differential-IK gain K per task axis (x y z, rx ry rz), 1/s (kJointPosition only).
+  Vec6 K_ik = Vec6::Constant(10.0);
   enum class Law { kSign, kCont, kSat, kSuperTwisting } law = Law::kSign;
   std::array<bool, 3> force_axis{true, true, true};
   Vec6 Kp, Kv;
@@ -104,9 +115,18 @@ class HybridController {
   /// Starts at the current pose: it becomes the contact reference X_c; filters take the first
   /// force sample; integrator and second filter start at zero.
   void reset(const ControllerInput& first);
-  /// One position tick; returns the joint torques (N m) to hold until the next tick.
+  /// One position tick; returns the joint torques (N m) to hold until the next tick (zero with
+  /// the joint-position interface: the command is then q_setpoint(), qd_setpoint()).
   const VecN& step(const ControllerInput& in);
+  /// The joint-position interface's set-points of the last step(): q_d (rad) and q'_d (rad/s),
+  /// dof() entries each, meant as q_d(t) = q_d + q'_d (t - t_k) over the tick; q_d at the
+  /// measured angles and q'_d zero after reset(). Unused (q at reset, zero) with torques.
+  const VecN& q_setpoint() const { return q_set_; }
+  const VecN& qd_setpoint() const { return qd_set_; }
+  bool joint_position() const { return p_.interface == ControllerParams::Interface::kJointPosition; }
   const ControllerSnapshot& snapshot() const { return snap_; }
+  /// The torque of the last step() (N m; zero with the joint-position interface).
+  const VecN& torque() const { return tau_; }
   const ControllerParams& params() const { return p_; }
 
   /// Desired force at controller time t (s), task frame, and its slope (N/s).
@@ -133,6 +153,13 @@ class HybridController {
   /// J' q') through the dynamically consistent inverse, plus the projected posture task.
   void redundant_acceleration(const VecN& q, const VecN& qd, const Mat6N& J, const Vec6& acc,
                               PositionLoopSignals& out);
+  /// The joint-position interface's position loop: differential IK of the task reference X_r
+  /// (m), X_r' (m/s) into q_set_, qd_set_, and advances the set-point integral. No torque.
+  void position_setpoint(const VecN& q, const Vec3& Xr, const Vec3& Xr_d,
+                         PositionLoopSignals& out);
+  /// The position loop of this tick in the arm's interface (torque or set-points).
+  void position_command(const VecN& q, const VecN& qd, const Vec3& Xr, const Vec3& Xr_d,
+                        const Vec3& Xr_dd, const Vec3& f_ff_K);
   /// Records the signals of this tick in the snapshot and advances the tick counter.
   const VecN& finish_step(const Vec3& f_d);
 
@@ -157,6 +184,7 @@ class HybridController {
   double unload_t0_ = 1e301, unload_ramp_ = 0;  ///< s
   Vec3 unload_from_ = Vec3::Zero();             ///< N
   PositionLoopSignals loop_;                    ///< of this tick's position loop
+  VecN q_set_, qd_set_, q_next_;  ///< set-points (rad, rad/s) and q_d of the next tick (rad)
 };
 
 }  // namespace vsfc

@@ -5,6 +5,7 @@
 // frame W; the sensor frame S = the tool frame T.
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 
 #include "vsfc/dynamics/dynamics.hpp"
 #include "vsfc/util/errors.hpp"
@@ -46,10 +47,23 @@ struct ToolSensorParams {
   double filter_time_constant_s = 0.02;  ///< T_f of that filter
 };
 
+/// The joint servo of an arm that takes joint set-points (robot.interface = "joint_position"),
+/// run inside the plant's right-hand side: per joint a second-order loop on the servo's own model
+/// of the arm (D^, C^, G^: the arm without the unknown payload and without friction),
+///   tau = D^(q) (w^2 (q_d(t) - q) + 2 zeta w (q'_d - q')) + C^ q' + G^, clipped at tau_max,
+/// with q_d(t) = q_d,k + q'_d,k (t - t_k) over the tick. The contact force is not compensated.
+struct JointServoParams {
+  bool enabled = false;             ///< false: the arm takes torques
+  double omega_rad_s = 2 * M_PI * 10;  ///< bandwidth w, rad/s
+  double zeta = 1.0;                ///< damping ratio, 1
+  int delay_ticks = 0;              ///< set-points apply this many position ticks late
+};
+
 /// Everything the plant needs besides its robot.
 struct PlantParams {
   ContactParams contact;
   ToolSensorParams tool;
+  JointServoParams servo;
   DynamicsOptions dynamics;  ///< friction, rotor inertia, Coulomb smoothing of the simulated arm
   /// A start pose with |det J| below this (m^3) is refused as singular (the controller's DLS
   /// threshold, so the controller never starts in its damped mode).

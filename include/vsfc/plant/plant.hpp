@@ -28,8 +28,10 @@ class Plant {
   JacobianCache* jacobian_cache = nullptr;
 
   /// The plant of robot `robot` (the simulated arm: nominal robot with the case's mismatch) with
-  /// contact, tool and sensor `p`. Throws InputError (p.validate()).
-  Plant(const RobotDescription& robot, const PlantParams& p);
+  /// contact, tool and sensor `p`; with p.servo.enabled, `servo_model` is the servo's own model
+  /// of the arm (required then). Throws InputError (p.validate()).
+  Plant(const RobotDescription& robot, const PlantParams& p,
+        const RobotDescription* servo_model = nullptr);
 
   int dof() const { return n_; }
   int state_size() const { return nx_; }
@@ -37,8 +39,20 @@ class Plant {
   bool analog_filter() const { return analog_; }
   const RobotModel& model() const { return *model_; }
 
-  /// Held joint torque (N m), set at each control tick.
+  /// Held joint torque (N m), set at each control tick (an arm that takes torques).
   void set_torque(const VecN& tau) { tau_ = tau; }
+  const VecN& held_torque() const { return tau_; }
+  /// True when the arm runs its own joint servo (params.servo.enabled): set_setpoint, not
+  /// set_torque, commands it.
+  bool servo() const { return servo_on_; }
+  /// The servo's set-point from time t0_s (s) on: q_d(t) = q_d + qd_d (t - t0_s), rad and rad/s.
+  void set_setpoint(const VecN& q_d, const VecN& qd_d, double t0_s) {
+    sq_ = q_d;
+    sqd_ = qd_d;
+    st0_ = t0_s;
+  }
+  /// The servo's torque (N m) at time t (s) and state y: what its drives apply.
+  const VecN& servo_torque(double t, const double* y);
   bool in_contact() const { return contact_; }
   /// Moves the contact plane by d_m (m) along its normal, away from the tool when d_m > 0 (a
   /// fault the robot peer injects: the surface gives way).
@@ -46,8 +60,11 @@ class Plant {
   /// Changes the contact mode at an event; records the tangential anchor point.
   void set_contact(bool on, const Eigen::Ref<const Eigen::VectorXd>& y);
 
-  /// ydot = f(y) in the current mode. Returns 0, or 1 (recoverable) if forward dynamics failed.
-  int rhs(const double* y, double* ydot);
+  /// ydot = f(t, y) in the current mode (t in s matters only to the servo's set-point ramp).
+  /// Returns 0, or 1 (recoverable) if forward dynamics failed.
+  int rhs(double t, const double* y, double* ydot);
+  /// The same at the start of the current set-point (torque arms: any time).
+  int rhs(const double* y, double* ydot) { return rhs(st0_, y, ydot); }
   /// Root functions: [0] while out of contact: penetration (m, > 0 inside);
   /// while in contact: the unclamped normal force (N), whose zero crossing means separation.
   static constexpr int kNumRoots = 1;
@@ -94,6 +111,12 @@ class Plant {
   VecN tau_;
   bool contact_ = false;
   Eigen::Vector3d anchor_ = Eigen::Vector3d::Zero();
+  // The joint servo: its model of the arm, workspace, set-point and torque scratch.
+  bool servo_on_ = false;
+  std::unique_ptr<RobotModel> servo_model_;
+  std::unique_ptr<RobotData> servo_data_;
+  VecN sq_, sqd_, sacc_, stau_, tau_max_;
+  double st0_ = 0;
   // RHS scratch
   VecN q_, qd_;
   Eigen::VectorXd ydot_scratch_;

@@ -34,7 +34,9 @@ struct RobotState {
 
 struct RobotCommand {
   proto::Mode mode = proto::Mode::kTorque;
-  VecN tau;  ///< N m
+  VecN tau;  ///< N m (kTorque)
+  VecN q_d;  ///< joint set-points, rad (kPosition)
+  VecN qd_d;  ///< joint rate set-points, rad/s (kPosition)
   uint16_t valid_for_ticks = 3;
 };
 

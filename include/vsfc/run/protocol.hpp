@@ -188,9 +188,11 @@ struct LinkCounters {
 
 /// The configuration hash both sides compare in HELLO: the protocol version, joint count,
 /// periods, divider and the arm's limits, `joints` entries of tau_max (N m) and qd_max (rad/s)
-/// each (FNV-1a 64 of a canonical text, docs/protocol.md).
+/// each (FNV-1a 64 of a canonical text, docs/protocol.md), and the command mode the host sends
+/// while running: TORQUE (`joint_position` false: the text of earlier revisions, unchanged) or
+/// POSITION (`;command=position` appended).
 uint64_t config_hash(int joints, uint64_t position_period_ns, int divider, const double* tau_max,
-                     const double* qd_max);
+                     const double* qd_max, bool joint_position = false);
 
 /// CLOCK_MONOTONIC now, ns.
 uint64_t now_ns();

@@ -10,9 +10,15 @@
 namespace vsfc {
 
 /// The configuration hash of protocol v2 for a case: its arm's joint count n (1..kMaxDof), the
-/// periods, and the n torque and n speed limits. Throws InputError for an arm the case cannot
-/// describe (as robot_description does).
-uint64_t case_config_hash(const Case& c);
+/// periods, the n torque and n speed limits, and the command mode of robot.interface (or of
+/// `interface`, "torque" or "joint_position", when given: a refusal can then tell a mode mismatch
+/// from other differences). Throws InputError for an arm the case cannot describe (as
+/// robot_description does).
+uint64_t case_config_hash(const Case& c, const char* interface = nullptr);
+/// The other interface than the case's ("torque" <-> "joint_position"), for those messages.
+inline const char* other_interface(const Case& c) {
+  return c.robot.interface == "torque" ? "joint_position" : "torque";
+}
 
 /// Real-time profiles (docs/runner.md), the timing a link must keep. `strict` (the default, for
 /// an arm): the case's run.state_timeout_ticks and run.command_valid_ticks as written (3 and 10

@@ -62,6 +62,10 @@ struct SafetyInput {
   const VecN& tau;          ///< the command the controller computed, N m
   const Vec3& p_task_m;     ///< the tool point's displacement from its start, task frame, m
   long ticks_since_sample;  ///< position ticks since the last new force sample
+  /// The joint-position interface's command (rad, rad/s; the arm's dof() entries each), checked
+  /// in place of the torque; nullptr when the arm takes torques.
+  const VecN* q_d = nullptr;
+  const VecN* qd_d = nullptr;
 };
 
 struct SafetyVerdict {

@@ -118,8 +118,20 @@ class SampledPlant {
   SampledPlant& operator=(const SampledPlant&) = delete;
   /// The measurement at tick k; call once per tick (a force sample advances the chain).
   const ControllerInput& measure(long k, bool& sensor_saturated);
-  /// The joint torques (N m) to hold from now until the next tick.
+  /// The joint torques (N m) to hold from now until the next tick (an arm that takes torques;
+  /// InputError for one that takes set-points).
   void apply(const VecN& tau);
+  /// The joint servo's set-point sent at this tick: q_d (rad) and q'_d (rad/s), dof() entries,
+  /// followed as q_d + q'_d (t - t_j) over the tick j = k + delay at which it takes effect
+  /// (robot.servo_delay_s); until then the previous one (at first: the start pose at rest).
+  /// InputError for an arm that takes torques.
+  void apply_setpoint(const VecN& q_d, const VecN& qd_d);
+  /// The controller's command of this tick, in the arm's interface.
+  void apply(const HybridController& controller);
+  /// True when the arm takes joint set-points (robot.interface = "joint_position").
+  bool joint_position() const;
+  /// The torques (N m) the arm's drives apply now: the held torque, or the servo's at t().
+  VecN applied_torque();
   /// Integrates from t_k to t_(k+1) under the held torque (contact events inside). Throws
   /// RuntimeFailure with the time, CVODE's flag and the state on an integrator failure.
   void advance(long k);
