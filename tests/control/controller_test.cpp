@@ -771,5 +771,138 @@ TEST_F(ControllerTest, StepDoesNotAllocate) {
   }
 }
 
+// --- Joint-position interface ------------------------------------------------------------------
+
+/// The v* = [X_r' + K (X_r - X); K_R e_R] (W) that the controller's IK must realise, from the
+/// definition, for a controller reset at q0 with no force loop (X_r = 0, X_r' = 0).
+Vec6 ik_target(const RobotModel& m, const ControllerParams& p, const VecN& q0, const VecN& q) {
+  RobotData d(m);
+  forward_kinematics(m, d, q0);
+  const Vec3 p0 = d.T_tool.translation();
+  const Eigen::Matrix3d R0 = d.T_tool.linear();
+  forward_kinematics(m, d, q);
+  const Eigen::Matrix3d RKt = p.R_K.transpose();
+  const Vec3 X = RKt * (d.T_tool.translation() - p0);
+  const Vec3 eR = RKt * rotation_vector(R0 * d.T_tool.linear().transpose());
+  Vec6 v;
+  v.head<3>() = p.R_K * (-p.K_ik.head<3>().cwiseProduct(X));
+  v.tail<3>() = p.R_K * p.K_ik.tail<3>().cwiseProduct(eR);
+  return v;
+}
+
+ControllerParams joint_position_params() {
+  ControllerParams p = paper_params();
+  p.interface = ControllerParams::Interface::kJointPosition;
+  p.force_axis = {false, false, false};
+  p.K_ik << 5, 10, 15, 20, 25, 30;  // distinct: an axis mix-up shows
+  p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
+  return p;
+}
+
+TEST_F(ControllerTest, JointPositionRateRealisesTheIkTargetAndCommandsNoTorque) {
+  // J q'_d = v*: the set-point rate is the exact inverse (6 joints, away from singularities) of
+  // the task-frame law. Tolerance 1e-9 relative: one 6x6 solve on O(1) numbers.
+  const ControllerParams p = joint_position_params();
+  HybridController c(model_, p);
+  const VecN q0 = qn();
+  c.reset(at_rest(q0));
+  VecN q = q0;
+  q[0] += 0.01, q[2] -= 0.02, q[4] += 0.015;
+  const VecN& tau = c.step(at_rest(q));
+  EXPECT_EQ(tau, VecN::Zero(6));
+  EXPECT_EQ(c.snapshot().saturated_joints, 0);
+  EXPECT_FALSE(c.snapshot().dls);
+  RobotData d(model_);
+  const Vec6 want = ik_target(model_, p, q0, q);
+  const Vec6 got = jacobian(model_, d, q) * c.qd_setpoint();
+  EXPECT_GT(want.norm(), 1e-3);
+  EXPECT_NEAR((got - want).norm(), 0.0, 1e-9 * want.norm());
+  // The first set-point is the pose at reset: the integral starts at the measured q.
+  EXPECT_EQ(c.q_setpoint(), q0);
+}
+
+TEST_F(ControllerTest, JointPositionSetpointIntegratesTheRate) {
+  // q_d,k+1 = q_d,k + T_P q'_d,k, exactly as the one addition the code does.
+  ControllerParams p = joint_position_params();
+  p.force_axis = {false, false, true};  // the force loop moves X_r along z
+  HybridController c(model_, p);
+  const VecN q0 = qn();
+  c.reset(at_rest(q0, Vec3(0, 0, 2.0)));
+  VecN q = q0;
+  VecN prev_q, prev_qd;
+  for (int k = 0; k < 40; ++k) {
+    q[1] += 1e-4;  // the arm moves: the rate changes every tick
+    c.step(at_rest(q, Vec3(0, 0, 2.0)));
+    if (k > 0) EXPECT_EQ(c.q_setpoint(), VecN(prev_q + p.T_P() * prev_qd)) << k;
+    prev_q = c.q_setpoint();
+    prev_qd = c.qd_setpoint();
+  }
+  EXPECT_GT(prev_qd.norm(), 1e-4);
+}
+
+TEST_F(ControllerTest, SevenJointsPositionRateRealisesTheIkTargetAndPostureStaysInNullSpace) {
+  // n > 6: J q'_d = v* whatever the posture target (the posture rate is projected through J^+),
+  // and the posture does change q'_d. Tolerance 1e-9: a 6x6 solve.
+  const RobotModel m(seven_joint_arm());
+  RobotData d(m);
+  const VecN q0 = seven_pose();
+  VecN q = q0;
+  q[1] += 0.01, q[3] -= 0.02, q[6] += 0.03;
+  std::vector<VecN> rates;
+  for (double shift : {0.0, 0.4}) {
+    ControllerParams p = joint_position_params();
+    p.posture = q0;
+    p.posture[2] += shift;
+    HybridController c(m, p);
+    c.reset(at_rest(q0));
+    c.step(at_rest(q));
+    const Vec6 want = ik_target(m, p, q0, q);
+    const Vec6 got = jacobian(m, d, q) * c.qd_setpoint();
+    EXPECT_NEAR((got - want).norm(), 0.0, 1e-9 * want.norm()) << shift;
+    rates.push_back(c.qd_setpoint());
+  }
+  EXPECT_GT((rates[1] - rates[0]).norm(), 1e-2);
+}
+
+TEST_F(ControllerTest, JointPositionIkGainAboveOneOverTpIsRefused) {
+  ControllerParams p = joint_position_params();
+  p.K_ik[4] = 1.01 / p.T_P();
+  try {
+    HybridController c(model_, p);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("K_ik[4]"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(ControllerTest, JointPositionStepDoesNotAllocate) {
+  // 6 and 7 joints, the regular and the damped solve, the approach phase.
+  const RobotModel seven(seven_joint_arm());
+  for (const RobotModel* m : {static_cast<const RobotModel*>(&model_), &seven}) {
+    for (bool singular : {false, true}) {
+      for (bool approach : {false, true}) {
+        ControllerParams p = joint_position_params();
+        p.force_axis = {true, true, true};
+        p.approach = approach;
+        if (singular) p.dls_manipulability = 1e9;
+        HybridController c(*m, p);
+        ControllerInput in = at_rest(m->dof() == 6 ? qn() : seven_pose(), Vec3(0.1, 0.2, 1.0));
+        in.qd = VecN::Constant(m->dof(), 0.05);
+        c.reset(in);
+        c.step(in);
+        long n;
+        {
+          test::AllocationGuard guard;
+          for (int k = 0; k < 13; ++k) c.step(in);
+          n = test::allocations_counted();
+        }
+        EXPECT_EQ(n, 0) << m->dof() << " joints, singular " << singular << " approach "
+                        << approach;
+        EXPECT_EQ(c.snapshot().dls, singular);
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace vsfc
