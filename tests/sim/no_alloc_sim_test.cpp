@@ -7,6 +7,7 @@
 #include "vsfc/io/case.hpp"
 #include "vsfc/plant/plant.hpp"
 #include "vsfc/sim/continuous.hpp"
+#include "vsfc/sim/simulator.hpp"
 
 namespace vsfc {
 namespace {
@@ -39,6 +40,39 @@ TEST(NoAlloc, PlantRhsAndControllerStep) {
       }
       EXPECT_EQ(n, 0) << sensor << ", " << filter;
     }
+  }
+}
+
+TEST(NoAlloc, JointServoRhsSetpointAndControllerStep) {
+  // The joint-position interface: the controller's set-points, the plant's servo in its
+  // right-hand side (with the ramp's time), and the sampled plant's delay line.
+  for (const char* delay : {"0", "0.0053"}) {
+    const Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml",
+                             {"robot.interface=\"joint_position\"",
+                              std::string("robot.servo_delay_s=") + delay});
+    SampledPlant sp(c);
+    Plant& plant = sp.plant();
+    const RobotModel nominal(nominal_description(c));
+    HybridController ctl(nominal, sp.params());
+    Eigen::VectorXd y = Eigen::Map<const Eigen::VectorXd>(sp.y(), plant.state_size());
+    Eigen::VectorXd ydot(plant.state_size());
+    double g[Plant::kNumRoots];
+    const ControllerInput in = ideal_input(plant, y.data());
+    ctl.reset(in);
+    ctl.step(in);  // warm-up
+    sp.apply(ctl);
+    long n;
+    {
+      test::AllocationGuard guard;
+      for (int k = 0; k < 20; ++k) {
+        ctl.step(in);
+        sp.apply(ctl);
+        plant.rhs(1e-4 * k, y.data(), ydot.data());
+        plant.roots(y.data(), g);
+      }
+      n = test::allocations_counted();
+    }
+    EXPECT_EQ(n, 0) << "delay " << delay;
   }
 }
 
