@@ -985,5 +985,114 @@ TEST(Runner, SevenJointHostAgainstASixJointPlantIsRefused) {
   peer.join();
 }
 
+// ---- joint-position interface ----
+
+// The largest difference between a run's log and simulate's rows over q, q', the commanded
+// torque (zero in this mode), the force sample and h; the first row where it passes `tol`.
+double worst_difference(const std::vector<TrajectoryRow>& sim, const std::vector<TrajectoryRow>& log,
+                        double tol) {
+  double worst = 0;
+  for (size_t i = 0; i < sim.size() && i < log.size(); ++i) {
+    const auto& a = sim[i];
+    const auto& b = log[i];
+    worst =
+        std::max({worst, (a.q - b.q).cwiseAbs().maxCoeff(), (a.qd - b.qd).cwiseAbs().maxCoeff(),
+                  (a.tau - b.tau).cwiseAbs().maxCoeff(),
+                  (a.f_meas - b.f_meas).cwiseAbs().maxCoeff(), (a.h - b.h).cwiseAbs().maxCoeff()});
+    if (worst > tol) {
+      ADD_FAILURE() << "first difference at row " << i << " t = " << a.t << ": q "
+                    << (a.q - b.q).cwiseAbs().maxCoeff() << " f_meas "
+                    << (a.f_meas - b.f_meas).cwiseAbs().maxCoeff();
+      break;
+    }
+  }
+  return worst;
+}
+
+Case joint_position_case(const char* file = nullptr) {
+  std::vector<std::string> sets = {"robot.interface=\"joint_position\""};
+  if (!file) {
+    sets.push_back("simulate.duration_s=1.2");
+    sets.push_back("reference.segment[1].start_s=0.3");
+  }
+  Case c = load_case(file ? file : VSFC_SOURCE_DIR "/cases/paper-fig4-sign.toml", sets);
+  c.robot.servo_delay_s = 2 * c.controller.position_period_s;  // two ticks late
+  return c;
+}
+
+// Set-points through the sim port and over loopback against vsfc plant: the same servo, the
+// same delay line, the same controller, doubles carried bit for bit: simulate's trajectory.
+TEST(Runner, JointPositionOnTheSimPortAndOverLoopbackReproducesSimulate) {
+  const Case c = joint_position_case();
+  const SimulationResult sim = simulate(c);
+  // The servo does move the arm: the force changes with the step at 0.3 s.
+  double fmin = 1e9, fmax = -1e9;
+  for (const auto& r : sim.rows) fmin = std::min(fmin, r.f_meas.z()), fmax = std::max(fmax, r.f_meas.z());
+  EXPECT_GT(fmax - fmin, 0.5);
+  RunOptions ro;
+  ro.robot = "sim:max";
+  ro.rt = "off";
+  ro.log = "/tmp/vsfc_run_simpos_" + std::to_string(::getpid()) + ".csv";
+  const RunReport r = run_robot(c, ro);
+  EXPECT_TRUE(r.completed) << r.reason;
+  const auto log = read_trajectory_csv(ro.log);
+  ASSERT_EQ(log.size(), sim.rows.size());
+  EXPECT_LE(worst_difference(sim.rows, log, 1e-12), 1e-12);
+  std::filesystem::remove(ro.log);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/false, nullptr, "soft");
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  ASSERT_EQ(o.log.size(), sim.rows.size());
+  EXPECT_LE(worst_difference(sim.rows, o.log, 1e-12), 1e-12);
+  EXPECT_FALSE(o.peer.watchdog);
+  EXPECT_FALSE(o.peer.fault) << o.peer.end;
+  cleanup(o);
+}
+
+TEST(Runner, SevenJointArmWithJointPositionOverLoopbackReproducesSimulate) {
+  const Case c = joint_position_case(kIiwaCase);
+  const SimulationResult sim = simulate(c);
+  const Outcome o = run_against_peer(c, {}, /*realtime=*/false, nullptr, "soft");
+  EXPECT_TRUE(o.run.completed) << o.run.reason;
+  ASSERT_EQ(o.log.size(), sim.rows.size());
+  ASSERT_EQ(o.log[0].q.size(), 7);
+  EXPECT_LE(worst_difference(sim.rows, o.log, 1e-12), 1e-12);
+  cleanup(o);
+}
+
+// A torque host against a plant whose arm takes set-points, and the other way round: the
+// command mode is in the configuration hash, and both ends say which interface the other has.
+TEST(Runner, TorqueHostAndPositionPlantRefuseEachOther) {
+  const Case torque = short_case(), position = joint_position_case();
+  for (bool host_torque : {true, false}) {
+    const std::string url = "udp://127.0.0.1:" + std::to_string(next_port());
+    PeerOptions po;
+    po.listen = url;
+    po.quiet = true;
+    po.wait_hello_s = 1;
+    PeerReport pr;
+    std::thread peer([&] { pr = run_peer(host_torque ? position : torque, po); });
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    RunOptions ro;
+    ro.robot = url;
+    ro.rt = "off";
+    try {
+      run_robot(host_torque ? torque : position, ro);
+      ADD_FAILURE() << "no error";
+    } catch (const RuntimeFailure& e) {
+      const std::string want = host_torque ? "it takes joint set-points (POSITION), this case "
+                                             "commands torques"
+                                           : "it takes torques, this case commands joint set-points";
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+    }
+    peer.join();
+    EXPECT_NE(pr.end.find(host_torque ? "the host commands torques, this plant's arm takes "
+                                           "joint set-points"
+                                         : "the host commands joint set-points, this plant's arm "
+                                           "takes torques"),
+              std::string::npos)
+        << pr.end;
+  }
+}
+
 }  // namespace
 }  // namespace vsfc
