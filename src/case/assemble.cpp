@@ -306,9 +306,9 @@ JointServoParams joint_servo_params(const Case& c) {
   s.zeta = r.servo_damping;
   if (!s.enabled) return s;  // a torque arm has no servo: its keys are not used
   const double TP = c.controller.position_period_s;
-  s.delay_ticks = static_cast<int>(whole_multiple(r.servo_delay_s, TP, "robot.servo_delay_s", c,
-                                                  "controller.position_period_s", 0,
-                                                  kMaxServoDelayTicks));
+  s.delay_ticks =
+      static_cast<int>(whole_multiple(r.servo_delay_s, TP, "robot.servo_delay_s", c,
+                                      "controller.position_period_s", 0, kMaxServoDelayTicks));
   return s;
 }
 

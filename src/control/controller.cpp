@@ -59,9 +59,10 @@ HybridController::HybridController(const RobotModel& nominal, const ControllerPa
         "force/position axes and 3 orientations) and needs at least 6 joints",
         model_.name(), n));
   if (p.posture.size() != 0 && p.posture.size() != n)
-    throw InputError(fmt::format("invalid controller parameters: posture has {} entries; the "
-                                 "robot '{}' has {} joints",
-                                 p.posture.size(), model_.name(), n));
+    throw InputError(
+        fmt::format("invalid controller parameters: posture has {} entries; the "
+                    "robot '{}' has {} joints",
+                    p.posture.size(), model_.name(), n));
   tau_ = VecN::Zero(n);
   qdd_ = VecN::Zero(n);
   q_post_ = VecN::Zero(n);

@@ -98,8 +98,9 @@ Plant::Plant(const RobotDescription& robot, const PlantParams& p,
     if (!servo_model || static_cast<int>(servo_model->joints.size()) != n_)
       throw InputError("the joint servo needs its model of the arm, with the arm's joints");
     if (!(p.servo.omega_rad_s > 0) || !std::isfinite(p.servo.omega_rad_s) || !(p.servo.zeta > 0))
-      throw InputError(fmt::format("the joint servo's bandwidth {} rad/s and damping {} must be > 0",
-                                   p.servo.omega_rad_s, p.servo.zeta));
+      throw InputError(
+          fmt::format("the joint servo's bandwidth {} rad/s and damping {} must be > 0",
+                      p.servo.omega_rad_s, p.servo.zeta));
     servo_model_ = std::make_unique<RobotModel>(*servo_model);
     servo_data_ = std::make_unique<RobotData>(*servo_model_);
     sq_ = VecN::Zero(n_);
@@ -325,7 +326,8 @@ Eigen::VectorXd Plant::equilibrium_state(double force_N, const VecN& q_guess) {
   const double manip = manipulability(jacobian(*model_, *data_, q));
   if (manip < p_.singular_manipulability)
     throw InputError(fmt::format(
-        "{}: the start pose is singular (manipulability sqrt(det J J^T) = {:.3g} m^3 < controller.dls_manipulability = "
+        "{}: the start pose is singular (manipulability sqrt(det J J^T) = {:.3g} m^3 < "
+        "controller.dls_manipulability = "
         "{:.3g} m^3); move environment.surface_point_m or change simulate.q_guess_rad",
         p_.origins.where("environment.surface_point_m"), manip, p_.singular_manipulability));
   Eigen::VectorXd y = Eigen::VectorXd::Zero(nx_);

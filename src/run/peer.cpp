@@ -208,14 +208,16 @@ class Peer {
                         "protocol v2 carries 1..{})",
                         p.hello.joints, joints_, proto::kMaxJoints)
           : !config && p.hello.config_hash == other_hash_
-              ? fmt::format("the host commands {}, this plant's arm takes {} (robot.interface = "
-                            "\"{}\"; allowed: the same interface on both sides)",
-                            servo_ ? "torques" : "joint set-points",
-                            servo_ ? "joint set-points" : "torques", c_.robot.interface)
+              ? fmt::format(
+                    "the host commands {}, this plant's arm takes {} (robot.interface = "
+                    "\"{}\"; allowed: the same interface on both sides)",
+                    servo_ ? "torques" : "joint set-points",
+                    servo_ ? "joint set-points" : "torques", c_.robot.interface)
           : !config
-              ? fmt::format("configuration hash {:016x}, ours {:016x}: periods, limits or command "
-                            "mode differ",
-                            p.hello.config_hash, hash_)
+              ? fmt::format(
+                    "configuration hash {:016x}, ours {:016x}: periods, limits or command "
+                    "mode differ",
+                    p.hello.config_hash, hash_)
               : fmt::format("a watchdog of {} ticks, ours at most {} ({} profile)",
                             p.hello.command_valid_ticks, c_.run.command_valid_ticks, o_.profile);
     }
@@ -615,7 +617,7 @@ class Peer {
   PeerReport rep_;
   Phase phase_ = Phase::kWaitHello;
   double TP_ = 0;
-  bool servo_ = false;  // the arm takes joint set-points (its own servo)
+  bool servo_ = false;       // the arm takes joint set-points (its own servo)
   uint64_t other_hash_ = 0;  // our configuration with the other interface: names a mismatch
   uint64_t TP_ns_ = 0, hash_ = 0, enable_tick_ = 0, peer_tick_ = 0, last_state_ns_ = 0;
   uint64_t t_hello_ = 0;

@@ -409,10 +409,10 @@ long Run::take_state() {
 void Run::check(const VecN& tau) {
   const Vec3 p = params_.R_K.transpose() * p_tool_ - p0_;
   const bool sp = controller_.joint_position();
-  SafetyVerdict v = check_safety({s_, in_.force_S, tau, p, since_sample_,
-                                  sp ? &controller_.q_setpoint() : nullptr,
-                                  sp ? &controller_.qd_setpoint() : nullptr},
-                                 controller_.snapshot(), lim_);
+  SafetyVerdict v = check_safety(
+      {s_, in_.force_S, tau, p, since_sample_, sp ? &controller_.q_setpoint() : nullptr,
+       sp ? &controller_.qd_setpoint() : nullptr},
+      controller_.snapshot(), lim_);
   if (v.trip == Trip::kNone && g_stop_requested && !stop_.tripped())
     v = {Trip::kOperator, "operator stop (SIGINT or SIGTERM)"};
   if (v.trip == Trip::kPeerFault) watchdog_trip_ = v.watchdog;

@@ -61,8 +61,8 @@ class UdpPort : public RobotPort {
               "(robot.interface = \"{}\"; the robot's configuration is this case's with "
               "robot.interface = \"{}\")",
               url_, c_.robot.interface == "torque" ? "joint set-points (POSITION)" : "torques",
-              c_.robot.interface == "torque" ? "torques" : "joint set-points",
-              c_.robot.interface, other_interface(c_)));
+              c_.robot.interface == "torque" ? "torques" : "joint set-points", c_.robot.interface,
+              other_interface(c_)));
         if (!a.hello_ack.accepted)
           throw RuntimeFailure(fmt::format(
               "{}: the robot refused the configuration (hash {:016x}, the robot's {:016x}): "

@@ -896,8 +896,7 @@ TEST_F(ControllerTest, JointPositionStepDoesNotAllocate) {
           for (int k = 0; k < 13; ++k) c.step(in);
           n = test::allocations_counted();
         }
-        EXPECT_EQ(n, 0) << m->dof() << " joints, singular " << singular << " approach "
-                        << approach;
+        EXPECT_EQ(n, 0) << m->dof() << " joints, singular " << singular << " approach " << approach;
         EXPECT_EQ(c.snapshot().dls, singular);
       }
     }

@@ -989,8 +989,8 @@ TEST(Runner, SevenJointHostAgainstASixJointPlantIsRefused) {
 
 // The largest difference between a run's log and simulate's rows over q, q', the commanded
 // torque (zero in this mode), the force sample and h; the first row where it passes `tol`.
-double worst_difference(const std::vector<TrajectoryRow>& sim, const std::vector<TrajectoryRow>& log,
-                        double tol) {
+double worst_difference(const std::vector<TrajectoryRow>& sim,
+                        const std::vector<TrajectoryRow>& log, double tol) {
   double worst = 0;
   for (size_t i = 0; i < sim.size() && i < log.size(); ++i) {
     const auto& a = sim[i];
@@ -1027,7 +1027,8 @@ TEST(Runner, JointPositionOnTheSimPortAndOverLoopbackReproducesSimulate) {
   const SimulationResult sim = simulate(c);
   // The servo does move the arm: the force changes with the step at 0.3 s.
   double fmin = 1e9, fmax = -1e9;
-  for (const auto& r : sim.rows) fmin = std::min(fmin, r.f_meas.z()), fmax = std::max(fmax, r.f_meas.z());
+  for (const auto& r : sim.rows)
+    fmin = std::min(fmin, r.f_meas.z()), fmax = std::max(fmax, r.f_meas.z());
   EXPECT_GT(fmax - fmin, 0.5);
   RunOptions ro;
   ro.robot = "sim:max";
@@ -1079,16 +1080,17 @@ TEST(Runner, TorqueHostAndPositionPlantRefuseEachOther) {
       run_robot(host_torque ? torque : position, ro);
       ADD_FAILURE() << "no error";
     } catch (const RuntimeFailure& e) {
-      const std::string want = host_torque ? "it takes joint set-points (POSITION), this case "
-                                             "commands torques"
-                                           : "it takes torques, this case commands joint set-points";
+      const std::string want = host_torque
+                                   ? "it takes joint set-points (POSITION), this case "
+                                     "commands torques"
+                                   : "it takes torques, this case commands joint set-points";
       EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
     }
     peer.join();
     EXPECT_NE(pr.end.find(host_torque ? "the host commands torques, this plant's arm takes "
-                                           "joint set-points"
-                                         : "the host commands joint set-points, this plant's arm "
-                                           "takes torques"),
+                                        "joint set-points"
+                                      : "the host commands joint set-points, this plant's arm "
+                                        "takes torques"),
               std::string::npos)
         << pr.end;
   }

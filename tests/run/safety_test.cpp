@@ -290,5 +290,26 @@ TEST(Safety, LimitsOfASevenJointArmAreBuiltFromItsUrdf) {
   EXPECT_EQ(v.reason, "q7 = 3.06 rad outside [-3.054, 3.054] rad");
 }
 
+// The joint-position interface: the set-points are the command, checked in place of the torque
+// (finite, within the joint range, their rate within the speed limit), each at its edge.
+TEST(Safety, JointSetpointsAreCheckedAtTheirLimits) {
+  Cycle c;
+  VecN q_d = VecN::Zero(6), qd_d = VecN::Zero(6);
+  auto check = [&] {
+    return check_safety({c.s, c.force_S, c.tau, c.p, c.since_sample, &q_d, &qd_d}, c.snap, c.lim);
+  };
+  c.tau[0] = std::nan("");  // a set-point arm commands no torque: not checked
+  expect_none(check());
+  q_d[2] = 2.0, qd_d[4] = -1.0;  // at the limits
+  expect_none(check());
+  q_d[2] = 2.01;
+  expect_trip(check(), Trip::kJointLimit, "set-point q_d3 = 2.01 rad outside [-2, 2] rad");
+  q_d[2] = 0;
+  qd_d[4] = -1.01;
+  expect_trip(check(), Trip::kJointVelocity, "set-point rate |q_d5'| = 1.01 rad/s > 1 rad/s");
+  qd_d[4] = std::numeric_limits<double>::infinity();
+  expect_trip(check(), Trip::kNonFinite, "NaN or Inf in the commanded joint set-points");
+}
+
 }  // namespace
 }  // namespace vsfc

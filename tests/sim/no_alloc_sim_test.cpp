@@ -47,9 +47,9 @@ TEST(NoAlloc, JointServoRhsSetpointAndControllerStep) {
   // The joint-position interface: the controller's set-points, the plant's servo in its
   // right-hand side (with the ramp's time), and the sampled plant's delay line.
   for (const char* delay : {"0", "0.0053"}) {
-    const Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml",
-                             {"robot.interface=\"joint_position\"",
-                              std::string("robot.servo_delay_s=") + delay});
+    const Case c = load_case(
+        std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml",
+        {"robot.interface=\"joint_position\"", std::string("robot.servo_delay_s=") + delay});
     SampledPlant sp(c);
     Plant& plant = sp.plant();
     const RobotModel nominal(nominal_description(c));

@@ -46,9 +46,9 @@ RobotDescription servo_description(const Case& c);
 
 /// Bounds of the counts derived from case values (ticks, rows, delay samples): beyond them a
 /// run would take hours or memory without bound, so they are input errors (exit 2).
-inline constexpr long kMaxTicks = 100'000'000;     ///< position ticks of one simulation
-inline constexpr long kMaxRows = 2'500'000;        ///< trajectory rows kept in memory (~1.7 GB)
-inline constexpr long kMaxDelaySamples = 100'000;  ///< sensor delay, in sensor samples
+inline constexpr long kMaxTicks = 100'000'000;       ///< position ticks of one simulation
+inline constexpr long kMaxRows = 2'500'000;          ///< trajectory rows kept in memory (~1.7 GB)
+inline constexpr long kMaxDelaySamples = 100'000;    ///< sensor delay, in sensor samples
 inline constexpr long kMaxServoDelayTicks = 10'000;  ///< joint servo set-point delay, ticks
 
 /// value / period as a whole count in [min_count, max_count]; throws InputError naming `key`

@@ -82,7 +82,7 @@ struct ControllerConfig {
   double dls_damping = 0.02;          ///< lambda of damped least squares
   bool force_feedforward = true;      ///< J^T f_m in the computed torque
   // Null-space posture task (more than 6 joints).
-  std::vector<double> posture_rad;   ///< target, one per joint; empty: the start pose
+  std::vector<double> posture_rad;    ///< target, one per joint; empty: the start pose
   double posture_Kp_1_per_s2 = 25.0;  ///< K_pn
   double posture_Kv_1_per_s = 10.0;   ///< K_vn
   /// robot.interface = "joint_position": gain K of the differential IK v* = X_r' + K (X_r - X),

@@ -123,7 +123,9 @@ class HybridController {
   /// measured angles and q'_d zero after reset(). Unused (q at reset, zero) with torques.
   const VecN& q_setpoint() const { return q_set_; }
   const VecN& qd_setpoint() const { return qd_set_; }
-  bool joint_position() const { return p_.interface == ControllerParams::Interface::kJointPosition; }
+  bool joint_position() const {
+    return p_.interface == ControllerParams::Interface::kJointPosition;
+  }
   const ControllerSnapshot& snapshot() const { return snap_; }
   /// The torque of the last step() (N m; zero with the joint-position interface).
   const VecN& torque() const { return tau_; }
@@ -155,8 +157,7 @@ class HybridController {
                               PositionLoopSignals& out);
   /// The joint-position interface's position loop: differential IK of the task reference X_r
   /// (m), X_r' (m/s) into q_set_, qd_set_, and advances the set-point integral. No torque.
-  void position_setpoint(const VecN& q, const Vec3& Xr, const Vec3& Xr_d,
-                         PositionLoopSignals& out);
+  void position_setpoint(const VecN& q, const Vec3& Xr, const Vec3& Xr_d, PositionLoopSignals& out);
   /// The position loop of this tick in the arm's interface (torque or set-points).
   void position_command(const VecN& q, const VecN& qd, const Vec3& Xr, const Vec3& Xr_d,
                         const Vec3& Xr_dd, const Vec3& f_ff_K);
@@ -181,9 +182,9 @@ class HybridController {
   VecN q_post_, qdd0_;
   Eigen::LLT<MatN> llt_;
   Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxDof, 6> Y_;  ///< D^-1 J^T, n x 6
-  double unload_t0_ = 1e301, unload_ramp_ = 0;  ///< s
-  Vec3 unload_from_ = Vec3::Zero();             ///< N
-  PositionLoopSignals loop_;                    ///< of this tick's position loop
+  double unload_t0_ = 1e301, unload_ramp_ = 0;                 ///< s
+  Vec3 unload_from_ = Vec3::Zero();                            ///< N
+  PositionLoopSignals loop_;                                   ///< of this tick's position loop
   VecN q_set_, qd_set_, q_next_;  ///< set-points (rad, rad/s) and q_d of the next tick (rad)
 };
 

@@ -53,10 +53,10 @@ struct ToolSensorParams {
 ///   tau = D^(q) (w^2 (q_d(t) - q) + 2 zeta w (q'_d - q')) + C^ q' + G^, clipped at tau_max,
 /// with q_d(t) = q_d,k + q'_d,k (t - t_k) over the tick. The contact force is not compensated.
 struct JointServoParams {
-  bool enabled = false;             ///< false: the arm takes torques
+  bool enabled = false;                ///< false: the arm takes torques
   double omega_rad_s = 2 * M_PI * 10;  ///< bandwidth w, rad/s
-  double zeta = 1.0;                ///< damping ratio, 1
-  int delay_ticks = 0;              ///< set-points apply this many position ticks late
+  double zeta = 1.0;                   ///< damping ratio, 1
+  int delay_ticks = 0;                 ///< set-points apply this many position ticks late
 };
 
 /// Everything the plant needs besides its robot.

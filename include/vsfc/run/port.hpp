@@ -34,8 +34,8 @@ struct RobotState {
 
 struct RobotCommand {
   proto::Mode mode = proto::Mode::kTorque;
-  VecN tau;  ///< N m (kTorque)
-  VecN q_d;  ///< joint set-points, rad (kPosition)
+  VecN tau;   ///< N m (kTorque)
+  VecN q_d;   ///< joint set-points, rad (kPosition)
   VecN qd_d;  ///< joint rate set-points, rad/s (kPosition)
   uint16_t valid_for_ticks = 3;
 };

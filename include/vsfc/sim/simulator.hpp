@@ -36,9 +36,9 @@ struct TrajectoryRow {
   Vec3 e_dot = Vec3::Constant(std::nan("")), e_ddot = Vec3::Constant(std::nan(""));
   /// The plant's full state at this row (sampled mode), for analyses at recorded states.
   Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxDof + 9, 1> y;
-  bool force_tick = false;  ///< the force loop ran at this row's tick
-  bool dls = false;         ///< damped least squares was used (near a singularity)
-  int tau_saturated = 0;    ///< joints whose torque was clipped at their limit
+  bool force_tick = false;   ///< the force loop ran at this row's tick
+  bool dls = false;          ///< damped least squares was used (near a singularity)
+  int tau_saturated = 0;     ///< joints whose torque was clipped at their limit
   double posture_error = 0;  ///< null-space posture error max_i |q_n,i - q_i|, rad (n > 6)
 };
 
@@ -77,7 +77,7 @@ struct Summary {
   long contact_lost_rows = 0;  ///< rows out of contact after the first contact
   /// Largest null-space posture error max_i |q_n,i - q_i| over the rows, rad (0 for 6 joints).
   double posture_error_max_rad = 0;
-  long switching_events = 0;   ///< continuous mode: events of the sign law (h = 0, sliding exit)
+  long switching_events = 0;  ///< continuous mode: events of the sign law (h = 0, sliding exit)
   double wall_s = 0;
 };
 
