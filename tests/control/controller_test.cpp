@@ -833,7 +833,9 @@ TEST_F(ControllerTest, JointPositionSetpointIntegratesTheRate) {
   for (int k = 0; k < 40; ++k) {
     q[1] += 1e-4;  // the arm moves: the rate changes every tick
     c.step(at_rest(q, Vec3(0, 0, 2.0)));
-    if (k > 0) EXPECT_EQ(c.q_setpoint(), VecN(prev_q + p.T_P() * prev_qd)) << k;
+    if (k > 0) {
+      EXPECT_EQ(c.q_setpoint(), VecN(prev_q + p.T_P() * prev_qd)) << k;
+    }
     prev_q = c.q_setpoint();
     prev_qd = c.qd_setpoint();
   }

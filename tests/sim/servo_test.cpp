@@ -72,10 +72,11 @@ TEST(JointServo, SetpointDelayShiftsTheResponseByWholeTicks) {
     b.measure(k, sat);
     const VecN qa = Eigen::Map<const Eigen::VectorXd>(a.y(), n);
     const VecN qb = Eigen::Map<const Eigen::VectorXd>(b.y(), n);
-    if (k <= 3)
+    if (k <= 3) {
       EXPECT_EQ(qa, qb) << k;
-    else
+    } else {
       EXPECT_GT((qa - qb).cwiseAbs().maxCoeff(), 1e-9) << k;
+    }
     a.apply_setpoint(q0, VecN::Zero(n));
     b.apply_setpoint(q0 + VecN::Constant(n, 0.01), VecN::Zero(n));
     a.advance(k);
