@@ -75,6 +75,16 @@ case "$cmd" in
     "$build/vsfc" optimize "$root/cases/iiwa14-table.toml" --quiet \
       -o "$build/iiwa14-table-tuned.toml"
     "$build/vsfc" check "$build/iiwa14-table-tuned.toml"
+    # A loopback run of the UR5 through its joint-position interface against vsfc plant, lock-step
+    # (--pace max): the run's log equals simulate's trajectory (tests/run/runner_test.cpp asserts
+    # it); analyze reports it.
+    ur5="$root/cases/ur5-table-position.toml"
+    "$build/vsfc" plant "$ur5" --listen udp://127.0.0.1:47391 --profile soft --pace max &
+    plant=$!
+    "$build/vsfc" run "$ur5" --robot udp://127.0.0.1:47391 --profile soft \
+      --log "$build/ur5-position-run.csv"
+    wait "$plant"
+    "$build/vsfc" analyze "$build/ur5-position-run.csv"
     ;;
   bench)
     install_missing "${tool_packages[@]}" "${test_packages[@]}"

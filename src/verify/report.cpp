@@ -69,6 +69,10 @@ std::string SweepReport::text() const {
       "at sample", "replay of that sample");
   for (int i = 0; i < 4; ++i) {
     const auto& st = condition_stats[static_cast<size_t>(i)];
+    if (conditions[static_cast<size_t>(i)].evaluated == 0 && samples > 0) {
+      add(out, "  {:<24} {:>8} {:>22}\n", names[i], "-", "not evaluated");
+      continue;
+    }
     add(out, "  {:<24} {:>8} {:>22} {:>10}  {}\n", names[i], st.failed,
         value_text(st.worst, units[i]), st.worst_index,
         st.worst_index == -1 ? "" : replay(st.worst_values));
@@ -89,8 +93,12 @@ std::string SweepReport::text() const {
   add(out,
       "  ** (22), (22') and Filippov's existence test are continuous-time conditions (an ideal "
       "sliding mode, which a sampled loop does not have), evaluated at the sampled trajectory's "
-      "states; reported, they do not decide; (18), (22) and (22') use {}\n",
-      stiffness_seen);
+      "states; reported, they do not decide; (18), (22) and (22') use {}{}\n",
+      stiffness_seen,
+      conditions[2].evaluated == 0 && samples > 0
+          ? "; Filippov's test needs the torque loop's analysis model and is not evaluated for a "
+            "joint-position interface"
+          : "");
   // The evidence against the verdict: contradictions, the worst sample, the search's point.
   if (contradicted)
     add(out, "  CONTRADICTION: {} sample(s) violate a certified bound; first: {}\n", contradicted,

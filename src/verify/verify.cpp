@@ -392,7 +392,10 @@ SampleResult evaluate_sample(const Case& c0, long index, const std::vector<doubl
   sampled_conditions(c, p, sim.rows, reduced_band_N(c, nominal), out);
   const double t_reach = (c.reference.segment.empty() ? 0.0 : c.reference.segment[0].start_s) +
                          out.metrics.reaching_time_s.value_or(kInf);
-  existence_condition(c, p, nominal, sim.rows, t_reach, out);
+  // Filippov's test needs the continuous analysis model, which is the torque loop: with a
+  // joint-position interface it is not evaluated (its count stays 0 and the report says so).
+  if (c.robot.interface != "joint_position")
+    existence_condition(c, p, nominal, sim.rows, t_reach, out);
   // Pass: the sampled sliding condition of the controller that runs (4: Sarpturk), the spec, and
   // no contradiction of a certified bound. Conditions 1-3 ((22) under (18), (22') and Filippov's
   // existence test) are continuous-time conditions of an ideal sliding mode, which a sampled loop
