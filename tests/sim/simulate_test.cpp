@@ -229,9 +229,9 @@ TEST(Simulate, PaperCasesSettleToSixNewtonsWithTheDocumentedSummary) {
     for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
     EXPECT_EQ(keys, (std::vector<std::string>{
                         "contact_lost_rows", "cvode", "final_error_N", "final_force_N",
-                        "joint_limit_rows", "overshoot_pct", "posture_error_max_rad", "reaching_time_s", "rtf",
-                        "settling_time_s", "sliding_band_N", "steady_ripple_pp_N",
-                        "steady_state_error_N", "torque_saturated_ticks"}));
+                        "joint_limit_rows", "overshoot_pct", "posture_error_max_rad",
+                        "reaching_time_s", "rtf", "settling_time_s", "sliding_band_N",
+                        "steady_ripple_pp_N", "steady_state_error_N", "torque_saturated_ticks"}));
     for (const char* k : {"steps", "rhs_evals", "jac_evals", "reinits", "events"})
       EXPECT_TRUE(j["cvode"].contains(k)) << k;
   }
