@@ -185,6 +185,13 @@ int run_pose(const PoseOptions& o) {
         desc.name, n));
   if (o.posture && !o.write)
     throw InputError("--posture writes controller.posture_rad: give --write too");
+  // Said before the search: --write replaces the file, which must be one its user may write
+  // (the rename would otherwise replace a read-only file and take over its ownership).
+  if (o.write && ::access(o.file.c_str(), W_OK) != 0)
+    throw InputError(
+        fmt::format("{}: --write: the case file is not writable by this user; "
+                    "allowed: a case file you may write (or leave out --write)",
+                    o.file));
 
   const PoseSearchResult r = find_start_pose(model, data, p, R, seed, so);
   fmt::print(

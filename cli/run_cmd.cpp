@@ -279,6 +279,9 @@ int run_analyze(const AnalyzeCli& a) {
              c.spec.window_s);
   fmt::print("  sliding band         {:.4f} N (max |h| after reaching)\n", m.sliding_band_N);
   fmt::print("  final force          {:.4f} N\n", m.final_force_N);
+  fmt::print("  joint limits         {} rows with a joint outside its range\n", m.joint_limit_rows);
+  if (!traj.rows.empty() && traj.rows.front().q.size() > 6)
+    fmt::print("  null-space posture   max |q_n - q| = {:.3g} rad\n", m.posture_error_max_rad);
   const auto& c4 = r.conditions[3];
   fmt::print(
       "  condition 4 (Sarpturk, sampled): {} at {} force ticks, smallest margin {:.4g} N; band "

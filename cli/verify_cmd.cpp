@@ -144,20 +144,20 @@ int run_check(const CheckFlags& f) {
       fmt::print("{}  ERROR  {}\n", name,
                  what.rfind(file, 0) == 0 ? what : fmt::format("{}: {}", file, what));
       refused.push_back(file);
-      all = false;
     }
   }
-  if (!refused.empty()) {
-    fmt::print("{}\n", check_verdict_text(false));
+  // The last line: the verdict of the cases checked, what was not checked and why.
+  std::string last = check_verdict_text(all);
+  if (unchecked)
+    last += fmt::format(" ({} of {} cases have no [expect] section)", unchecked, f.files.size());
+  if (!refused.empty())
+    last += fmt::format("; {} could not be checked (ERROR above)", refused.size());
+  fmt::print("{}\n", last);
+  if (!refused.empty())
     throw InputError(fmt::format(
         "check: {} of {} case{} could not be checked (bad input, listed "
         "above with the cause): {}",
         refused.size(), f.files.size(), f.files.size() == 1 ? "" : "s", fmt::join(refused, ", ")));
-  }
-  fmt::print("{}{}\n", check_verdict_text(all),
-             unchecked ? fmt::format(" ({} of {} cases have no [expect] section)", unchecked,
-                                     f.files.size())
-                       : "");
   return all ? 0 : 1;
 }
 

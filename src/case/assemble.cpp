@@ -231,6 +231,31 @@ ControllerParams controller_params(const Case& c) {
   p.dls_manipulability = k.dls_manipulability;
   p.dls_damping = k.dls_damping;
   p.force_feedforward = k.force_feedforward;
+  if (!k.posture_rad.empty()) {
+    // Checked here, with the key: the controller alone knows neither the case nor the file.
+    const RobotDescription d = robot_description(c);
+    const size_t n = d.joints.size();
+    if (n <= 6)
+      throw InputError(fmt::format(
+          "{}: controller.posture_rad is the null-space posture of arms with more than 6 joints; "
+          "robot '{}' has {} (leave it empty)",
+          c.where("controller.posture_rad"), d.name, n));
+    if (k.posture_rad.size() != n)
+      throw InputError(
+          fmt::format("{}: controller.posture_rad has {} entries; the robot has {} "
+                      "joints",
+                      c.where("controller.posture_rad"), k.posture_rad.size(), n));
+    for (size_t i = 0; i < n; ++i) {
+      const JointSpec& j = d.joints[i];
+      const double v = k.posture_rad[i];
+      if (!(v >= j.q_min_rad && v <= j.q_max_rad))
+        throw InputError(fmt::format(
+            "{}: controller.posture_rad[{}] = {} rad is outside joint {} ('{}')'s range; allowed: "
+            "[{}, {}] rad",
+            c.where("controller.posture_rad"), i + 1, format_number(v), i + 1, j.name,
+            format_number(j.q_min_rad), format_number(j.q_max_rad)));
+    }
+  }
   p.posture = VecN::Map(k.posture_rad.data(), static_cast<Eigen::Index>(k.posture_rad.size()));
   p.posture_Kp = k.posture_Kp_1_per_s2;
   p.posture_Kv = k.posture_Kv_1_per_s;

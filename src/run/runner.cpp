@@ -17,6 +17,7 @@
 
 #include "vsfc/case/assemble.hpp"
 #include "vsfc/control/controller.hpp"
+#include "vsfc/plant/start_pose.hpp"
 #include "vsfc/run/calibration.hpp"
 #include "vsfc/run/run_log.hpp"
 #include "vsfc/run/stop_sequence.hpp"
@@ -533,6 +534,8 @@ void Run::log_cycle(const VecN& tau_row, uint64_t tick, double wake_us, double c
   r.saturated = (s_.status & proto::kFtSaturated) != 0;
   r.dls = snap.dls;
   r.tau_saturated = snap.saturated_joints;
+  r.posture_error = snap.posture_error;
+  r.joint_limit = joints_outside_limits(nominal_.description(), s_.q);
   rec_.cycle = k_;
   rec_.robot_tick = tick;
   rec_.state_seq = s_.seq;

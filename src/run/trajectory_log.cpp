@@ -131,6 +131,8 @@ TrajectoryRow row_of(const LogTable& t, size_t r) {
   x.saturated = t.get(r, "sensor_saturated", 0) != 0;
   x.dls = t.get(r, "dls", 0) != 0;
   x.tau_saturated = static_cast<int>(t.get(r, "tau_saturated_joints", 0));
+  x.joint_limit = static_cast<int>(t.get(r, "joint_limit_joints", 0));
+  x.posture_error = t.get(r, "posture_error_rad", 0);
   return x;
 }
 

@@ -328,6 +328,9 @@ std::vector<std::string> assumptions_broken(const Case& c) {
   need(c.controller.law == "sign", fmt::format("controller.law = \"{}\": the certificate covers "
                                                "the sign law",
                                                c.controller.law));
+  need(c.robot.interface != "joint_position",
+       "robot.interface = \"joint_position\": the certificate's loop is the computed-torque one "
+       "(the arm's own joint servo is not in its model)");
   need(c.tool.sensor == "rigid",
        "tool.sensor = \"compliant\": the certificate assumes a rigid sensor (its proof has no tool "
        "resonance); the sweep samples the compliant plant");

@@ -69,7 +69,7 @@ std::string SweepReport::text() const {
       "at sample", "replay of that sample");
   for (int i = 0; i < 4; ++i) {
     const auto& st = condition_stats[static_cast<size_t>(i)];
-    if (conditions[static_cast<size_t>(i)].evaluated == 0 && samples > 0) {
+    if (i == 2 && !filippov_evaluated) {
       add(out, "  {:<24} {:>8} {:>22}\n", names[i], "-", "not evaluated");
       continue;
     }
@@ -95,7 +95,7 @@ std::string SweepReport::text() const {
       "sliding mode, which a sampled loop does not have), evaluated at the sampled trajectory's "
       "states; reported, they do not decide; (18), (22) and (22') use {}{}\n",
       stiffness_seen,
-      conditions[2].evaluated == 0 && samples > 0
+      !filippov_evaluated
           ? "; Filippov's test needs the torque loop's analysis model and is not evaluated for a "
             "joint-position interface"
           : "");

@@ -961,6 +961,7 @@ long checked_sample_count(const Case& c, const SweepOptions& o, const VerifyBox&
 /// A report with what is known before the first sample (no sample accumulated yet).
 SweepReport empty_report(const Case& c, const SweepOptions& o, const VerifyBox& box, long N) {
   SweepReport rep;
+  rep.filippov_evaluated = c.robot.interface != "joint_position";
   rep.method = o.method;
   rep.seed = o.seed;
   rep.box_names = box.names;

@@ -225,6 +225,36 @@ TEST(Cli, SimulateAndVerifyRefuseATwoJointArmBeforeSampling) {
   }
 }
 
+TEST(Cli, PostureTargetIsCheckedAgainstTheArmWithItsKey) {
+  const std::string dir = std::string(VSFC_SOURCE_DIR) + "/cases/";
+  const Result out = run("simulate --no-plot " + dir +
+                         "iiwa14-table.toml --set 'controller.posture_rad=[100,0,0,0,0,0,0]'");
+  EXPECT_EQ(out.status, 2) << out.out;
+  EXPECT_NE(out.out.find("--set: controller.posture_rad[1] = 100 rad is outside joint 1"),
+            std::string::npos)
+      << out.out;
+  const Result len =
+      run("simulate --no-plot " + dir + "iiwa14-table.toml --set 'controller.posture_rad=[0,0]'");
+  EXPECT_NE(len.out.find("controller.posture_rad has 2 entries; the robot has 7"),
+            std::string::npos)
+      << len.out;
+  const Result six = run("simulate --no-plot " + dir +
+                         "ur5-table.toml --set 'controller.posture_rad=[0,0,0,0,0,0]'");
+  EXPECT_EQ(six.status, 2) << six.out;
+  EXPECT_NE(six.out.find("more than 6 joints"), std::string::npos) << six.out;
+}
+
+TEST(Cli, CertificateDoesNotApplyToAJointPositionInterface) {
+  // The certificate's loop is the computed-torque one: not applicable (exit 4), never a crash of
+  // the plant it would build without the servo's model.
+  const Result r = run("verify " + std::string(VSFC_SOURCE_DIR) +
+                       "/cases/ur5-table-position.toml --samples 2 --certify --set "
+                       "plant.friction_scale=0");
+  EXPECT_EQ(r.status, 4) << r.out;
+  EXPECT_NE(r.out.find("robot.interface = \"joint_position\""), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("not evaluated"), std::string::npos) << r.out;  // Filippov's row
+}
+
 TEST(Cli, MisspeltUrdfLinkNamesItsKeyAndTheFilesLinks) {
   const std::string ur5 = std::string(VSFC_SOURCE_DIR) + "/cases/ur5-table.toml";
   const Result tip = run("simulate --no-plot " + ur5 + " --set robot.tip_link=toolO");

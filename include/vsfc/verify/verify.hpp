@@ -151,6 +151,9 @@ struct ItemStats {
 
 struct SweepReport {
   long samples = 0, passed = 0, failed = 0;
+  /// False for a joint-position interface: Filippov's test needs the torque loop's analysis
+  /// model and is not evaluated.
+  bool filippov_evaluated = true;
   std::vector<std::string> box_names;
   std::string replay_prefix;
   std::array<ItemStats, 4> condition_stats;
