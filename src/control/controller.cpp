@@ -247,6 +247,20 @@ void HybridController::position_command(const VecN& q, const VecN& qd, const Vec
     position_torque(q, qd, Xr, Xr_d, Xr_dd, f_ff_K, loop_);
 }
 
+bool HybridController::solve_six(const Mat6N& J, const Vec6& r, VecN& x) const {
+  const Eigen::Matrix<double, 6, 6> J6 = J;
+  const bool dls = std::abs(J6.determinant()) < p_.dls_manipulability;
+  if (dls) {
+    const double l2 = p_.dls_damping * p_.dls_damping;
+    const Eigen::Matrix<double, 6, 6> A =
+        J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
+    x = J6.transpose() * A.ldlt().solve(r);
+  } else {
+    x = J6.partialPivLu().solve(r);
+  }
+  return dls;
+}
+
 void HybridController::position_setpoint(const VecN& q, const Vec3& Xr, const Vec3& Xr_d,
                                          PositionLoopSignals& out) {
   const Mat6N& J = jacobian(model_, data_, q, Frame::kBase);
@@ -270,15 +284,7 @@ void HybridController::position_setpoint(const VecN& q, const Vec3& Xr, const Ve
   const int n = model_.dof();
   const double l2 = p_.dls_damping * p_.dls_damping;
   if (n == 6) {
-    const Eigen::Matrix<double, 6, 6> J6 = J;
-    out.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
-    if (out.dls) {
-      const Eigen::Matrix<double, 6, 6> A =
-          J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
-      qd_set_ = J6.transpose() * A.ldlt().solve(v);
-    } else {
-      qd_set_ = J6.partialPivLu().solve(v);
-    }
+    out.dls = solve_six(J, v, qd_set_);
   } else {
     // The posture task at rate level: the acceleration task K_pn e - K_vn q' at q'' = 0 moves
     // at q' = (K_pn / K_vn) e. Projected through J^+ so the tool rate stays v*.
@@ -337,16 +343,7 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
   acc -= jdqd;
   const int n = model_.dof();
   if (n == 6) {
-    const Eigen::Matrix<double, 6, 6> J6 = J;
-    out.dls = std::abs(J6.determinant()) < p_.dls_manipulability;
-    if (out.dls) {
-      const double l2 = p_.dls_damping * p_.dls_damping;
-      const Eigen::Matrix<double, 6, 6> A =
-          J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
-      qdd_ = J6.transpose() * A.ldlt().solve(acc);
-    } else {
-      qdd_ = J6.partialPivLu().solve(acc);
-    }
+    out.dls = solve_six(J, acc, qdd_);
   } else {
     redundant_acceleration(q, qd, J, acc, out);
   }

@@ -151,6 +151,10 @@ class HybridController {
   bool unloading() const { return unload_t0_ < 1e300; }
 
  private:
+  /// x = J^-1 r for a 6-joint arm (rates or accelerations, rad/s or rad/s^2), damped least
+  /// squares J^T (J J^T + lambda^2 I)^-1 r below the manipulability threshold; returns whether
+  /// it damped. The one solve of both interfaces.
+  bool solve_six(const Mat6N& J, const Vec6& r, VecN& x) const;
   /// q''* of an arm with more than 6 joints (into qdd_): the task acceleration `acc` (W, after
   /// J' q') through the dynamically consistent inverse, plus the projected posture task.
   void redundant_acceleration(const VecN& q, const VecN& qd, const Mat6N& J, const Vec6& acc,
