@@ -74,7 +74,7 @@ vsfc_add_module(NAME case
   SOURCES src/case/case.cpp src/case/assemble.cpp
   DEPS plant control model util)
 vsfc_add_module(NAME sim
-  SOURCES src/sim/simulator.cpp src/sim/continuous.cpp src/sim/plot.cpp
+  SOURCES src/sim/simulator.cpp src/sim/erk.cpp src/sim/continuous.cpp src/sim/plot.cpp
   DEPS case control plant util
   PRIVATE_LIBS ${VSFC_SUNDIALS} nlohmann_json::nlohmann_json)
 vsfc_add_module(NAME run

@@ -73,9 +73,18 @@ int run_simulate(const SimulateOptions& o) {
         "1/s^2, K_vn {:g} 1/s)\n",
         s.posture_error_max_rad, n, c.controller.posture_Kp_1_per_s2,
         c.controller.posture_Kv_1_per_s);
+  const bool bdf_only = std::string(s.cvode.method) == "bdf";
   fmt::print(
-      "  CVODE                {} steps, {} rhs evals, {} jac evals, {} restarts, {} events\n",
-      s.cvode.steps, s.cvode.rhs_evals, s.cvode.jac_evals, s.cvode.reinits, s.cvode.events);
+      "  integrator           {}: {} steps ({} rejected), {} rhs evals, {} jac evals, {} "
+      "restarts, {} events{}\n",
+      bdf_only                                  ? "CVODE BDF"
+      : std::string(s.cvode.method) == "dopri5" ? "Dormand-Prince 5(4)"
+                                                : "Dormand-Prince 5(4), then CVODE BDF",
+      s.cvode.steps, s.cvode.rejected, s.cvode.rhs_evals, s.cvode.jac_evals, s.cvode.reinits,
+      s.cvode.events,
+      std::isnan(s.cvode.switched_at_s)
+          ? std::string()
+          : fmt::format(" (stiff plant: BDF from t = {:.4f} s)", s.cvode.switched_at_s));
   if (c.simulate.mode == "continuous")
     fmt::print("  sign-law events      {} (arrivals at h = 0 and exits from sliding)\n",
                s.switching_events);

@@ -202,8 +202,11 @@ void SimulateConfig::visit(V& v) {
          Num{.unit = "rad",
              .help = "seed of the inverse kinematics that places the tool on the surface, one "
                      "per joint (empty: the robot's default seed)"});
+  v.choice("integrator", integrator, {"auto", "dopri5", "bdf"},
+           "sampled mode's integrator between ticks: auto (Dormand-Prince 5(4), handing over to "
+           "CVODE's BDF if the plant proves stiff), dopri5, or bdf throughout");
   v.number("rtol", rtol,
-           Num{.unit = "1", .min = 1e-12, .max = 1e-3, .help = "CVODE relative tolerance"});
+           Num{.unit = "1", .min = 1e-12, .max = 1e-3, .help = "integrator relative tolerance"});
   v.number("atol_q_rad", atol_q_rad,
            Num{.unit = "rad", .min = 0, .min_open = true, .help = "abs. tolerance of q"});
   v.number("atol_qd_rad_s", atol_qd_rad_s,

@@ -4,6 +4,7 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "vsfc/plant/plant.hpp"
@@ -86,6 +87,13 @@ bool bounded_newton(const RobotModel& model, RobotData& data, const Eigen::Vecto
   q = literal(model.description(), q);
   for (int i = 0; i < n; ++i) q[i] = std::clamp(q[i], box.lo[i], box.hi[i]);
   const double lambda2 = 1e-6;  // the plain solve's damping, squared
+  // A start that gains less than 1 % in 40 iterations is stuck (on a limit, or in a local
+  // minimum of the residual): converging starts need fewer than 20 iterations in all.
+  constexpr int kWindow = 40;
+  std::array<double, kWindow> history;
+  using JRows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, kMaxDof>;
+  using ARows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
+  using VRows = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 6, 1>;
   for (int it = 0; it < 400; ++it) {
     const Mat6N& J6 = jacobian(model, data, q, Frame::kBase);
     Vec6 e6;
@@ -93,18 +101,25 @@ bool bounded_newton(const RobotModel& model, RobotData& data, const Eigen::Vecto
     e6.tail<3>() = rotation_vector(R * data.T_tool.linear().transpose());
     if (e6.head<3>().norm() < kPoseTolerance && (rows == 3 || e6.tail<3>().norm() < kPoseTolerance))
       return true;
-    Eigen::MatrixXd J = J6.topRows(rows);
-    const Eigen::VectorXd e = e6.head(rows);
-    const Eigen::VectorXd g = J.transpose() * e;  // descent direction of |e|^2 / 2
+    const double err = e6.head(rows).norm();
+    if (it >= kWindow && err > 0.99 * history[static_cast<size_t>(it % kWindow)]) return false;
+    history[static_cast<size_t>(it % kWindow)] = err;
+    JRows J = J6.topRows(rows);
+    const VRows e = e6.head(rows);
+    const VecN g = J.transpose() * e;  // descent direction of |e|^2 / 2
     for (int i = 0; i < n; ++i)
       if ((q[i] <= box.lo[i] && g[i] < 0) || (q[i] >= box.hi[i] && g[i] > 0)) J.col(i).setZero();
     // Damping grows with the error (Sugihara's Levenberg-Marquardt rule): far starts take
     // gradient-like steps, not wild ones along near-singular directions.
     const double damping = lambda2 + 0.05 * e.squaredNorm();
-    const Eigen::MatrixXd A = J * J.transpose() + damping * Eigen::MatrixXd::Identity(rows, rows);
-    Eigen::VectorXd dq = J.transpose() * A.ldlt().solve(e);
-    const double big = dq.cwiseAbs().maxCoeff();
-    if (!std::isfinite(big)) return false;
+    ARows A = J * J.transpose();
+    A.diagonal().array() += damping;
+    const VRows y = A.ldlt().solve(e);
+    VecN dq(n);
+    dq.noalias() = J.transpose() * y;
+    double big = 0;  // a loop: GCC 12 warns (falsely) on a vectorised maxCoeff here
+    for (int i = 0; i < n; ++i) big = std::max(big, std::abs(dq[i]));
+    if (!dq.allFinite()) return false;
     if (big > 0.5) dq *= 0.5 / big;
     for (int i = 0; i < n; ++i) q[i] = std::clamp(q[i] + dq[i], box.lo[i], box.hi[i]);
   }

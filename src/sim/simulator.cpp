@@ -1,8 +1,10 @@
 #include "vsfc/sim/simulator.hpp"
 
+#include <fmt/compile.h>
 #include <fmt/format.h>
 
 #include <Eigen/Dense>
+#include <Eigen/Eigenvalues>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -10,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cvode.hpp"
+#include "erk.hpp"
 #include "vsfc/sim/continuous.hpp"
 #include "vsfc/util/output.hpp"
 
@@ -26,6 +29,14 @@ int root_cb(sunrealtype, N_Vector y, sunrealtype* g, void* ud) {
   return 0;
 }
 
+int erk_rhs(double t, const double* y, double* ydot, void* ud) {
+  return static_cast<Plant*>(ud)->rhs(t, y, ydot);
+}
+
+void erk_roots(double, const double* y, double* g, void* ud) {
+  static_cast<Plant*>(ud)->roots(y, g);
+}
+
 /// A difference-quotient Jacobian of the plant, reused across control ticks. CVODE evaluates the
 /// Jacobian after every CVodeReInit (once per tick); modified Newton needs only an approximation,
 /// so a cached one is refreshed every `refresh` ticks, after a contact event, and whenever CVODE
@@ -35,6 +46,7 @@ int root_cb(sunrealtype, N_Vector y, sunrealtype* g, void* ud) {
 struct JacobianCache {
   Plant* plant = nullptr;
   Eigen::MatrixXd J;
+  Eigen::EigenSolver<Eigen::MatrixXd> eig;  ///< sized once: the stiffness check allocates nothing
   Eigen::VectorXd y, f1, scale;
   long tick = -1, cached_tick = -1000000, refresh = 20, fresh = 0;
   int calls_this_tick = 0;
@@ -42,6 +54,31 @@ struct JacobianCache {
 };
 
 namespace {
+
+/// The difference-quotient Jacobian of the plant at (t, y) with f0 = f(t, y), into c.J.
+bool fd_jacobian(Plant& plant, JacobianCache& c, double t, const double* y0, const double* f0) {
+  const long n = static_cast<long>(c.J.rows());
+  for (long i = 0; i < n; ++i) c.y[i] = y0[i];
+  for (long j = 0; j < n; ++j) {
+    const double inc = 1.5e-8 * std::max(std::abs(y0[j]), c.scale[j]);
+    c.y[j] = y0[j] + inc;
+    if (plant.rhs(t, c.y.data(), c.f1.data()) != 0) return false;
+    c.J.col(j) = (c.f1 - Eigen::Map<const Eigen::VectorXd>(f0, n)) / inc;
+    c.y[j] = y0[j];
+  }
+  return true;
+}
+
+/// True when the plant at (t, y) is too stiff for explicit steps of the position period TP to pay:
+/// rho(J) TP > 6 (see SampledPlant::stiff_plant). f0: scratch of the state's size.
+bool stiff_at(Plant& plant, JacobianCache& c, double t, const double* y, Eigen::VectorXd& f0,
+              double TP) {
+  if (plant.rhs(t, y, f0.data()) != 0) return false;
+  if (!fd_jacobian(plant, c, t, y, f0.data())) return false;
+  c.eig.compute(c.J, /*computeEigenvectors=*/false);
+  if (c.eig.info() != Eigen::Success) return false;
+  return c.eig.eigenvalues().cwiseAbs().maxCoeff() * TP > 6.0;
+}
 
 int jac_cb(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vector, N_Vector,
            N_Vector) {
@@ -51,16 +88,7 @@ int jac_cb(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vec
   const long n = static_cast<long>(c.J.rows());
   double* J = SUNDenseMatrix_Data(Jm);
   if (!c.valid || c.tick - c.cached_tick >= c.refresh || c.calls_this_tick > 1) {
-    const double* y0 = N_VGetArrayPointer(y);
-    const double* f0 = N_VGetArrayPointer(fy);
-    for (long i = 0; i < n; ++i) c.y[i] = y0[i];
-    for (long j = 0; j < n; ++j) {
-      const double inc = 1.5e-8 * std::max(std::abs(y0[j]), c.scale[j]);
-      c.y[j] = y0[j] + inc;
-      if (plant->rhs(t, c.y.data(), c.f1.data()) != 0) return 1;
-      c.J.col(j) = (c.f1 - Eigen::Map<const Eigen::VectorXd>(f0, n)) / inc;
-      c.y[j] = y0[j];
-    }
+    if (!fd_jacobian(*plant, c, t, N_VGetArrayPointer(y), N_VGetArrayPointer(fy))) return 1;
     c.valid = true;
     c.cached_tick = c.tick;
     ++c.fresh;
@@ -169,7 +197,21 @@ struct SampledPlant::Impl {
   std::vector<VecN> q_ring, qd_ring;
   long sent = 0;
   JacobianCache jac;
+  // The integrator: Dormand-Prince (rk) until the plant proves stiff (auto) or throughout
+  // (dopri5); CVODE's BDF (cv) from the start (bdf) or from the hand-over on.
+  std::unique_ptr<Dopri5> rk;
   std::unique_ptr<Cvode> cv;
+  bool auto_switch = false;
+  // The automatic choice: steps per tick over a window of ticks; the plant's spectral radius is
+  // checked when Dormand-Prince needs more than a few (it then decides).
+  long window_ticks = 0, window_steps = 0, steps_seen = 0;
+  Eigen::VectorXd atol, f0;
+  double rtol = 1e-6;
+  double switched_at = std::nan("");
+  double* state() { return rk ? rk->y() : cv->y(); }
+  void start_bdf(const Eigen::VectorXd& y0) {
+    cv = std::make_unique<Cvode>(&plant, rhs_cb, root_cb, Plant::kNumRoots, y0, atol, rtol, jac_cb);
+  }
   std::unique_ptr<SensorChain> chain;
   ControllerInput in;
   CvodeCounters counters;
@@ -200,12 +242,14 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   }
   if (plant.analog_filter()) atol.segment(k0, 3).setConstant(c.simulate.atol_force_N);
   m.jac.J.setZero(plant.state_size(), plant.state_size());
+  m.jac.eig = Eigen::EigenSolver<Eigen::MatrixXd>(plant.state_size());
+  m.f0.setZero(plant.state_size());
   m.jac.y.setZero(plant.state_size());
   m.jac.f1.setZero(plant.state_size());
   m.jac.scale = atol * 1e4;  // typical magnitudes for the finite-difference increments
   plant.jacobian_cache = &m.jac;
-  m.cv = std::make_unique<Cvode>(&plant, rhs_cb, root_cb, Plant::kNumRoots, y0, atol,
-                                 c.simulate.rtol, jac_cb);
+  m.atol = atol;
+  m.rtol = c.simulate.rtol;
   m.chain = std::make_unique<SensorChain>(chain);
   m.enc = c.measurement.encoder_resolution_rad;
   m.in.q = VecN::Zero(n);
@@ -216,6 +260,15 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
     m.qd_ring.assign(slots, VecN::Zero(n));
     plant.set_setpoint(m.q_ring[0], m.qd_ring[0], 0.0);
   }
+  // auto: a plant already stiff at the start (an absurdly stiff contact) begins with BDF.
+  if (c.simulate.integrator == "bdf" ||
+      (c.simulate.integrator == "auto" && stiff_at(plant, m.jac, 0.0, y0.data(), m.f0, m.TP))) {
+    m.start_bdf(y0);
+  } else {
+    m.rk = std::make_unique<Dopri5>(y0, atol, c.simulate.rtol, Plant::kNumRoots, erk_rhs, erk_roots,
+                                    &plant, kMaxStepsPerCall);
+    m.auto_switch = c.simulate.integrator == "auto";
+  }
 }
 
 SampledPlant::~SampledPlant() {
@@ -224,7 +277,7 @@ SampledPlant::~SampledPlant() {
 
 const ControllerInput& SampledPlant::measure(long k, bool& saturated) {
   Impl& m = *m_;
-  const double* y = m.cv->y();
+  const double* y = m.state();
   for (int i = 0; i < m.n; ++i) {
     m.in.q[i] = m.enc > 0 ? m.enc * std::round(y[i] / m.enc) : y[i];
     m.in.qd[i] = y[m.n + i];
@@ -232,9 +285,12 @@ const ControllerInput& SampledPlant::measure(long k, bool& saturated) {
   m.in.force_sample = k % m.params.sample_every == 0;
   saturated = false;
   if (m.in.force_sample) {
-    // The tool acceleration for inertia compensation comes from CVODE's dense output at t_k
-    // (the derivative under the torque held up to t_k); the first sample evaluates the RHS.
-    const double* yd = k > 0 ? m.cv->derivative(static_cast<double>(k) * m.TP) : nullptr;
+    // The tool acceleration for inertia compensation is the derivative at t_k under the torque
+    // held up to t_k: Dormand-Prince's last stage, or CVODE's dense output; the first sample
+    // (and one after a moved surface) evaluates the RHS.
+    const double* yd = k == 0 ? nullptr
+                       : m.rk ? m.rk->end_derivative()
+                              : m.cv->derivative(static_cast<double>(k) * m.TP);
     m.in.force_S =
         m.chain->sample((yd ? m.plant.sensor(y, yd) : m.plant.sensor(y)).force_S, saturated);
     if (saturated) ++m.sensor_saturated;
@@ -275,14 +331,96 @@ namespace {
 constexpr long kMaxEventsPerTick = 200;
 }  // namespace
 
+namespace {
+
+/// The contact mode change at a root of Plant's root function (direction dir): contact is made
+/// only when penetration grows and left only when the force falls. Returns true if it changed.
+bool contact_event(Plant& plant, int dir, const double* y, double t, long& events) {
+  const bool on = plant.in_contact();
+  bool changed = false;
+  if (!on && dir > 0) {
+    plant.set_contact(true, Eigen::Map<const Eigen::VectorXd>(y, plant.state_size()));
+    changed = true;
+  }
+  if (on && dir < 0) {
+    plant.set_contact(false, Eigen::Map<const Eigen::VectorXd>(y, plant.state_size()));
+    changed = true;
+  }
+  // Contact that makes and breaks without end inside one period (a Zeno bounce of absurd
+  // gains or stiffness) would never reach the next tick.
+  if (++events > kMaxEventsPerTick)
+    throw RuntimeFailure(fmt::format(
+        "integrator stopped at t = {:.6f} s: more than {} contact events within one position "
+        "period (the tool bounces on the surface without end; gains or stiffness far outside "
+        "what this loop can follow)",
+        t, kMaxEventsPerTick));
+  return changed;
+}
+
+}  // namespace
+
 void SampledPlant::advance(long k) {
+  Impl& m = *m_;
+  const double tk1 = static_cast<double>(k + 1) * m.TP;
+  if (m.rk) {
+    advance_rk(tk1);
+    if (m.auto_switch && stiff_plant()) {
+      const Eigen::VectorXd y = Eigen::Map<const Eigen::VectorXd>(m.rk->y(), m.plant.state_size());
+      m.counters.steps += m.rk->counters().steps;
+      m.counters.rhs_evals += m.rk->counters().rhs_evals;
+      m.counters.rejected += m.rk->counters().rejected;
+      m.rk.reset();
+      m.start_bdf(y);
+      m.switched_at = m.t;
+      m.h_last = 0;
+    }
+    return;
+  }
+  advance_bdf(k, tk1);
+}
+
+bool SampledPlant::stiff_plant() {
+  // Dormand-Prince takes one step per tick on every shipped case; BDF costs about 4 right-hand
+  // sides, a Newton matrix and its LU per tick (restarted at order 1). Explicit steps are limited
+  // by stability once rho(J) h passes about 3.3 (the method's real stability boundary), so BDF
+  // pays off only past rho(J) T_P ~ 6. Checked when a window of 20 ticks averaged more than 2.5
+  // steps per tick; a plant that is merely accuracy-limited (tight rtol) stays explicit.
+  Impl& m = *m_;
+  constexpr long kWindow = 20;
+  const long steps = m.rk->counters().steps + m.rk->counters().rejected;
+  m.window_steps += steps - m.steps_seen;
+  m.steps_seen = steps;
+  if (++m.window_ticks < kWindow) return false;
+  const bool busy = m.window_steps > 5 * kWindow / 2;
+  m.window_ticks = m.window_steps = 0;
+  if (!busy) return false;
+  return stiff_at(m.plant, m.jac, m.t, m.rk->y(), m.f0, m.TP);
+}
+
+void SampledPlant::advance_rk(double tk1) {
+  Impl& m = *m_;
+  Dopri5& rk = *m.rk;
+  long events = 0;
+  ++m.counters.reinits;
+  int dir[Plant::kNumRoots];
+  try {
+    while (rk.advance(m.t, tk1, dir) == Dopri5::Stop::kRoot) {
+      ++m.counters.events;
+      contact_event(m.plant, dir[0], rk.y(), m.t, events);
+    }
+  } catch (const RuntimeFailure& e) {
+    throw RuntimeFailure(
+        fmt::format("{} (state: {})", e.what(), state_text(rk.y(), m.plant.state_size())));
+  }
+}
+
+void SampledPlant::advance_bdf(long k, double tk1) {
   Impl& m = *m_;
   Plant& plant = m.plant;
   Cvode& cv = *m.cv;
   CvodeCounters& cc = m.counters;
   double& t = m.t;
   // Integrate the held torque to the next tick, restarting at every contact event.
-  const double tk1 = static_cast<double>(k + 1) * m.TP;
   m.jac.tick = k;
   m.jac.calls_this_tick = 0;
   cv.reinit(t, cc);
@@ -299,21 +437,8 @@ void SampledPlant::advance(long k) {
     if (flag == CV_ROOT_RETURN) {
       int dir[Plant::kNumRoots];
       CVodeGetRootInfo(cv.mem(), dir);
-      // Make contact only when penetration grows; separate only when the force falls.
-      const bool on = plant.in_contact();
-      if (!on && dir[0] > 0)
-        plant.set_contact(true, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
-      if (on && dir[0] < 0)
-        plant.set_contact(false, Eigen::Map<const Eigen::VectorXd>(cv.y(), plant.state_size()));
       ++cc.events;
-      // Contact that makes and breaks without end inside one period (a Zeno bounce of absurd
-      // gains or stiffness) would never reach the next tick.
-      if (++events > kMaxEventsPerTick)
-        throw RuntimeFailure(fmt::format(
-            "integrator stopped at t = {:.6f} s: more than {} contact events within one position "
-            "period (the tool bounces on the surface without end; gains or stiffness far outside "
-            "what this loop can follow)",
-            t, kMaxEventsPerTick));
+      contact_event(plant, dir[0], cv.y(), t, events);
       m.jac.valid = false;  // the contact mode changed the right-hand side
       cv.reinit(t, cc);
       CVodeSetStopTime(cv.mem(), tk1);
@@ -332,11 +457,12 @@ void SampledPlant::move_surface(double d_m) {
   Impl& m = *m_;
   m.plant.move_surface(d_m);
   double g[Plant::kNumRoots];
-  m.plant.roots(m.cv->y(), g);
-  const Eigen::Map<const Eigen::VectorXd> y(m.cv->y(), m.plant.state_size());
+  m.plant.roots(m.state(), g);
+  const Eigen::Map<const Eigen::VectorXd> y(m.state(), m.plant.state_size());
   if (m.plant.in_contact() && g[0] < 0) m.plant.set_contact(false, y);
   if (!m.plant.in_contact() && g[0] > 0) m.plant.set_contact(true, y);
   m.jac.valid = false;
+  if (m.rk) m.rk->touch();  // the derivative at the end of the last step no longer holds
 }
 
 bool SampledPlant::joint_position() const {
@@ -346,14 +472,14 @@ bool SampledPlant::joint_position() const {
 VecN SampledPlant::applied_torque() {
   Impl& m = *m_;
   if (!m.plant.servo()) return m.plant.held_torque();
-  return m.plant.servo_torque(m.t, m.cv->y());
+  return m.plant.servo_torque(m.t, m.state());
 }
 
 Plant& SampledPlant::plant() {
   return m_->plant;
 }
 const double* SampledPlant::y() const {
-  return m_->cv->y();
+  return m_->state();
 }
 double SampledPlant::t() const {
   return m_->t;
@@ -368,9 +494,18 @@ long SampledPlant::sensor_saturated_samples() const {
 CvodeCounters SampledPlant::counters() {
   Impl& m = *m_;
   CvodeCounters cc = m.counters;
+  if (m.rk) {
+    cc.steps += m.rk->counters().steps;
+    cc.rhs_evals += m.rk->counters().rhs_evals;
+    cc.rejected += m.rk->counters().rejected;
+    cc.method = "dopri5";
+    return cc;
+  }
   m.cv->harvest(cc);
   cc.jac_evals = m.jac.fresh;  // Jacobians actually computed (CVODE counts reuses of the cache)
   cc.rhs_evals += m.jac.fresh * m.plant.state_size();
+  cc.method = std::isnan(m.switched_at) ? "bdf" : "dopri5+bdf";
+  cc.switched_at_s = m.switched_at;
   return cc;
 }
 
@@ -599,22 +734,25 @@ std::string trajectory_csv_header(int joints) {
 }
 
 void append_trajectory_row(std::string& out, const TrajectoryRow& r) {
-  // Shortest representation that reads back to the same double: logs replay exactly.
-  out += fmt::format("{}", r.t);
+  // Shortest representation that reads back to the same double: logs replay exactly. Compiled
+  // formats straight into `out`: no temporary string per value.
+  auto it = std::back_inserter(out);
+  fmt::format_to(it, FMT_COMPILE("{}"), r.t);
   auto add = [&](const auto& v) {
-    for (int i = 0; i < v.size(); ++i) out += fmt::format(",{}", v[i]);
+    for (int i = 0; i < v.size(); ++i) fmt::format_to(it, FMT_COMPILE(",{}"), v[i]);
   };
   add(r.q), add(r.qd), add(r.tau), add(r.p_tool), add(r.f_true), add(r.f_meas), add(r.f_filt);
   add(r.f_d), add(r.h), add(r.z), add(r.w), add(r.X_f);
-  out += fmt::format(",{},{},{},{},{},{},{}", r.V, r.dV, r.V_dot, r.contact ? 1 : 0,
-                     r.saturated ? 1 : 0, r.dls ? 1 : 0, r.tau_saturated);
-  out += fmt::format(",{}", r.joint_limit);
-  out += fmt::format(",{}", r.posture_error);
+  fmt::format_to(it, FMT_COMPILE(",{},{},{},{},{},{},{},{},{}"), r.V, r.dV, r.V_dot,
+                 r.contact ? 1 : 0, r.saturated ? 1 : 0, r.dls ? 1 : 0, r.tau_saturated,
+                 r.joint_limit, r.posture_error);
 }
 
 void write_trajectory_csv(const std::string& path, const std::vector<TrajectoryRow>& rows) {
   const int n = rows.empty() ? 6 : static_cast<int>(rows.front().q.size());
   std::string out = trajectory_csv_header(n) + "\n";
+  out.reserve(out.size() +
+              rows.size() * 24 * static_cast<size_t>(3 * n + 36));  // ~24 chars a value
   for (const auto& r : rows) {
     append_trajectory_row(out, r);
     out += '\n';
@@ -637,11 +775,16 @@ std::string summary_json(const Summary& s) {
   j["reaching_time_s"] = s.reaching_time_s ? nlohmann::json(*s.reaching_time_s) : nlohmann::json();
   j["final_force_N"] = s.final_force_N;
   j["rtf"] = s.rtf;
-  j["cvode"] = {{"steps", s.cvode.steps},
-                {"rhs_evals", s.cvode.rhs_evals},
-                {"jac_evals", s.cvode.jac_evals},
-                {"reinits", s.cvode.reinits},
-                {"events", s.cvode.events}};
+  j["integrator"] = {
+      {"method", s.cvode.method},
+      {"switched_at_s", std::isnan(s.cvode.switched_at_s) ? nlohmann::json()
+                                                          : nlohmann::json(s.cvode.switched_at_s)},
+      {"steps", s.cvode.steps},
+      {"rejected_steps", s.cvode.rejected},
+      {"rhs_evals", s.cvode.rhs_evals},
+      {"jac_evals", s.cvode.jac_evals},
+      {"reinits", s.cvode.reinits},
+      {"events", s.cvode.events}};
   return j.dump(2) + "\n";
 }
 

@@ -778,7 +778,7 @@ TEST(Cli, AUrdfIsReadOnceSoAFifoUrdfWorks) {
           "/tests/data/puma560.urdf > " + fifo +
           "); (sleep 60; kill $pid) >/dev/null 2>&1 & g=$!; wait $pid; s=$?; kill $g; exit $s");
   EXPECT_EQ(r.status, 0) << r.out;
-  EXPECT_NE(r.out.find("CVODE"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("integrator  "), std::string::npos) << r.out;
   std::filesystem::remove_all(dir);
 }
 

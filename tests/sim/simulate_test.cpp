@@ -228,12 +228,13 @@ TEST(Simulate, PaperCasesSettleToSixNewtonsWithTheDocumentedSummary) {
     std::vector<std::string> keys;
     for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
     EXPECT_EQ(keys, (std::vector<std::string>{
-                        "contact_lost_rows", "cvode", "final_error_N", "final_force_N",
+                        "contact_lost_rows", "final_error_N", "final_force_N", "integrator",
                         "joint_limit_rows", "overshoot_pct", "posture_error_max_rad",
                         "reaching_time_s", "rtf", "settling_time_s", "sliding_band_N",
                         "steady_ripple_pp_N", "steady_state_error_N", "torque_saturated_ticks"}));
-    for (const char* k : {"steps", "rhs_evals", "jac_evals", "reinits", "events"})
-      EXPECT_TRUE(j["cvode"].contains(k)) << k;
+    for (const char* k : {"method", "switched_at_s", "steps", "rejected_steps", "rhs_evals",
+                          "jac_evals", "reinits", "events"})
+      EXPECT_TRUE(j["integrator"].contains(k)) << k;
   }
   // The continuous law's z has no jumps of 2 u0 between force ticks after reaching; the sign
   // law's does (the paper's Fig. 5 against Fig. 4).

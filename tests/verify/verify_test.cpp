@@ -219,10 +219,12 @@ TEST(Sweep, ConditionTwoHoldsBelowTheBoundaryAndFailsAbove) {
 TEST(Sweep, ConditionFourDecidesEvenWhenTheSpecHolds) {
   // The compliant case at a stiff environment: the force settles and every spec item holds, but
   // |h| grows outside the predicted band at some force ticks (Sarpturk's sampled condition, by
-  // 3e-3 N): the sample fails, and condition 4 is what fails it.
-  const Case c = load_case(
-      std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-compliant.toml",
-      {"verify.stiffness_N_per_m=[9.69e4,9.69e4]", "verify.damping_N_s_per_m=[59.1,59.1]"});
+  // 4.4e-3 N, the same against CVODE at rtol 1e-10): the sample fails, and condition 4 is what
+  // fails it. (At K_e 9.69e4 N/m the condition holds by 7.5e-3 N; the old BDF default's error
+  // had made it fail there.)
+  const Case c =
+      load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-compliant.toml",
+                {"verify.stiffness_N_per_m=[1.28e5,1.28e5]", "verify.damping_N_s_per_m=[46,46]"});
   SweepOptions o;
   o.samples = 1;
   o.method = "grid";
@@ -403,7 +405,8 @@ TEST(Merge, AndResumeRankTheWorstSampleAsTheRunDoes) {
   // both, or a merge picks another worst sample than the run.
   const auto dir = std::filesystem::temp_directory_path() / "vsfc_merge_never_settles";
   std::filesystem::create_directories(dir);
-  // (Samples 1, 2, 5, 7 and 8 never settle at ten times the paper's force period; 7 is worst.)
+  // (Samples 1, 2, 4, 5, 7 and 8 never settle at ten times the paper's force period; 2 is worst,
+  // as with CVODE at rtol 1e-10.)
   const Case c = load_case(kFig4, {"controller.force_period_s=0.106"});
   SweepOptions o;
   o.samples = 9;
@@ -411,9 +414,9 @@ TEST(Merge, AndResumeRankTheWorstSampleAsTheRunDoes) {
   o.progress = false;
   o.jobs = 2;
   const SweepReport whole = run_sweep(c, o);
-  ASSERT_EQ(whole.spec_stats[0].failed, 5);
+  ASSERT_EQ(whole.spec_stats[0].failed, 6);
   ASSERT_TRUE(whole.worst.has_value());
-  EXPECT_EQ(whole.worst->index, 7);
+  EXPECT_EQ(whole.worst->index, 2);
   std::vector<std::string> files;
   for (long k = 1; k <= 3; ++k) {
     SweepOptions s = o;

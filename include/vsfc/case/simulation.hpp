@@ -129,6 +129,9 @@ struct SimulateConfig {
   double duration_s = 5.0;
   /// Empty: the robot's default seed (the PUMA's qn; else each joint's mid-range, 0 if unlimited).
   std::vector<double> q_guess_rad;
+  /// auto: Dormand-Prince 5(4), handing over to CVODE's BDF if the plant proves stiff; dopri5 or
+  /// bdf: that method throughout (sampled mode; the continuous model always uses BDF).
+  std::string integrator = "auto";
   double rtol = 1e-6;
   double atol_q_rad = 1e-8;
   double atol_qd_rad_s = 1e-6;

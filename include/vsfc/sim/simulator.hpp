@@ -46,8 +46,12 @@ struct TrajectoryRow {
   double posture_error = 0;  ///< null-space posture error max_i |q_n,i - q_i|, rad (n > 6)
 };
 
+/// The integrator's work over a run. `method`: "dopri5", "bdf" (CVODE), or "dopri5+bdf" when
+/// the automatic choice handed a stiff plant to BDF at `switched_at_s` (s; NaN if it did not).
 struct CvodeCounters {
-  long steps = 0, rhs_evals = 0, jac_evals = 0, reinits = 0, events = 0;
+  long steps = 0, rhs_evals = 0, jac_evals = 0, reinits = 0, events = 0, rejected = 0;
+  const char* method = "bdf";
+  double switched_at_s = std::nan("");
 };
 
 struct Summary {
@@ -151,6 +155,9 @@ class SampledPlant {
   CvodeCounters counters();
 
  private:
+  void advance_rk(double t_next);
+  bool stiff_plant();  ///< auto: true when BDF should take over from Dormand-Prince
+  void advance_bdf(long k, double t_next);
   struct Impl;
   std::unique_ptr<Impl> m_;
 };

@@ -1,0 +1,90 @@
+#pragma once
+// An explicit embedded Runge-Kutta integrator for the sampled plant between control ticks: the
+// Dormand-Prince 5(4) pair (Dormand and Prince 1980; Hairer, Norsett and Wanner, Solving ODEs I,
+// section II.5) with its FSAL stage, its 4th-order dense output, PI step-size control and root
+// location on the dense output. Private to src/sim.
+//
+// Why a one-step method: the held torque changes at every tick, so a multistep method (CVODE's
+// BDF) restarts at order 1 with a fresh Newton matrix every 1.77 ms; a one-step method loses
+// nothing at a restart and, where the plant is not stiff (every shipped case), takes one step
+// per tick. The caller detects a stiff plant and hands it to CVODE. (Hairer's own stiffness test,
+// h |k7 - k6| / |y1 - y_sti|, estimates a norm of the Jacobian, not its spectral radius: on the
+// arm's first-order form, where contact stiffness couples q into q'' with K_e / m ~ 1e4 1/s^2,
+// it reports 4 on the paper case whose spectral radius times T_P is 0.09.)
+//
+// Sizes: n states (at most kMaxStates), at most kMaxRoots root functions. Nothing allocates after
+// construction; advance() does no I/O.
+#include <Eigen/Core>
+#include <array>
+#include <cstddef>
+
+namespace vsfc {
+
+class Dopri5 {
+ public:
+  static constexpr int kMaxStates = 48;
+  static constexpr int kMaxRoots = 4;
+  /// ydot = f(t, y); returns 0, or nonzero for a recoverable failure (the step is retried
+  /// smaller).
+  using Rhs = int (*)(double t, const double* y, double* ydot, void* user);
+  /// g(t, y), nroots values; a root is a sign change of one of them.
+  using Roots = void (*)(double t, const double* y, double* g, void* user);
+
+  struct Counters {
+    long steps = 0, rejected = 0, rhs_evals = 0, root_evals = 0;
+  };
+
+  /// y0 the initial state; atol per state (same units as y), rtol relative; max_steps per
+  /// advance() call before it gives up.
+  Dopri5(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rtol, int nroots, Rhs f,
+         Roots g, void* user, long max_steps);
+
+  double* y() { return y_.data(); }
+  const double* y() const { return y_.data(); }
+  int size() const { return n_; }
+
+  enum class Stop { kReached, kRoot };
+  /// Integrates from t to t_end with the right-hand side as it is now (it may have changed at t:
+  /// the first stage is evaluated afresh). Returns at t_end, or at the first root with t set to
+  /// it (the right end of the final bracket, where the sign has changed) and root_dir[i] = +1 /
+  /// -1 for a root of g_i rising / falling (0: none). Throws RuntimeFailure when the step size
+  /// underflows, when max_steps are used up, or when the right-hand side keeps failing.
+  Stop advance(double& t, double t_end, int* root_dir);
+
+  /// f(t, y) at the end of the last completed step (the right-hand side before any change made
+  /// since); nullptr if the state was moved since (an event, set_state()).
+  const double* end_derivative() const { return fsal_valid_ ? k_[6].data() : nullptr; }
+  /// Replaces the state (after a change the integrator cannot see, e.g. a moved surface).
+  void touch() { fsal_valid_ = false; }
+
+  double last_step() const { return h_last_; }
+  const Counters& counters() const { return counters_; }
+
+ private:
+  using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxStates, 1>;
+  double error_norm(const Vec& err) const;
+  bool stage(double t, const Vec& y, Vec& k);
+  /// y at t0 + theta h of the last step (0 <= theta <= 1), into out.
+  void dense(double theta, Vec& out) const;
+  void eval_roots(double t, const double* y, double* g);
+
+  int n_, nroots_;
+  Rhs f_;
+  Roots g_;
+  void* user_;
+  long max_steps_;
+  double rtol_;
+  Vec y_, y1_, ytmp_, err_, atol_;
+  std::array<Vec, 7> k_;
+  std::array<double, kMaxRoots> g0_{}, g1_{}, gm_{};
+  // The last step, for the dense output: t0_, h_, y0_ = state at its start.
+  Vec y0_;
+  double t0_ = 0, h_ = 0;
+  double h_next_ = 0;  ///< the step the controller proposes next (0: none yet)
+  double h_last_ = 0;
+  double facold_ = 1e-4;
+  bool fsal_valid_ = false;
+  Counters counters_;
+};
+
+}  // namespace vsfc
