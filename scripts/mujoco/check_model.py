@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
 """Compares puma560.xml (through model_check) with `vsfc model puma560` at random states: the
 inertia matrix (with rotor inertia), gravity torque, C(q, q') q', tool pose and Jacobian of the
-bare arm (the XML's tool mass zeroed, as `vsfc model` has no tool), and checks that the XML's
-tool is vsfc's add_point_mass_at_tool: a 0.2 kg point at the tool point adds exactly
-m J_p^T J_p to M and m J_p^T (-g) to G.
-Usage: check_model.py VSFC MODEL_CHECK XML [N]"""
+bare arm (BARE_XML: make_puma560_xml.py --tool-mass 0, as `vsfc model` has no tool), and
+checks that XML's tool is vsfc's add_point_mass_at_tool: a 0.2 kg point at the tool point adds
+exactly m J_p^T J_p to M and m J_p^T (-g) to G.
+Usage: check_model.py VSFC MODEL_CHECK XML BARE_XML [N]"""
 import json, random, subprocess, sys
 
-vsfc, checker, xml = sys.argv[1:4]
-n = int(sys.argv[4]) if len(sys.argv) > 4 else 20
+vsfc, checker, xml, bare = sys.argv[1:5]
+n = int(sys.argv[5]) if len(sys.argv) > 5 else 20
 rng = random.Random(14)
 worst = {"inertia": 0.0, "gravity": 0.0, "coriolis": 0.0, "position": 0.0, "jacobian": 0.0,
          "tool M": 0.0, "tool G": 0.0}
@@ -27,7 +27,7 @@ for i in range(n):
     V = json.loads(subprocess.check_output(
         [vsfc, "model", "puma560", "--q", fmt(q), "--qd", fmt(qd), "--no-friction", "--json"]))
     M = json.loads(subprocess.check_output(
-        [checker, "--no-tool", xml] + [repr(x) for x in q] + [repr(x) for x in qd]))
+        [checker, bare] + [repr(x) for x in q] + [repr(x) for x in qd]))
     worst["inertia"] = max(worst["inertia"],
                            rel(M["inertia_rowmajor_kg_m2"], [x for r in V["inertia"] for x in r]))
     worst["gravity"] = max(worst["gravity"], rel(M["gravity_N_m"], V["gravity"]))

@@ -1,8 +1,7 @@
 // Prints MuJoCo's joint-space inertia matrix M(q) (with armature), gravity torque G(q), C(q,q')q',
 // the tool point's position and the tool-point Jacobian for puma560.xml at a joint state, as
 // JSON, to compare with `vsfc model puma560 --q ... --json`.
-// Usage: model_check [--no-tool] MODEL.xml q1 .. q6 [qd1 .. qd6]
-//   --no-tool  zero the mass of body "tool" (the bare arm, as `vsfc model` gives it)
+// Usage: model_check MODEL.xml q1 .. q6 [qd1 .. qd6]
 #include <mujoco/mujoco.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,12 +14,6 @@ static void print_vec(const char* name, const mjtNum* x, int n, int last) {
 }
 
 int main(int argc, char** argv) {
-  int no_tool = 0;
-  if (argc > 1 && !strcmp(argv[1], "--no-tool")) {
-    no_tool = 1;
-    ++argv;
-    --argc;
-  }
   if (argc != 8 && argc != 14) {
     fprintf(stderr, "usage: %s MODEL.xml q1..q6 [qd1..qd6]\n", argv[0]);
     return 2;
@@ -32,7 +25,6 @@ int main(int argc, char** argv) {
     return 1;
   }
   if (err[0]) fprintf(stderr, "mj_loadXML warning: %s\n", err);
-  if (no_tool) m->body_mass[mj_name2id(m, mjOBJ_BODY, "tool")] = 0;
   mjData* d = mj_makeData(m);
   const int nv = m->nv;
   for (int i = 0; i < nv; ++i) d->qpos[i] = atof(argv[2 + i]);
