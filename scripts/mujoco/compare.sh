@@ -36,7 +36,8 @@ if [ ! -x "$VSFC" ]; then
   VSFC=$ROOT/build/vsfc
 fi
 
-echo "== vsfc $(git rev-parse HEAD) ($(git rev-parse --abbrev-ref HEAD)), binary $VSFC"
+echo "== vsfc: HEAD $(git rev-parse HEAD) ($(git rev-parse --abbrev-ref HEAD)); last commit to" \
+  "its sources $(git log -1 --format=%H -- src include cli cmake CMakeLists.txt); binary $VSFC"
 echo "== $(dpkg-query -W -f='libmujoco-dev ${Version}' libmujoco-dev)," \
   "$(lscpu | grep 'Model name' | sed 's/  */ /g'), $(nproc) cores"
 
@@ -63,6 +64,8 @@ head -1 "$OUT/mujoco_dt1.txt"
 # vsfc at tight tolerances: what its default tolerances leave
 "$VSFC" simulate "$CASE" --no-plot -o "$OUT/vsfc_tight.csv" --set simulate.rtol=1e-12 \
   --set simulate.atol_q_rad=1e-14 --set simulate.atol_qd_rad_s=1e-12 >/dev/null
+"$VSFC" simulate "$CASE" --no-plot -o "$OUT/vsfc_atol_qd.csv" --set simulate.atol_qd_rad_s=1e-10 \
+  >/dev/null
 maxdiff() {
   python3 - "$1" "$2" <<'EOF'
 import csv, sys
@@ -77,6 +80,7 @@ EOF
 echo "== contact force f_z, max |difference| over the run"
 echo "  MuJoCo dt = T_P      vs vsfc (default tolerances):  $(maxdiff "$OUT/mujoco_dt1.csv" "$OUT/vsfc.csv")"
 echo "  MuJoCo dt = T_P      vs vsfc rtol 1e-12, atol_q 1e-14, atol_qd 1e-12:  $(maxdiff "$OUT/mujoco_dt1.csv" "$OUT/vsfc_tight.csv")"
+echo "  MuJoCo dt = T_P      vs vsfc atol_qd 1e-10 only:   $(maxdiff "$OUT/mujoco_dt1.csv" "$OUT/vsfc_atol_qd.csv")"
 echo "  vsfc default         vs vsfc tight:                $(maxdiff "$OUT/vsfc.csv" "$OUT/vsfc_tight.csv")"
 echo "== MuJoCo RK4 convergence"
 echo "  dt = T_P   vs T_P/2: $(maxdiff "$OUT/mujoco_dt1.csv" "$OUT/mujoco_dt2.csv")"
