@@ -73,14 +73,15 @@ int run_simulate(const SimulateOptions& o) {
         "1/s^2, K_vn {:g} 1/s)\n",
         s.posture_error_max_rad, n, c.controller.posture_Kp_1_per_s2,
         c.controller.posture_Kv_1_per_s);
-  const bool bdf_only = std::string(s.cvode.method) == "bdf";
+  const std::string method = s.cvode.method;
+  const char* name = method == "bdf"      ? "CVODE BDF"
+                     : method == "bs3"    ? "Bogacki-Shampine 3(2)"
+                     : method == "dopri5" ? "Dormand-Prince 5(4)"
+                                          : "Bogacki-Shampine 3(2), then CVODE BDF";
   fmt::print(
       "  integrator           {}: {} steps ({} rejected), {} rhs evals, {} jac evals, {} "
       "restarts, {} events{}\n",
-      bdf_only                                  ? "CVODE BDF"
-      : std::string(s.cvode.method) == "dopri5" ? "Dormand-Prince 5(4)"
-                                                : "Dormand-Prince 5(4), then CVODE BDF",
-      s.cvode.steps, s.cvode.rejected, s.cvode.rhs_evals, s.cvode.jac_evals, s.cvode.reinits,
+      name, s.cvode.steps, s.cvode.rejected, s.cvode.rhs_evals, s.cvode.jac_evals, s.cvode.reinits,
       s.cvode.events,
       std::isnan(s.cvode.switched_at_s)
           ? std::string()

@@ -24,7 +24,7 @@ target_include_directories(test_kdl SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(test_kdl PRIVATE ${orocos_kdl_LIBRARIES})
 vsfc_test(test_model model/urdf_test.cpp model/urdf_arms_test.cpp model/robot_model_test.cpp)
 vsfc_test(test_io io/case_test.cpp util/svg_test.cpp io/hardening_test.cpp)
-vsfc_test(test_sim sim/simulate_test.cpp sim/continuous_test.cpp sim/servo_test.cpp)
+vsfc_test(test_sim sim/simulate_test.cpp sim/continuous_test.cpp sim/servo_test.cpp sim/accuracy_test.cpp)
 find_package(Threads REQUIRED)
 target_link_libraries(test_sim PRIVATE nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
 vsfc_test(test_verify verify/verify_test.cpp verify/oracle_test.cpp

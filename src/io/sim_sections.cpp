@@ -202,11 +202,17 @@ void SimulateConfig::visit(V& v) {
          Num{.unit = "rad",
              .help = "seed of the inverse kinematics that places the tool on the surface, one "
                      "per joint (empty: the robot's default seed)"});
-  v.choice("integrator", integrator, {"auto", "dopri5", "bdf"},
-           "sampled mode's integrator between ticks: auto (Dormand-Prince 5(4), handing over to "
-           "CVODE's BDF if the plant proves stiff), dopri5, or bdf throughout");
+  v.choice("integrator", integrator, {"auto", "bs3", "dopri5", "bdf"},
+           "sampled mode's integrator between ticks: auto (Bogacki-Shampine 3(2), handing over "
+           "to CVODE's BDF if the plant proves stiff), or bs3, dopri5 (Dormand-Prince 5(4)) or "
+           "bdf throughout");
   v.number("rtol", rtol,
            Num{.unit = "1", .min = 1e-12, .max = 1e-3, .help = "integrator relative tolerance"});
+  v.number("max_step_s", max_step_s,
+           Num{.unit = "s",
+               .min = 0,
+               .help = "largest integrator step (0: none); a convergence check, e.g. a quarter of "
+                       "the position period"});
   v.number("atol_q_rad", atol_q_rad,
            Num{.unit = "rad", .min = 0, .min_open = true, .help = "abs. tolerance of q"});
   v.number("atol_qd_rad_s", atol_qd_rad_s,

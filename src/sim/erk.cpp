@@ -31,17 +31,24 @@ constexpr double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700
                  d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
                  d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
 
+// Bogacki-Shampine 3(2) (1989), FSAL: 3rd-order weights and the error weights b - b_hat.
+constexpr double bs_b1 = 2.0 / 9, bs_b2 = 1.0 / 3, bs_b3 = 4.0 / 9;
+constexpr double bs_e1 = 2.0 / 9 - 7.0 / 24, bs_e2 = 1.0 / 3 - 1.0 / 4, bs_e3 = 4.0 / 9 - 1.0 / 3,
+                 bs_e4 = -1.0 / 8;
+
 // Step-size control (Hairer's defaults): PI with beta = 0.04, safety 0.9, step ratio within
 // [0.2, 10].
-constexpr double kBeta = 0.04, kExpo1 = 0.2 - kBeta * 0.75, kSafe = 0.9;
+constexpr double kBeta = 0.04, kSafe = 0.9;
 constexpr double kFacMin = 0.2, kFacMax = 10.0;
 constexpr double kEps = std::numeric_limits<double>::epsilon();
 
 }  // namespace
 
-Dopri5::Dopri5(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rtol, int nroots,
-               Rhs f, Roots g, void* user, long max_steps)
-    : n_(static_cast<int>(y0.size())),
+ExplicitRk::ExplicitRk(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rtol,
+                       int nroots, Rhs f, Roots g, void* user, long max_steps, Method method)
+    : method_(method),
+      expo1_((method == Method::kBogackiShampine ? 1.0 / 3 : 0.2) - kBeta * 0.75),
+      n_(static_cast<int>(y0.size())),
       nroots_(nroots),
       f_(f),
       g_(g),
@@ -49,7 +56,7 @@ Dopri5::Dopri5(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rt
       max_steps_(max_steps),
       rtol_(rtol) {
   if (n_ > kMaxStates || nroots_ > kMaxRoots || atol.size() != y0.size())
-    throw RuntimeFailure(fmt::format("Dopri5: {} states / {} roots exceed {} / {}", n_, nroots_,
+    throw RuntimeFailure(fmt::format("ExplicitRk: {} states / {} roots exceed {} / {}", n_, nroots_,
                                      kMaxStates, kMaxRoots));
   y_ = y0;
   atol_ = atol;
@@ -59,17 +66,17 @@ Dopri5::Dopri5(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rt
   for (Vec& k : k_) k.setZero(n_);
 }
 
-bool Dopri5::stage(double t, const Vec& y, Vec& k) {
+bool ExplicitRk::stage(double t, const Vec& y, Vec& k) {
   ++counters_.rhs_evals;
   return f_(t, y.data(), k.data(), user_) == 0 && k.allFinite();
 }
 
-void Dopri5::eval_roots(double t, const double* y, double* g) {
+void ExplicitRk::eval_roots(double t, const double* y, double* g) {
   ++counters_.root_evals;
   g_(t, y, g, user_);
 }
 
-double Dopri5::error_norm(const Vec& err) const {
+double ExplicitRk::error_norm(const Vec& err) const {
   double s = 0;
   for (int i = 0; i < n_; ++i) {
     const double sc = atol_[i] + rtol_ * std::max(std::abs(y_[i]), std::abs(y1_[i]));
@@ -79,8 +86,15 @@ double Dopri5::error_norm(const Vec& err) const {
   return std::sqrt(s / n_);
 }
 
-void Dopri5::dense(double theta, Vec& out) const {
+void ExplicitRk::dense(double theta, Vec& out) const {
   const double th1 = 1.0 - theta;
+  if (method_ == Method::kBogackiShampine) {  // cubic Hermite on y0, y1, k1, k4: order 3
+    const double h00 = (1 + 2 * theta) * th1 * th1, h10 = theta * th1 * th1,
+                 h01 = theta * theta * (3 - 2 * theta), h11 = -theta * theta * th1;
+    for (int i = 0; i < n_; ++i)
+      out[i] = h00 * y_[i] + h10 * h_ * k_[0][i] + h01 * y1_[i] + h11 * h_ * k_[6][i];
+    return;
+  }
   for (int i = 0; i < n_; ++i) {
     const double ydiff = y1_[i] - y_[i];
     const double bspl = h_ * k_[0][i] - ydiff;
@@ -91,7 +105,7 @@ void Dopri5::dense(double theta, Vec& out) const {
   }
 }
 
-Dopri5::Stop Dopri5::advance(double& t, double t_end, int* root_dir) {
+ExplicitRk::Stop ExplicitRk::advance(double& t, double t_end, int* root_dir) {
   for (int i = 0; i < nroots_; ++i) root_dir[i] = 0;
   if (t_end - t <= 4 * kEps * std::max(std::abs(t), std::abs(t_end))) {
     t = t_end;
@@ -111,6 +125,7 @@ Dopri5::Stop Dopri5::advance(double& t, double t_end, int* root_dir) {
           "integrator failed at t = {:.6f} s: more than {} steps within one position period "
           "(too much work: gains or stiffness far outside what this loop can follow)",
           t, max_steps_));
+    if (h_max_ > 0) h = std::min(h, h_max_);
     const double remaining = t_end - t;
     const bool last = t + 1.01 * h >= t_end;
     const double hs = last ? remaining : h;
@@ -118,18 +133,27 @@ Dopri5::Stop Dopri5::advance(double& t, double t_end, int* root_dir) {
       throw RuntimeFailure(fmt::format(
           "integrator failed at t = {:.6f} s: the step size underflowed ({:.3g} s)", t, hs));
     bool ok = true;
-    ytmp_ = y_ + hs * a21 * k_[0];
-    ok = ok && stage(t + c2 * hs, ytmp_, k_[1]);
-    ytmp_ = y_ + hs * (a31 * k_[0] + a32 * k_[1]);
-    ok = ok && stage(t + c3 * hs, ytmp_, k_[2]);
-    ytmp_ = y_ + hs * (a41 * k_[0] + a42 * k_[1] + a43 * k_[2]);
-    ok = ok && stage(t + c4 * hs, ytmp_, k_[3]);
-    ytmp_ = y_ + hs * (a51 * k_[0] + a52 * k_[1] + a53 * k_[2] + a54 * k_[3]);
-    ok = ok && stage(t + c5 * hs, ytmp_, k_[4]);
-    ytmp_ = y_ + hs * (a61 * k_[0] + a62 * k_[1] + a63 * k_[2] + a64 * k_[3] + a65 * k_[4]);
-    ok = ok && stage(t + hs, ytmp_, k_[5]);
-    y1_ = y_ + hs * (a71 * k_[0] + a73 * k_[2] + a74 * k_[3] + a75 * k_[4] + a76 * k_[5]);
-    ok = ok && stage(t + hs, y1_, k_[6]);
+    if (method_ == Method::kBogackiShampine) {
+      ytmp_ = y_ + hs * (0.5 * k_[0]);
+      ok = ok && stage(t + 0.5 * hs, ytmp_, k_[1]);
+      ytmp_ = y_ + hs * (0.75 * k_[1]);
+      ok = ok && stage(t + 0.75 * hs, ytmp_, k_[2]);
+      y1_ = y_ + hs * (bs_b1 * k_[0] + bs_b2 * k_[1] + bs_b3 * k_[2]);
+      ok = ok && stage(t + hs, y1_, k_[6]);
+    } else {
+      ytmp_ = y_ + hs * a21 * k_[0];
+      ok = ok && stage(t + c2 * hs, ytmp_, k_[1]);
+      ytmp_ = y_ + hs * (a31 * k_[0] + a32 * k_[1]);
+      ok = ok && stage(t + c3 * hs, ytmp_, k_[2]);
+      ytmp_ = y_ + hs * (a41 * k_[0] + a42 * k_[1] + a43 * k_[2]);
+      ok = ok && stage(t + c4 * hs, ytmp_, k_[3]);
+      ytmp_ = y_ + hs * (a51 * k_[0] + a52 * k_[1] + a53 * k_[2] + a54 * k_[3]);
+      ok = ok && stage(t + c5 * hs, ytmp_, k_[4]);
+      ytmp_ = y_ + hs * (a61 * k_[0] + a62 * k_[1] + a63 * k_[2] + a64 * k_[3] + a65 * k_[4]);
+      ok = ok && stage(t + hs, ytmp_, k_[5]);
+      y1_ = y_ + hs * (a71 * k_[0] + a73 * k_[2] + a74 * k_[3] + a75 * k_[4] + a76 * k_[5]);
+      ok = ok && stage(t + hs, y1_, k_[6]);
+    }
     if (!ok) {
       // A failed evaluation (forward dynamics without a positive definite inertia, NaN) is
       // retried with a quarter of the step, as CVODE does with a recoverable failure.
@@ -144,9 +168,12 @@ Dopri5::Stop Dopri5::advance(double& t, double t_end, int* root_dir) {
       continue;
     }
     failures = 0;
-    err_ = hs * (e1 * k_[0] + e3 * k_[2] + e4 * k_[3] + e5 * k_[4] + e6 * k_[5] + e7 * k_[6]);
+    if (method_ == Method::kBogackiShampine)
+      err_ = hs * (bs_e1 * k_[0] + bs_e2 * k_[1] + bs_e3 * k_[2] + bs_e4 * k_[6]);
+    else
+      err_ = hs * (e1 * k_[0] + e3 * k_[2] + e4 * k_[3] + e5 * k_[4] + e6 * k_[5] + e7 * k_[6]);
     const double err = error_norm(err_);
-    const double fac11 = std::pow(err, kExpo1);
+    const double fac11 = std::pow(err, expo1_);
     double fac = fac11 / std::pow(facold_, kBeta);
     fac = std::clamp(fac / kSafe, 1.0 / kFacMax, 1.0 / kFacMin);
     double h_new = hs / fac;

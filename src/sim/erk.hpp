@@ -1,16 +1,19 @@
 #pragma once
-// An explicit embedded Runge-Kutta integrator for the sampled plant between control ticks: the
-// Dormand-Prince 5(4) pair (Dormand and Prince 1980; Hairer, Norsett and Wanner, Solving ODEs I,
-// section II.5) with its FSAL stage, its 4th-order dense output, PI step-size control and root
-// location on the dense output. Private to src/sim.
+// Explicit embedded Runge-Kutta integrators for the sampled plant between control ticks: the
+// Bogacki-Shampine 3(2) pair (1989; 4 stages, FSAL, cubic Hermite dense output) and the
+// Dormand-Prince 5(4) pair (1980; Hairer, Norsett and Wanner, Solving ODEs I, section II.5; 7
+// stages, FSAL, 4th-order dense output), with PI step-size control and root location on the
+// dense output. Private to src/sim.
 //
 // Why a one-step method: the held torque changes at every tick, so a multistep method (CVODE's
 // BDF) restarts at order 1 with a fresh Newton matrix every 1.77 ms; a one-step method loses
 // nothing at a restart and, where the plant is not stiff (every shipped case), takes one step
-// per tick. The caller detects a stiff plant and hands it to CVODE. (Hairer's own stiffness test,
-// h |k7 - k6| / |y1 - y_sti|, estimates a norm of the Jacobian, not its spectral radius: on the
-// arm's first-order form, where contact stiffness couples q into q'' with K_e / m ~ 1e4 1/s^2,
-// it reports 4 on the paper case whose spectral radius times T_P is 0.09.)
+// per tick: 4 right-hand sides with Bogacki-Shampine, within 2e-6 N of CVODE at rtol 1e-11 on
+// the paper case (docs/performance.md). The caller detects a stiff plant and hands it to CVODE.
+// (Hairer's own stiffness test, h |k7 - k6| / |y1 - y_sti|, estimates a norm of the Jacobian, not
+// its spectral radius: on the arm's first-order form, where contact stiffness couples q into q''
+// with K_e / m ~ 1e4 1/s^2, it reports 4 on the paper case whose spectral radius times T_P is
+// 0.09.)
 //
 // Sizes: n states (at most kMaxStates), at most kMaxRoots root functions. Nothing allocates after
 // construction; advance() does no I/O.
@@ -20,7 +23,7 @@
 
 namespace vsfc {
 
-class Dopri5 {
+class ExplicitRk {
  public:
   static constexpr int kMaxStates = 48;
   static constexpr int kMaxRoots = 4;
@@ -34,10 +37,13 @@ class Dopri5 {
     long steps = 0, rejected = 0, rhs_evals = 0, root_evals = 0;
   };
 
+  /// Dormand-Prince 5(4), 7 stages (6 new per step, FSAL), or Bogacki-Shampine 3(2), 4 stages
+  /// (3 new per step, FSAL, cubic Hermite dense output).
+  enum class Method { kDormandPrince, kBogackiShampine };
   /// y0 the initial state; atol per state (same units as y), rtol relative; max_steps per
   /// advance() call before it gives up.
-  Dopri5(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rtol, int nroots, Rhs f,
-         Roots g, void* user, long max_steps);
+  ExplicitRk(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, double rtol, int nroots, Rhs f,
+             Roots g, void* user, long max_steps, Method method = Method::kDormandPrince);
 
   double* y() { return y_.data(); }
   const double* y() const { return y_.data(); }
@@ -54,6 +60,8 @@ class Dopri5 {
   /// f(t, y) at the end of the last completed step (the right-hand side before any change made
   /// since); nullptr if the state was moved since (an event, set_state()).
   const double* end_derivative() const { return fsal_valid_ ? k_[6].data() : nullptr; }
+  /// Largest step, s (0: none).
+  void set_max_step(double h_max) { h_max_ = h_max; }
   /// Replaces the state (after a change the integrator cannot see, e.g. a moved surface).
   void touch() { fsal_valid_ = false; }
 
@@ -68,6 +76,8 @@ class Dopri5 {
   void dense(double theta, Vec& out) const;
   void eval_roots(double t, const double* y, double* g);
 
+  Method method_;
+  double expo1_;  ///< step-size exponent 1/q - 0.75 beta, q the order of the error estimate + 1
   int n_, nroots_;
   Rhs f_;
   Roots g_;
@@ -82,6 +92,7 @@ class Dopri5 {
   double t0_ = 0, h_ = 0;
   double h_next_ = 0;  ///< the step the controller proposes next (0: none yet)
   double h_last_ = 0;
+  double h_max_ = 0;
   double facold_ = 1e-4;
   bool fsal_valid_ = false;
   Counters counters_;

@@ -197,20 +197,24 @@ struct SampledPlant::Impl {
   std::vector<VecN> q_ring, qd_ring;
   long sent = 0;
   JacobianCache jac;
-  // The integrator: Dormand-Prince (rk) until the plant proves stiff (auto) or throughout
-  // (dopri5); CVODE's BDF (cv) from the start (bdf) or from the hand-over on.
-  std::unique_ptr<Dopri5> rk;
+  // The integrator: an explicit Runge-Kutta pair (rk) until the plant proves stiff (auto) or
+  // throughout (bs3, dopri5); CVODE's BDF (cv) from the start (bdf) or from the hand-over on.
+  std::unique_ptr<ExplicitRk> rk;
   std::unique_ptr<Cvode> cv;
   bool auto_switch = false;
+  const char* rk_method = "bs3";  ///< the explicit method's name in the counters
   // The automatic choice: steps per tick over a window of ticks; the plant's spectral radius is
-  // checked when Dormand-Prince needs more than a few (it then decides).
+  // checked when the explicit method needs more than a few (it then decides).
   long window_ticks = 0, window_steps = 0, steps_seen = 0;
+  bool check_now = false;  ///< contact was made in this tick
   Eigen::VectorXd atol, f0;
   double rtol = 1e-6;
   double switched_at = std::nan("");
   double* state() { return rk ? rk->y() : cv->y(); }
+  double max_step = 0;
   void start_bdf(const Eigen::VectorXd& y0) {
     cv = std::make_unique<Cvode>(&plant, rhs_cb, root_cb, Plant::kNumRoots, y0, atol, rtol, jac_cb);
+    if (max_step > 0) CVodeSetMaxStep(cv->mem(), max_step);
   }
   std::unique_ptr<SensorChain> chain;
   ControllerInput in;
@@ -250,6 +254,7 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   plant.jacobian_cache = &m.jac;
   m.atol = atol;
   m.rtol = c.simulate.rtol;
+  m.max_step = c.simulate.max_step_s;
   m.chain = std::make_unique<SensorChain>(chain);
   m.enc = c.measurement.encoder_resolution_rad;
   m.in.q = VecN::Zero(n);
@@ -265,9 +270,13 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
       (c.simulate.integrator == "auto" && stiff_at(plant, m.jac, 0.0, y0.data(), m.f0, m.TP))) {
     m.start_bdf(y0);
   } else {
-    m.rk = std::make_unique<Dopri5>(y0, atol, c.simulate.rtol, Plant::kNumRoots, erk_rhs, erk_roots,
-                                    &plant, kMaxStepsPerCall);
+    m.rk_method = c.simulate.integrator == "dopri5" ? "dopri5" : "bs3";
+    m.rk = std::make_unique<ExplicitRk>(
+        y0, atol, c.simulate.rtol, Plant::kNumRoots, erk_rhs, erk_roots, &plant, kMaxStepsPerCall,
+        c.simulate.integrator == "dopri5" ? ExplicitRk::Method::kDormandPrince
+                                          : ExplicitRk::Method::kBogackiShampine);
     m.auto_switch = c.simulate.integrator == "auto";
+    m.rk->set_max_step(c.simulate.max_step_s);
   }
 }
 
@@ -286,8 +295,8 @@ const ControllerInput& SampledPlant::measure(long k, bool& saturated) {
   saturated = false;
   if (m.in.force_sample) {
     // The tool acceleration for inertia compensation is the derivative at t_k under the torque
-    // held up to t_k: Dormand-Prince's last stage, or CVODE's dense output; the first sample
-    // (and one after a moved surface) evaluates the RHS.
+    // held up to t_k: the explicit method's last (FSAL) stage, or CVODE's dense output; the first
+    // sample (and one after a moved surface) evaluates the RHS.
     const double* yd = k == 0 ? nullptr
                        : m.rk ? m.rk->end_derivative()
                               : m.cv->derivative(static_cast<double>(k) * m.TP);
@@ -380,16 +389,20 @@ void SampledPlant::advance(long k) {
 }
 
 bool SampledPlant::stiff_plant() {
-  // Dormand-Prince takes one step per tick on every shipped case; BDF costs about 4 right-hand
-  // sides, a Newton matrix and its LU per tick (restarted at order 1). Explicit steps are limited
-  // by stability once rho(J) h passes about 3.3 (the method's real stability boundary), so BDF
-  // pays off only past rho(J) T_P ~ 6. Checked when a window of 20 ticks averaged more than 2.5
-  // steps per tick; a plant that is merely accuracy-limited (tight rtol) stays explicit.
+  // Bogacki-Shampine takes one step (4 right-hand sides) per tick on every shipped case; BDF
+  // costs about 4 right-hand sides, a Newton matrix and its LU per tick (restarted at order 1).
+  // Explicit steps are limited by stability once rho(J) h passes about 2.5 (the method's real
+  // stability boundary; Dormand-Prince's is 3.3), so BDF pays off only past rho(J) T_P ~ 6. Checked
+  // when a window of 20 ticks averaged more than 2.5 steps per tick; a plant that is merely
+  // accuracy-limited (tight rtol) stays explicit.
   Impl& m = *m_;
   constexpr long kWindow = 20;
   const long steps = m.rk->counters().steps + m.rk->counters().rejected;
   m.window_steps += steps - m.steps_seen;
   m.steps_seen = steps;
+  const bool contact_made = m.check_now;
+  m.check_now = false;
+  if (contact_made) return stiff_at(m.plant, m.jac, m.t, m.rk->y(), m.f0, m.TP);
   if (++m.window_ticks < kWindow) return false;
   const bool busy = m.window_steps > 5 * kWindow / 2;
   m.window_ticks = m.window_steps = 0;
@@ -399,14 +412,17 @@ bool SampledPlant::stiff_plant() {
 
 void SampledPlant::advance_rk(double tk1) {
   Impl& m = *m_;
-  Dopri5& rk = *m.rk;
+  ExplicitRk& rk = *m.rk;
   long events = 0;
   ++m.counters.reinits;
   int dir[Plant::kNumRoots];
   try {
-    while (rk.advance(m.t, tk1, dir) == Dopri5::Stop::kRoot) {
+    while (rk.advance(m.t, tk1, dir) == ExplicitRk::Stop::kRoot) {
       ++m.counters.events;
+      const bool was = m.plant.in_contact();
       contact_event(m.plant, dir[0], rk.y(), m.t, events);
+      // Contact is where stiffness appears: auto checks at the end of this tick.
+      if (!was && m.plant.in_contact()) m.check_now = true;
     }
   } catch (const RuntimeFailure& e) {
     throw RuntimeFailure(
@@ -498,13 +514,13 @@ CvodeCounters SampledPlant::counters() {
     cc.steps += m.rk->counters().steps;
     cc.rhs_evals += m.rk->counters().rhs_evals;
     cc.rejected += m.rk->counters().rejected;
-    cc.method = "dopri5";
+    cc.method = m.rk_method;
     return cc;
   }
   m.cv->harvest(cc);
   cc.jac_evals = m.jac.fresh;  // Jacobians actually computed (CVODE counts reuses of the cache)
   cc.rhs_evals += m.jac.fresh * m.plant.state_size();
-  cc.method = std::isnan(m.switched_at) ? "bdf" : "dopri5+bdf";
+  cc.method = std::isnan(m.switched_at) ? "bdf" : "bs3+bdf";
   cc.switched_at_s = m.switched_at;
   return cc;
 }

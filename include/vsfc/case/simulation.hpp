@@ -129,10 +129,14 @@ struct SimulateConfig {
   double duration_s = 5.0;
   /// Empty: the robot's default seed (the PUMA's qn; else each joint's mid-range, 0 if unlimited).
   std::vector<double> q_guess_rad;
-  /// auto: Dormand-Prince 5(4), handing over to CVODE's BDF if the plant proves stiff; dopri5 or
-  /// bdf: that method throughout (sampled mode; the continuous model always uses BDF).
+  /// auto: Bogacki-Shampine 3(2), handing over to CVODE's BDF if the plant proves stiff; bs3,
+  /// dopri5 (Dormand-Prince 5(4)) or bdf: that method throughout (sampled mode; the continuous
+  /// model always uses BDF).
   std::string integrator = "auto";
   double rtol = 1e-6;
+  /// Largest integrator step, s (0: none): a convergence check, e.g. T_P / 4 forces 4 steps a
+  /// tick whatever the error estimate says.
+  double max_step_s = 0.0;
   double atol_q_rad = 1e-8;
   double atol_qd_rad_s = 1e-6;
   double atol_deflection_m = 1e-9;

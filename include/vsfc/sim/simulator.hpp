@@ -46,8 +46,9 @@ struct TrajectoryRow {
   double posture_error = 0;  ///< null-space posture error max_i |q_n,i - q_i|, rad (n > 6)
 };
 
-/// The integrator's work over a run. `method`: "dopri5", "bdf" (CVODE), or "dopri5+bdf" when
-/// the automatic choice handed a stiff plant to BDF at `switched_at_s` (s; NaN if it did not).
+/// The integrator's work over a run. `method`: "bs3" (Bogacki-Shampine 3(2)), "dopri5"
+/// (Dormand-Prince 5(4)), "bdf" (CVODE), or "bs3+bdf" when the automatic choice handed a stiff
+/// plant to BDF at `switched_at_s` (s; NaN if it did not).
 struct CvodeCounters {
   long steps = 0, rhs_evals = 0, jac_evals = 0, reinits = 0, events = 0, rejected = 0;
   const char* method = "bdf";
