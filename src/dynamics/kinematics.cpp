@@ -4,7 +4,8 @@
 
 namespace vsfc {
 
-RobotData::RobotData(const RobotModel& model) : n(model.dof()), llt(model.dof()) {
+RobotData::RobotData(const RobotModel& model)
+    : n(model.dof()), L(MatN::Zero(model.dof(), model.dof())) {
   for (int i = 0; i < kMaxDof; ++i) {
     R[i].setIdentity();
     p[i].setZero();
