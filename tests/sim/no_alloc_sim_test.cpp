@@ -43,6 +43,36 @@ TEST(NoAlloc, PlantRhsAndControllerStep) {
   }
 }
 
+TEST(NoAlloc, AWholeSampledTickWithTheExplicitIntegrator) {
+  // measure, controller step, apply and the integration to the next tick (Bogacki-Shampine or
+  // Dormand-Prince, with its root checks), after a few warm-up ticks.
+  for (const char* method : {"bs3", "dopri5"}) {
+    const Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-compliant.toml",
+                             {std::string("simulate.integrator=\"") + method + "\""});
+    SampledPlant sp(c);
+    const RobotModel nominal(nominal_description(c));
+    HybridController ctl(nominal, sp.params());
+    bool sat = false;
+    long k = 0;
+    auto tick = [&] {
+      const ControllerInput& in = sp.measure(k, sat);
+      if (k == 0) ctl.reset(in);
+      ctl.step(in);
+      sp.apply(ctl);
+      sp.advance(k++);
+    };
+    for (int i = 0; i < 30; ++i) tick();
+    long n;
+    {
+      test::AllocationGuard guard;
+      for (int i = 0; i < 60; ++i) tick();
+      n = test::allocations_counted();
+    }
+    EXPECT_EQ(n, 0) << method;
+    EXPECT_EQ(std::string(sp.counters().method), method);
+  }
+}
+
 TEST(NoAlloc, JointServoRhsSetpointAndControllerStep) {
   // The joint-position interface: the controller's set-points, the plant's servo in its
   // right-hand side (with the ramp's time), and the sampled plant's delay line.
