@@ -117,6 +117,10 @@ double spectral_radius(const Matrix3d& F) {
 /// 1e5 times the terms: iterate until that tail is below 1e-12 of the sum. Infinite if F is not
 /// contracting in time.
 double l1(const Row3& c, const Matrix3d& F, const Vector3d& v) {
+  // P = F^(n+1) is needed only every 32 terms for the tail bound: one product with F^32 there
+  // instead of a 3 x 3 product per term.
+  Matrix3d F32 = F;
+  for (int i = 0; i < 5; ++i) F32 = F32 * F32;
   Vector3d x = v;
   Matrix3d P = Matrix3d::Identity();
   double sum = 0, norms = 0;
@@ -124,8 +128,8 @@ double l1(const Row3& c, const Matrix3d& F, const Vector3d& v) {
     sum += std::abs(c.dot(x));
     norms += x.norm();
     x = F * x;
-    P = F * P;
     if ((n + 1) % 32 == 0) {
+      P = F32 * P;
       const double p = P.norm();
       if (p < 0.5) {
         const double tail = c.norm() * p / (1 - p) * norms;
@@ -177,13 +181,17 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
     L_any[j] = m.c[j].cwiseAbs().dot(eta.transpose()) + std::abs(m.d[j]) * L.u0;
   }
   R.Finf = Finf;
+  if (steps.empty()) return R;  // the band and the ultimate bound only (reduced_band_N)
   // Transient after reaching, tr(m) = max_j (J / beta) |c_j Ft^(m-1) q| + |c_j Ft^m| eta, m >= 1,
   // exactly up to M, then bounded through sup_n ||Ft^n|| <= K0 (the largest of the first M).
   const long M = 20000;
-  std::vector<double> tr(static_cast<size_t>(M) + 1, 0.0);
+  // Grown as needed (most points stop within a few hundred terms): a 20001-entry vector per
+  // point was zeroed for nothing.
+  std::vector<double> tr(1, 0.0);
+  tr.reserve(512);
   double K0 = 1, cmax = 0;
   Matrix3d Pm = Matrix3d::Identity();  // Ft^(m-1)
-  double pM1 = 1;
+  double pM1 = 1, norm_Pm = Pm.norm();
   for (size_t j = 0; j < nj; ++j) cmax = std::max(cmax, m.c[j].norm());
   long Mused = M;
   for (long k = 1; k <= M; ++k) {
@@ -192,16 +200,17 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
     for (size_t j = 0; j < nj; ++j)
       v = std::max(v, R.J / m.beta * std::abs((m.c[j] * Pm * m.q).value()) +
                           (m.c[j] * Pn).cwiseAbs().dot(eta.transpose()));
-    tr[static_cast<size_t>(k)] = v;
-    K0 = std::max(K0, Pn.norm());
-    pM1 = Pm.norm();
+    tr.push_back(v);
+    const double norm_Pn = Pn.norm();
+    K0 = std::max(K0, norm_Pn);
+    pM1 = norm_Pm;
     Pm = Pn;
-    if (Pm.norm() < 1e-12 && k > 8) {
+    norm_Pm = norm_Pn;
+    if (norm_Pm < 1e-12 && k > 8) {
       Mused = k;
       break;
     }
   }
-  tr.resize(static_cast<size_t>(Mused) + 1);
   // sup_n ||Ft^n|| <= K0 needs ||Ft^M|| < 1 at the stop; otherwise the tail is not bounded.
   const double tail =
       Pm.norm() < 1 ? (R.J / m.beta * cmax * m.q.norm() + cmax * eta.norm()) * pM1 * K0 : kInf;
@@ -597,8 +606,14 @@ Certificate certify(const Case& c0) {
   const double t_window = c.simulate.duration_s - c.spec.window_s - p.T_P();
   const VerifyConfig& v = c.verify;
   cert.grid = 33;
-  const std::vector<PointResult> fine = run_grid(L, steps, t_window, v, cert.grid),
-                                 coarse = run_grid(L, steps, t_window, v, 17);
+  const std::vector<PointResult> fine = run_grid(L, steps, t_window, v, cert.grid);
+  // The 17 x 17 grid is every other point of the 33 x 33 one, to the bit: K_e = lo + d i / 32
+  // with i = 2 j equals lo + d j / 16 (scaling by powers of two is exact).
+  static_assert(33 == 2 * (17 - 1) + 1);
+  std::vector<PointResult> coarse;
+  coarse.reserve(17 * 17);
+  for (int i = 0; i < 17; ++i)
+    for (int k = 0; k < 17; ++k) coarse.push_back(fine[static_cast<size_t>(2 * i * 33 + 2 * k)]);
   add_statements(cert, fine, coarse, steps, c.spec);
   cert.steps = step_bounds(fine, steps.size());
   cert.certified = true;
