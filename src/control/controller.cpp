@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "vsfc/dynamics/cholesky.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -48,7 +49,7 @@ std::string ControllerParams::invalid() const {
 }
 
 HybridController::HybridController(const RobotModel& nominal, const ControllerParams& p)
-    : model_(nominal), data_(nominal), p_(p), llt_(nominal.dof()) {
+    : model_(nominal), data_(nominal), p_(p), L_(MatN::Zero(nominal.dof(), nominal.dof())) {
   if (const std::string why = p.invalid(); !why.empty())
     throw InputError("invalid controller parameters: " + why);
   const int n = model_.dof();
@@ -379,8 +380,12 @@ void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, con
     out.posture_error = std::max(out.posture_error, std::abs(e));
   }
   // Manipulability sqrt(det(J J^T)) (m^3 like |det J| of a 6-joint arm).
+  // J J^T is symmetric positive semi-definite: sqrt(det) is the product of its Cholesky diagonal
+  // (0 where the factorisation fails: singular).
   const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose();
-  out.dls = std::sqrt(std::max(0.0, JJt.determinant())) < p_.dls_manipulability;
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> jjt(JJt);
+  const double manip = jjt.info() == Eigen::Success ? jjt.matrixLLT().diagonal().prod() : 0.0;
+  out.dls = manip < p_.dls_manipulability;
   const Vec6 r = acc - J * qdd0_;  // what the task still needs after the posture acceleration
   if (out.dls) {
     // Near a singularity: damped least squares, whose null space is approximately J's.
@@ -394,10 +399,28 @@ void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, con
   // tool (in the nominal model).
   DynamicsOptions nominal;
   nominal.friction = false;
-  llt_.compute(crba(model_, data_, q, nominal));
-  Y_ = llt_.solve(J.transpose());
-  const Eigen::Matrix<double, 6, 6> Lambda_inv = J * Y_;
-  qdd_ = qdd0_ + Y_ * Lambda_inv.ldlt().solve(r);
+  if (!cholesky(crba(model_, data_, q, nominal), L_)) {  // not positive definite: no inverse
+    qdd_ = qdd0_ + J.transpose() * (J * J.transpose()).ldlt().solve(r);
+    return;
+  }
+  // With D = L L^T and Z = L^-1 J^T (forward substitution only): J D^-1 J^T = Z^T Z and
+  // D^-1 J^T mu = L^-T (Z mu), one backward substitution.
+  const int n6 = static_cast<int>(L_.rows());
+  Y_ = J.transpose();
+  for (int c = 0; c < 6; ++c)
+    for (int i = 0; i < n6; ++i) {
+      double v = Y_(i, c);
+      for (int k = 0; k < i; ++k) v -= L_(i, k) * Y_(k, c);
+      Y_(i, c) = v / L_(i, i);
+    }
+  const Eigen::Matrix<double, 6, 6> Lambda_inv = Y_.transpose() * Y_;
+  VecN x = Y_ * Lambda_inv.ldlt().solve(r);
+  for (int i = n6 - 1; i >= 0; --i) {
+    double v = x[i];
+    for (int k = i + 1; k < n6; ++k) v -= L_(k, i) * x[k];
+    x[i] = v / L_(i, i);
+  }
+  qdd_ = qdd0_ + x;
 }
 
 }  // namespace vsfc

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "vsfc/dynamics/cholesky.hpp"
+
 namespace vsfc {
 
 namespace {
@@ -226,36 +228,12 @@ bool forward_dynamics(const RobotModel& model, RobotData& data, const JointIn& q
   rnea(model, data, q, qd, data.qdd, opt, wrench, wrench_frame);  // bias terms at q'' = 0
   data.scratch = tau - data.tau;
   crba(model, data, q, opt);
-  // Cholesky D = L L^T in place (lower triangle of data.L), then two triangular solves. Written
-  // out because Eigen's LLT on a run-time size takes its blocked path even at 6 x 6 (3x slower).
-  MatN& L = data.L;
-  L = data.D;
-  for (int j = 0; j < n; ++j) {
-    double d = L(j, j);
-    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
-    if (!(d > 0)) {
-      data.qdd.setConstant(n, std::numeric_limits<double>::quiet_NaN());
-      return false;
-    }
-    d = std::sqrt(d);
-    L(j, j) = d;
-    for (int i = j + 1; i < n; ++i) {
-      double v = L(i, j);
-      for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
-      L(i, j) = v / d;
-    }
+  if (!cholesky(data.D, data.L)) {
+    data.qdd.setConstant(n, std::numeric_limits<double>::quiet_NaN());
+    return false;
   }
-  VecN& x = data.qdd;
-  for (int i = 0; i < n; ++i) {  // L y = tau - bias
-    double v = data.scratch[i];
-    for (int k = 0; k < i; ++k) v -= L(i, k) * x[k];
-    x[i] = v / L(i, i);
-  }
-  for (int i = n - 1; i >= 0; --i) {  // L^T q'' = y
-    double v = x[i];
-    for (int k = i + 1; k < n; ++k) v -= L(k, i) * x[k];
-    x[i] = v / L(i, i);
-  }
+  data.qdd = data.scratch;
+  cholesky_solve_in_place(data.L, data.qdd);
   return true;
 }
 

@@ -184,8 +184,8 @@ class HybridController {
   VecN tau_, qdd_;
   // Redundancy (n > 6): posture target, and scratch of the dynamically consistent inverse.
   VecN q_post_, qdd0_;
-  Eigen::LLT<MatN> llt_;
-  Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxDof, 6> Y_;  ///< D^-1 J^T, n x 6
+  MatN L_;  ///< Cholesky factor of the nominal D (n > 6)
+  Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxDof, 6> Y_;  ///< L^-1 J^T (D = L L^T), n x 6
   double unload_t0_ = 1e301, unload_ramp_ = 0;                 ///< s
   Vec3 unload_from_ = Vec3::Zero();                            ///< N
   PositionLoopSignals loop_;                                   ///< of this tick's position loop

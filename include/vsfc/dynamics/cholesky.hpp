@@ -1,0 +1,49 @@
+#pragma once
+// Cholesky factorisation of a joint-space inertia matrix (n <= kMaxDof, symmetric positive
+// definite) and its solves, written out: Eigen's LLT on a run-time size takes its blocked path even
+// at 6 x 6, three times slower than these loops. No allocation.
+#include <cmath>
+
+#include "vsfc/model/robot_model.hpp"
+
+namespace vsfc {
+
+/// L (n x n, lower triangle used) = the Cholesky factor of D: D = L L^T. False if D is not
+/// positive definite (L is then partial).
+inline bool cholesky(const MatN& D, MatN& L) {
+  const int n = static_cast<int>(D.rows());
+  L = D;
+  for (int j = 0; j < n; ++j) {
+    double d = L(j, j);
+    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+    if (!(d > 0)) return false;
+    d = std::sqrt(d);
+    L(j, j) = d;
+    for (int i = j + 1; i < n; ++i) {
+      double v = L(i, j);
+      for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+      L(i, j) = v / d;
+    }
+  }
+  return true;
+}
+
+/// Solves L L^T x = b in place (x holds b on entry), for a column (or each column of) x.
+template <class X>
+void cholesky_solve_in_place(const MatN& L, X& x) {
+  const int n = static_cast<int>(L.rows());
+  for (int c = 0; c < x.cols(); ++c) {
+    for (int i = 0; i < n; ++i) {  // L y = b
+      double v = x(i, c);
+      for (int k = 0; k < i; ++k) v -= L(i, k) * x(k, c);
+      x(i, c) = v / L(i, i);
+    }
+    for (int i = n - 1; i >= 0; --i) {  // L^T x = y
+      double v = x(i, c);
+      for (int k = i + 1; k < n; ++k) v -= L(k, i) * x(k, c);
+      x(i, c) = v / L(i, i);
+    }
+  }
+}
+
+}  // namespace vsfc
