@@ -277,6 +277,64 @@ Eigen::Vector3d Plant::contact_force(const double* y) {
   return -F.contact;
 }
 
+Eigen::Vector3d Plant::contact_force_rate(const double* y, const double* ydot) {
+  if (!contact_) return Eigen::Vector3d::Zero();
+  Forces F;
+  evaluate(y, F);  // leaves q_, qd_ and the Jacobian J of y in data_
+  VecN u(n_), a(n_);
+  for (int i = 0; i < n_; ++i) {
+    u[i] = ydot[i];
+    a[i] = ydot[n_ + i];
+  }
+  const auto Jv = data_->J.topRows<3>();
+  // The tool point's velocity v = J_v(q) q' and the rates of x and v. The q-derivative of J_v q'
+  // in direction u is the position's Hessian p''[u, q'], bilinear: jdot_qdot gives p''[s, s], so
+  // u = q' (the trajectory) takes one call and any other u the polarisation of two.
+  Eigen::Vector3d v = Jv * qd_, x_dot = Jv * u, v_dot = Jv * a;
+  if (u == qd_) {
+    v_dot += jdot_qdot(*model_, *data_, q_, qd_).head<3>();
+  } else {
+    const VecN sum = u + qd_, diff = u - qd_;
+    const Eigen::Vector3d hs = jdot_qdot(*model_, *data_, q_, sum).head<3>();
+    v_dot += 0.25 * (hs - jdot_qdot(*model_, *data_, q_, diff).head<3>());
+  }
+  if (compliant_) {
+    const int k = 2 * n_;
+    v += Eigen::Vector3d(y[k + 3], y[k + 4], y[k + 5]);
+    x_dot += Eigen::Vector3d(ydot[k], ydot[k + 1], ydot[k + 2]);
+    v_dot += Eigen::Vector3d(ydot[k + 3], ydot[k + 4], ydot[k + 5]);
+  }
+  const ContactParams& env = p_.contact;
+  const double pen = F.penetration, pen_rate = -n_W_.dot(v);
+  const double pen_d = -n_W_.dot(x_dot), pen_rate_d = -n_W_.dot(v_dot);
+  double fn_d;
+  if (env.normal == ContactParams::Normal::kLinear) {
+    fn_d = env.stiffness_N_per_m * pen_d + env.damping_N_s_per_m * pen_rate_d;
+  } else {
+    // d/dpen sign(pen) |pen|^e = e |pen|^(e - 1), e >= 1.
+    const double e = env.hc_exponent, c = env.hc_damping_s_per_m;
+    fn_d = env.stiffness_N_per_m *
+           (e * std::pow(std::abs(pen), e - 1.0) * pen_d * (1.0 + c * pen_rate) +
+            signed_pow(pen, e) * c * pen_rate_d);
+  }
+  Eigen::Vector3d rate = fn_d * n_W_;
+  for (int i = 0; i < 2; ++i) {
+    const Eigen::Vector3d t = R_K_.col(i);
+    double ft_d = 0.0;
+    if (env.tangential == ContactParams::Tangential::kSpringDamper) {
+      ft_d = -env.tangential_stiffness_N_per_m[static_cast<size_t>(i)] * t.dot(x_dot) -
+             env.tangential_damping_N_s_per_m[static_cast<size_t>(i)] * t.dot(v_dot);
+    } else if (env.tangential == ContactParams::Tangential::kCoulomb) {
+      const double s = env.friction_smoothing_m_s, th = std::tanh(t.dot(v) / s);
+      const double fn = F.normal_unclamped;
+      ft_d = -env.friction_coefficient *
+             ((fn > 0 ? fn_d : 0.0) * th + std::max(fn, 0.0) * (1.0 - th * th) * t.dot(v_dot) / s);
+    }
+    rate += ft_d * t;
+  }
+  return -rate;
+}
+
 Eigen::VectorXd Plant::approach_state(double height_m, const VecN& q_guess) {
   Eigen::VectorXd y = equilibrium_state(0.0, q_guess);  // on the surface, no force
   // Lift the tool by height_m along the normal (the hanging tool keeps its static offset).

@@ -76,6 +76,10 @@ class Plant {
   SensorSignal sensor(const double* y, const double* ydot);
   /// True contact force the tool exerts on the environment (N, base frame) at y.
   Eigen::Vector3d contact_force(const double* y);
+  /// Its exact directional derivative (d/ds) contact_force(y + s ydot) at s = 0 (N/s, base frame)
+  /// in the current contact mode: along the trajectory (ydot = rhs(y)), the force's rate. Only
+  /// ydot's q, q' and deflection parts matter; its q part need not equal y's q'.
+  Eigen::Vector3d contact_force_rate(const double* y, const double* ydot);
   /// Tool contact point (m, base frame) at y.
   Eigen::Vector3d contact_point(const double* y);
 
