@@ -27,7 +27,6 @@ ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
   axis_ = p_.force_axis;
   xdot_a_.setZero(size());
   xdot_b_.setZero(size());
-  x_pert_.setZero(size());
   n_ = plant.dof();
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
@@ -72,14 +71,9 @@ void ContinuousModel::h_and_hdot(double t, const double* x, const double* xdot, 
   const Vec3 w(x + np_), f(x + np_ + 6);
   const Vec3 fm = measured(x);
   const Vec3 fdot = (fm - f) / p_.T_f;
-  // f_m' along the trajectory: a central difference of f_m(x) in the direction of the model's
-  // own derivative (f_m depends on positions and velocities only).
-  const double eps = 1e-7;
-  for (int i = 0; i < np_; ++i) x_pert_[i] = x[i] + eps * xdot[i];
-  const Vec3 fp = measured(x_pert_.data());
-  for (int i = 0; i < np_; ++i) x_pert_[i] = x[i] - eps * xdot[i];
-  const Vec3 fmm = measured(x_pert_.data());
-  const Vec3 fm_dot = (fp - fmm) / (2 * eps);
+  // f_m' along the trajectory, exact: a difference quotient's round-off (1e-5 N/s here) would
+  // enter the equivalent control as noise, which no tolerance removes.
+  const Vec3 fm_dot = p_.R_K.transpose() * plant_.contact_force_rate(x, xdot);
   const Vec3 fddot = (fm_dot - fdot) / p_.T_f;
   for (int j = 0; j < 3; ++j) {
     if (!axis_[static_cast<size_t>(j)]) {

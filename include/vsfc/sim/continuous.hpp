@@ -72,7 +72,7 @@ class ContinuousModel {
   bool sign_law_;
   std::array<bool, 3> axis_;
   std::array<int, 3> mode_{kSliding, kSliding, kSliding};
-  Eigen::VectorXd xdot_a_, xdot_b_, x_pert_;
+  Eigen::VectorXd xdot_a_, xdot_b_;
   VecN q_, qd_, last_tau_;
   PositionLoopSignals last_loop_;  ///< of the latest right-hand side (dls, saturation)
 };
