@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -18,6 +19,12 @@ int root_cb(sunrealtype t, N_Vector x, sunrealtype* g, void* ud) {
   static_cast<ContinuousModel*>(ud)->roots(t, N_VGetArrayPointer(x), g);
   return 0;
 }
+int jac_cb(sunrealtype t, N_Vector x, N_Vector fx, SUNMatrix J, void* ud, N_Vector tmp1,
+           N_Vector tmp2, N_Vector) {
+  return static_cast<ContinuousModel*>(ud)->jacobian(
+      t, N_VGetArrayPointer(x), N_VGetArrayPointer(fx), SUNDenseMatrix_Data(J),
+      N_VGetArrayPointer(tmp1), N_VGetArrayPointer(tmp2));
+}
 }  // namespace
 
 ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
@@ -30,6 +37,34 @@ ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
   n_ = plant.dof();
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
+  // Magnitudes over which the right-hand side changes appreciably (rad, rad/s, m, m/s, N, m):
+  // not the tolerances, so that states at zero (q' at rest, w, X_f) get increments well above
+  // round-off however tight the tolerances are.
+  jac_scale_.setOnes(size());
+  if (plant.compliant()) {
+    jac_scale_.segment(2 * n_, 3).setConstant(1e-4);
+    jac_scale_.segment(2 * n_ + 3, 3).setConstant(1e-2);
+  }
+  jac_scale_.segment(np_ + 3, 3).setConstant(1e-4);
+}
+
+int ContinuousModel::jacobian(double t, const double* x, const double* fx, double* J, double* x_tmp,
+                              double* f_tmp) {
+  // CVODE's own difference quotients step a state near zero by its absolute tolerance times
+  // 1000 h eps n |f|_wrms: at tight tolerances a change of q' whose effect is below the round-off
+  // of z_eq (which depends on q' through K_e, ~1e4 N per rad/s). Those columns were noise and
+  // Newton failed on every other step (440 failures in 960 steps, rtol 1e-9, three-axis sign law).
+  const int nx = size();
+  std::copy(x, x + nx, x_tmp);
+  for (int j = 0; j < nx; ++j) {
+    const double inc = 1.5e-8 * std::max(std::abs(x[j]), jac_scale_[j]);
+    x_tmp[j] = x[j] + inc;
+    ++jacobian_rhs_evals_;
+    if (rhs(t, x_tmp, f_tmp) != 0) return 1;
+    for (int i = 0; i < nx; ++i) J[static_cast<size_t>(j) * nx + i] = (f_tmp[i] - fx[i]) / inc;
+    x_tmp[j] = x[j];
+  }
+  return 0;
 }
 
 Vec3 ContinuousModel::measured(const double* x) {
@@ -295,7 +330,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
   atol.segment(np, 3).setConstant(c.simulate.atol_force_N);
   atol.segment(np + 3, 3).setConstant(c.simulate.atol_deflection_m);
   atol.segment(np + 6, 3).setConstant(c.simulate.atol_force_N);
-  Cvode cv(&model, rhs_cb, root_cb, ContinuousModel::kNumRoots, x0, atol, c.simulate.rtol, nullptr);
+  Cvode cv(&model, rhs_cb, root_cb, ContinuousModel::kNumRoots, x0, atol, c.simulate.rtol, jac_cb);
 
   // Known discontinuities of f_d and its slope: segment starts and ramp ends.
   std::vector<double> breaks;
@@ -388,6 +423,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
     }
   }
   cv.harvest(cc);
+  cc.rhs_evals += model.jacobian_rhs_evals();  // CVODE counts only its own difference quotients
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const CvodeCounters keep = cc;

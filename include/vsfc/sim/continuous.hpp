@@ -29,6 +29,12 @@ class ContinuousModel {
 
   /// xdot = F(t, x) in the current modes. 0 on success, 1 if the plant failed (recoverable).
   int rhs(double t, const double* x, double* xdot);
+  /// The forward-difference Jacobian d rhs / dx at (t, x) with fx = rhs(t, x), column-major into
+  /// J (size() x size()); x_tmp and f_tmp are scratch of size(). 0 on success.
+  int jacobian(double t, const double* x, const double* fx, double* J, double* x_tmp,
+               double* f_tmp);
+  /// Right-hand side evaluations jacobian() made so far.
+  long jacobian_rhs_evals() const { return jacobian_rhs_evals_; }
   /// [0]: contact; [1 + j]: h_j (switched axis j) or u0 - |z_eq,j| (sliding axis j).
   void roots(double t, const double* x, double* g);
 
@@ -73,6 +79,8 @@ class ContinuousModel {
   std::array<bool, 3> axis_;
   std::array<int, 3> mode_{kSliding, kSliding, kSliding};
   Eigen::VectorXd xdot_a_, xdot_b_;
+  Eigen::VectorXd jac_scale_;  ///< magnitudes the Jacobian's increments are relative to
+  long jacobian_rhs_evals_ = 0;
   VecN q_, qd_, last_tau_;
   PositionLoopSignals last_loop_;  ///< of the latest right-hand side (dls, saturation)
 };
