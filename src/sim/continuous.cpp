@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
+#include <type_traits>
 
 #include "cvode.hpp"
 
@@ -371,14 +373,40 @@ SimulationResult simulate_continuous(const Case& c_in) {
   record(t, cv.y());
   long k_out = 1;
   constexpr long kMaxEventsPerRow = 200;
-  long events_this_row = 0;
+  long events_this_row = 0, steps_this_row = 0;
+  bool rows_done = false;
   size_t ib = 0;
   while (ib < breaks.size() && breaks[ib] <= 0) ++ib;
   CVodeSetStopTime(cv.mem(), breaks[ib]);
+  // One step per call and the rows from its interpolant: CVODE's normal mode stops at every row
+  // and evaluates the root functions there (2832 rows in a 5 s run against about 200 steps), each
+  // an equivalent control of 1 + (sliding axes) right-hand sides.
+  const std::unique_ptr<std::remove_pointer_t<N_Vector>, void (*)(N_Vector)> x_row(
+      N_VClone(cv.vec()), N_VDestroy);
   while (t < T_end - 1e-12) {
-    const double next_out = std::min(static_cast<double>(k_out) * out_dt, T_end);
-    const double target = std::min(next_out, breaks[ib]);
-    const int flag = CVode(cv.mem(), target, cv.vec(), &t, CV_NORMAL);
+    const int flag = CVode(cv.mem(), breaks[ib], cv.vec(), &t, CV_ONE_STEP);
+    if (flag < 0)
+      throw RuntimeFailure(fmt::format("integrator failed at t = {:.6f} s: {} (continuous mode)", t,
+                                       CVodeGetReturnFlagName(flag)));
+    for (double t_row;
+         !rows_done && (t_row = std::min(static_cast<double>(k_out) * out_dt, T_end)) <= t;) {
+      const double* x = cv.y();
+      if (t_row < t) {
+        CVodeGetDky(cv.mem(), t_row, 0, x_row.get());
+        x = N_VGetArrayPointer(x_row.get());
+      }
+      record(t_row, x);
+      ++k_out;
+      events_this_row = steps_this_row = 0;
+      rows_done = t_row >= T_end - 1e-12;
+    }
+    // The step budget CV_NORMAL had per row (a case that needs thousands of steps per position
+    // period is not integrable in useful time).
+    if (++steps_this_row > kMaxStepsPerCall)
+      throw RuntimeFailure(fmt::format(
+          "integrator failed at t = {:.6f} s: CV_TOO_MUCH_WORK (continuous mode: more than {} "
+          "steps within one output period)",
+          t, kMaxStepsPerCall));
     if (flag == CV_ROOT_RETURN) {
       int dir[ContinuousModel::kNumRoots];
       CVodeGetRootInfo(cv.mem(), dir);
@@ -405,14 +433,6 @@ SimulationResult simulate_continuous(const Case& c_in) {
       cv.reinit(t, cc);
       CVodeSetStopTime(cv.mem(), breaks[ib]);
       continue;
-    }
-    if (flag < 0)
-      throw RuntimeFailure(fmt::format("integrator failed at t = {:.6f} s: {} (continuous mode)", t,
-                                       CVodeGetReturnFlagName(flag)));
-    if (t >= next_out - 1e-12) {
-      record(t, cv.y());
-      ++k_out;
-      events_this_row = 0;
     }
     if (t >= breaks[ib] - 1e-12 && ib + 1 < breaks.size()) {
       // f_d jumped: restart and let the axes whose h left zero switch.
