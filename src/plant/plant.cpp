@@ -289,11 +289,11 @@ Eigen::Vector3d Plant::contact_force_rate(const double* y, const double* ydot) {
   const auto Jv = data_->J.topRows<3>();
   // The tool point's velocity v = J_v(q) q' and the rates of x and v. The q-derivative of J_v q'
   // in direction u is the position's Hessian p''[u, q'], bilinear: jdot_qdot gives p''[s, s], so
-  // u = q' (the trajectory) takes one call and any other u the polarisation of two.
+  // u = q' (the trajectory) takes one call, u = 0 none and any other u the polarisation of two.
   Eigen::Vector3d v = Jv * qd_, x_dot = Jv * u, v_dot = Jv * a;
   if (u == qd_) {
     v_dot += jdot_qdot(*model_, *data_, q_, qd_).head<3>();
-  } else {
+  } else if (!u.isZero(0.0)) {
     const VecN sum = u + qd_, diff = u - qd_;
     const Eigen::Vector3d hs = jdot_qdot(*model_, *data_, q_, sum).head<3>();
     v_dot += 0.25 * (hs - jdot_qdot(*model_, *data_, q_, diff).head<3>());

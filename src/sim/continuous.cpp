@@ -36,9 +36,12 @@ ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
   axis_ = p_.force_axis;
   xdot_a_.setZero(size());
   xdot_b_.setZero(size());
+  dxdot_.setZero(size(), 3);
   n_ = plant.dof();
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
+  tau_a_ = VecN::Zero(n_);
+  dtau_.setZero(n_, 3);
   // Magnitudes over which the right-hand side changes appreciably (rad, rad/s, m, m/s, N, m):
   // not the tolerances, so that states at zero (q' at rest, w, X_f) get increments well above
   // round-off however tight the tolerances are.
@@ -122,20 +125,42 @@ void ContinuousModel::h_and_hdot(double t, const double* x, const double* xdot, 
   }
 }
 
-Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out) {
-  Vec3 z = Vec3::Zero(), h, hd;
+Vec3 ContinuousModel::h_of(double t, const double* x) {
+  Vec3 f_d, f_d_dot, h = Vec3::Zero();
+  ctl_.reference(t, f_d, f_d_dot);
+  const Vec3 w(x + np_), f(x + np_ + 6);
+  const Vec3 fdot = (measured(x) - f) / p_.T_f;
+  for (int j = 0; j < 3; ++j)
+    if (axis_[static_cast<size_t>(j)])
+      h[j] = p_.T_s[j] * (f_d_dot[j] - fdot[j]) + (f_d[j] - f[j]) - p_.K_s[j] * w[j];
+  return h;
+}
+
+Vec3 ContinuousModel::hdot_change(const double* x, const double* dxdot, const Vec3& dz) {
+  // h' depends on x' only through f_m' (linear in x') and on z through w'.
+  const Vec3 dfm_dot = p_.R_K.transpose() * plant_.contact_force_rate(x, dxdot);
+  Vec3 d = Vec3::Zero();
+  for (int j = 0; j < 3; ++j)
+    if (axis_[static_cast<size_t>(j)])
+      d[j] = -p_.T_s[j] * dfm_dot[j] / p_.T_f - p_.K_s[j] * dz[j] / p_.T[j];
+  return d;
+}
+
+Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out, Vec3* hdot_out) {
+  Vec3 z = Vec3::Zero(), h;
   if (!sign_law_) {
     // Continuous laws: z is a function of h.
     Vec3 f_d, f_d_dot;
     ctl_.reference(t, f_d, f_d_dot);
-    const Vec3 w(x + np_), f(x + np_ + 6);
-    const Vec3 fdot = (measured(x) - f) / p_.T_f;
-    for (int j = 0; j < 3; ++j) {
-      if (!axis_[static_cast<size_t>(j)]) continue;
-      h[j] = p_.T_s[j] * (f_d_dot[j] - fdot[j]) + (f_d[j] - f[j]) - p_.K_s[j] * w[j];
-      z[j] = ctl_.law(j, h[j], f_d[j] - f[j]);
-    }
+    h = h_of(t, x);
+    const Vec3 f(x + np_ + 6);
+    for (int j = 0; j < 3; ++j)
+      if (axis_[static_cast<size_t>(j)]) z[j] = ctl_.law(j, h[j], f_d[j] - f[j]);
     if (h_out) *h_out = h;
+    if (hdot_out) {
+      derivative(t, x, z, xdot_a_.data());
+      h_and_hdot(t, x, xdot_a_.data(), z, h, *hdot_out);
+    }
     return z;
   }
   int S[3], ns = 0;
@@ -147,28 +172,36 @@ Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out) {
       z[j] = p_.u0[j] * mode_[static_cast<size_t>(j)];
   }
   if (ns == 0) {
-    if (h_out) {
+    if (h_out) *h_out = h_of(t, x);  // h needs no derivative
+    if (hdot_out) {
       derivative(t, x, z, xdot_a_.data());
-      h_and_hdot(t, x, xdot_a_.data(), z, h, hd);
-      *h_out = h;
+      h_and_hdot(t, x, xdot_a_.data(), z, h, *hdot_out);
     }
     return z;
   }
-  // h_S' = a + B z_S is affine in z_S: evaluate it at z_S = 0 and at unit z on each sliding axis,
-  // then solve h_S' = 0 for the equivalent control.
+  // h' = a + G z_S is affine in z_S: evaluate it at z_S = 0, and its change G e_k for a unit z on
+  // each sliding axis from the change of x' alone (exact, no difference of two h'), then solve
+  // h_S' = 0 for the equivalent control.
   for (int k = 0; k < ns; ++k) z[S[k]] = 0.0;
   derivative(t, x, z, xdot_a_.data());
   Vec3 a;
   h_and_hdot(t, x, xdot_a_.data(), z, h, a);
-  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  tau_a_ = last_tau_;
+  const PositionLoopSignals loop_a = last_loop_;
+  bool clipped = last_loop_.saturated_joints > 0;
+  Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
   for (int k = 0; k < ns; ++k) {
     Vec3 zk = z;
     zk[S[k]] = 1.0;
     derivative(t, x, zk, xdot_b_.data());
-    Vec3 hk, hdk;
-    h_and_hdot(t, x, xdot_b_.data(), zk, hk, hdk);
-    for (int r = 0; r < ns; ++r) B(r, k) = hdk[S[r]] - a[S[r]];
+    clipped = clipped || last_loop_.saturated_joints > 0;
+    dxdot_.col(k) = xdot_b_ - xdot_a_;
+    dtau_.col(k) = last_tau_ - tau_a_;
+    G.col(k) = hdot_change(x, dxdot_.col(k).data(), Vec3::Unit(S[k]));
   }
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  for (int r = 0; r < ns; ++r)
+    for (int k = 0; k < ns; ++k) B(r, k) = G(S[r], k);
   // Padded to a fixed 3 x 3 system (identity outside the sliding block): no heap allocation.
   for (int r = ns; r < 3; ++r) B(r, r) = 1.0;
   Eigen::Vector3d rhs_v = Eigen::Vector3d::Zero();
@@ -176,6 +209,18 @@ Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out) {
   const Eigen::Vector3d zs = B.partialPivLu().solve(rhs_v);
   for (int k = 0; k < ns; ++k) z[S[k]] = zs[k];
   if (h_out) *h_out = h;
+  if (hdot_out) {
+    if (clipped) {
+      // A clipped torque is not affine in z: evaluate at z itself.
+      derivative(t, x, z, xdot_a_.data());
+      h_and_hdot(t, x, xdot_a_.data(), z, h, *hdot_out);
+    } else {
+      // h' and the torque at z from the same affine parts (one right-hand side fewer).
+      *hdot_out = a + G.leftCols(ns) * zs.head(ns);
+      last_tau_ = tau_a_ + dtau_.leftCols(ns) * zs.head(ns);
+      last_loop_ = loop_a;  // the same pose and rates: the same DLS and posture error
+    }
+  }
   return z;
 }
 
@@ -222,12 +267,8 @@ void ContinuousModel::roots(double t, const double* x, double* g) {
 }
 
 void ContinuousModel::signals(double t, const double* x, Signals& s) {
-  s.z = control(t, x, &s.h);
-  derivative(t, x, s.z, xdot_a_.data());
+  s.z = control(t, x, &s.h, &s.h_dot);
   s.tau = last_tau_;
-  Vec3 h;
-  h_and_hdot(t, x, xdot_a_.data(), s.z, h, s.h_dot);
-  s.h = h;
   s.f_m = measured(x);
   s.w = Vec3(x + np_);
   s.X_f = Vec3(x + np_ + 3);

@@ -68,8 +68,13 @@ class ContinuousModel {
   void derivative(double t, const double* x, const Vec3& z, double* xdot);
   // h and h'(z) of all axes given x, its derivative xdot for that z, and z.
   void h_and_hdot(double t, const double* x, const double* xdot, const Vec3& z, Vec3& h, Vec3& hd);
-  // z for the current modes (equivalent control on sliding axes).
-  Vec3 control(double t, const double* x, Vec3* h_out = nullptr);
+  // h at (t, x) (no derivative needed).
+  Vec3 h_of(double t, const double* x);
+  // The change of h' when x' changes by dxdot (plant part) and z by dz.
+  Vec3 hdot_change(const double* x, const double* dxdot, const Vec3& dz);
+  // z for the current modes (equivalent control on sliding axes); with hdot_out also h' at z,
+  // and last_tau_, last_loop_ those of z.
+  Vec3 control(double t, const double* x, Vec3* h_out = nullptr, Vec3* hdot_out = nullptr);
 
   Plant& plant_;
   HybridController& ctl_;
@@ -79,6 +84,9 @@ class ContinuousModel {
   std::array<bool, 3> axis_;
   std::array<int, 3> mode_{kSliding, kSliding, kSliding};
   Eigen::VectorXd xdot_a_, xdot_b_;
+  Eigen::MatrixXd dxdot_;  ///< change of x' per unit z of each sliding axis
+  Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kMaxDof, 3> dtau_;  ///< the same of the torque
+  VecN tau_a_;
   Eigen::VectorXd jac_scale_;  ///< magnitudes the Jacobian's increments are relative to
   long jacobian_rhs_evals_ = 0;
   VecN q_, qd_, last_tau_;
