@@ -277,34 +277,29 @@ void ContinuousModel::signals(double t, const double* x, Signals& s) {
   ctl_.reference(t, s.f_d, fdd);
 }
 
+int ContinuousModel::filippov(int j, double t, const double* x, int otherwise) {
+  const size_t a = static_cast<size_t>(j);
+  const int keep = mode_[a];
+  Vec3 hdp, hdm;
+  mode_[a] = kPositive;
+  control(t, x, nullptr, &hdp);
+  mode_[a] = kNegative;
+  control(t, x, nullptr, &hdm);
+  mode_[a] = keep;
+  if (hdp[j] < 0 && hdm[j] > 0) return kSliding;
+  if (hdp[j] < 0 && hdm[j] < 0) return kNegative;
+  if (hdp[j] > 0 && hdm[j] > 0) return kPositive;
+  return otherwise;
+}
+
 int ContinuousModel::reset_modes(double t, const double* x, double tol) {
   if (!sign_law_) return 0;
   int changed = 0;
   for (int j = 0; j < 3; ++j) {
     if (!axis_[static_cast<size_t>(j)]) continue;
-    Vec3 h;
-    control(t, x, &h);
-    int m = h[j] > 0 ? kPositive : kNegative;
-    if (std::abs(h[j]) <= tol) {
-      // Filippov's test with the other axes as they are.
-      const int keep = mode_[static_cast<size_t>(j)];
-      mode_[static_cast<size_t>(j)] = kPositive;
-      Vec3 zp = control(t, x);
-      derivative(t, x, zp, xdot_a_.data());
-      Vec3 hh, hdp, hdm;
-      h_and_hdot(t, x, xdot_a_.data(), zp, hh, hdp);
-      mode_[static_cast<size_t>(j)] = kNegative;
-      Vec3 zm = control(t, x);
-      derivative(t, x, zm, xdot_a_.data());
-      h_and_hdot(t, x, xdot_a_.data(), zm, hh, hdm);
-      mode_[static_cast<size_t>(j)] = keep;
-      if (hdp[j] < 0 && hdm[j] > 0)
-        m = kSliding;
-      else if (hdp[j] < 0 && hdm[j] < 0)
-        m = kNegative;
-      else if (hdp[j] > 0 && hdm[j] > 0)
-        m = kPositive;
-    }
+    const double h = h_of(t, x)[j];
+    int m = h > 0 ? kPositive : kNegative;
+    if (std::abs(h) <= tol) m = filippov(j, t, x, m);
     if (m != mode_[static_cast<size_t>(j)]) ++changed;
     mode_[static_cast<size_t>(j)] = m;
   }
@@ -312,15 +307,18 @@ int ContinuousModel::reset_modes(double t, const double* x, double tol) {
 }
 
 void ContinuousModel::on_axis_root(int j, double t, const double* x) {
-  if (mode_[static_cast<size_t>(j)] == kSliding) {
+  const size_t a = static_cast<size_t>(j);
+  if (mode_[a] == kSliding) {
     // Leaving the sliding mode: the equivalent control reached u0; switch to that side.
     const Vec3 z = control(t, x);
-    mode_[static_cast<size_t>(j)] = z[j] > 0 ? kPositive : kNegative;
+    mode_[a] = z[j] > 0 ? kPositive : kNegative;
     return;
   }
-  const int before = mode_[static_cast<size_t>(j)];
-  reset_modes(t, x, kInf);  // at h = 0: the existence test decides
-  if (mode_[static_cast<size_t>(j)] == before) mode_[static_cast<size_t>(j)] = -before;  // crossing
+  // At h_j = 0 the existence test decides axis j alone: the other axes keep their modes (a
+  // switched axis far from its surface must not be tested for sliding there).
+  const int before = mode_[a];
+  const int m = filippov(j, t, x, before);
+  mode_[a] = m == before ? -before : m;  // the same mode: it crosses
 }
 
 SimulationResult simulate_continuous(const Case& c_in) {

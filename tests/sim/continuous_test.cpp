@@ -102,6 +102,19 @@ TEST(Continuous, SignLawNeedsOneEventPerSlidingEpisode) {
   EXPECT_LT(worst, 1e-3);
 }
 
+TEST(Continuous, AnArrivalOnOneAxisLeavesTheOtherAxesModes) {
+  // Steps on x and z at once, with tangential stiffness so that x has a force to control: x
+  // reaches its surface first, while z is still switched with h_z = 2 N. The existence test at
+  // that arrival used to run on every axis and put z into sliding off its surface (z held 4 N).
+  const SimulationResult r = simulate(
+      load_case(kFig4, {"simulate.mode=continuous", "environment.tangential=\"spring_damper\"",
+                        "reference.segment=[{start_s = 1.0, force_N = [1.0, 0.0, 6.0]}]"}));
+  EXPECT_EQ(r.summary.switching_events, 2);
+  const auto& last = r.rows.back();
+  EXPECT_NEAR(last.f_filt.x(), 1.0, 1e-6);
+  EXPECT_NEAR(last.f_filt.z(), 6.0, 1e-6);
+}
+
 TEST(Continuous, SampledLoopConvergesToIt) {
   // Sampled runs with shrinking periods (divider 6, digital W_f, sensor read every position tick)
   // approach the continuous model; the step sits on every tick grid.

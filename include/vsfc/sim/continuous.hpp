@@ -68,6 +68,9 @@ class ContinuousModel {
   void derivative(double t, const double* x, const Vec3& z, double* xdot);
   // h and h'(z) of all axes given x, its derivative xdot for that z, and z.
   void h_and_hdot(double t, const double* x, const double* xdot, const Vec3& z, Vec3& h, Vec3& hd);
+  // Filippov's test on axis j at h_j = 0 with the other axes as they are: kSliding, or the side
+  // both fields point to; `otherwise` when they point apart.
+  int filippov(int j, double t, const double* x, int otherwise);
   // h at (t, x) (no derivative needed).
   Vec3 h_of(double t, const double* x);
   // The change of h' when x' changes by dxdot (plant part) and z by dz.
