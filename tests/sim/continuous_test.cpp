@@ -102,6 +102,25 @@ TEST(Continuous, SignLawNeedsOneEventPerSlidingEpisode) {
   EXPECT_LT(worst, 1e-3);
 }
 
+TEST(Continuous, SignLawOnThreeAxesAtRtol1e10StaysWithinAStepBudget) {
+  // Issue 14's rigid-sensor configuration with x, y and z under the sign law, every tolerance
+  // 1e-4 of its default. The finite-difference f_m' and CVODE's own Jacobian made this cost
+  // 18092 steps and 59643 right-hand sides for 1.5 s (the steps grew sevenfold per decade of
+  // tolerance); the exact model takes 473 and 765.
+  const SimulationResult r = simulate(
+      load_case(std::string(VSFC_SOURCE_DIR) + "/tests/bench/cases/rigid-paper.toml",
+                {"controller.law=\"sign\"", "simulate.mode=continuous", "simulate.duration_s=1.5",
+                 "simulate.rtol=1e-10", "simulate.atol_q_rad=1e-12", "simulate.atol_qd_rad_s=1e-10",
+                 "simulate.atol_deflection_m=1e-13", "simulate.atol_force_N=1e-10"}));
+  EXPECT_LE(r.summary.cvode.steps, 2000);
+  EXPECT_LE(r.summary.cvode.rhs_evals, 4000);
+  EXPECT_EQ(r.summary.switching_events, 1);  // the arrival on h_z = 0, then sliding
+  double worst = 0;
+  for (const auto& row : r.rows)
+    if (row.t > 1.4) worst = std::max(worst, row.h.cwiseAbs().maxCoeff());
+  EXPECT_LT(worst, 1e-8) << "sliding: h stays on the surface to integration accuracy";
+}
+
 TEST(Continuous, AnArrivalOnOneAxisLeavesTheOtherAxesModes) {
   // Steps on x and z at once, with tangential stiffness so that x has a force to control: x
   // reaches its surface first, while z is still switched with h_z = 2 N. The existence test at
