@@ -357,7 +357,13 @@ SimulationResult simulate_continuous(const Case& c_in) {
   x0.head(np) = yp;
   x0.tail<3>() = params.R_K.transpose() * plant.contact_force(yp.data());
   ctl.reset(ideal_input(plant, yp.data()));
-  const double h_tol = 1e-9;
+  // |h| within the force tolerance is on the surface: a sliding axis's h drifts by integration
+  // error of that size, and a fixed 1e-9 N switched it at the next break (an extra event and
+  // restart each, at rtol 1e-4).
+  double f_max = params.f_initial.cwiseAbs().maxCoeff();
+  for (const auto& s : c.reference.segment)
+    for (double f : s.force_N) f_max = std::max(f_max, std::abs(f));
+  const double h_tol = c.simulate.atol_force_N + c.simulate.rtol * f_max;
   model.reset_modes(0.0, x0.data(), h_tol);
 
   Eigen::VectorXd atol(nx);
