@@ -78,3 +78,40 @@ BENCHMARK_CAPTURE(BM_ControllerStep, ur5_6_joints, "ur5-table.toml");
 BENCHMARK_CAPTURE(BM_ControllerStep, iiwa14_7_joints, "iiwa14-table.toml");
 
 }  // namespace
+
+// Issue 14, continuous mode: work against tolerance on the rigid-sensor configuration with the
+// sign law on x, y and z (rtol 1e-6 to 1e-11, every absolute tolerance scaled with it from its
+// default; the work should grow like rtol^(-1/q)), and the Fig. 5 case in continuous mode.
+namespace {
+
+void BM_ContinuousSignThreeAxesRtol(benchmark::State& s) {
+  // rtol = 1e-n; the defaults' exponents (atol_q_rad 1e-8 at rtol 1e-6, ...) shifted alike.
+  const long n = s.range(0);
+  std::vector<std::string> sets = {"controller.law=\"sign\"", "simulate.mode=continuous"};
+  const std::pair<const char*, long> tol[] = {{"rtol", 0},
+                                              {"atol_q_rad", 2},
+                                              {"atol_qd_rad_s", 0},
+                                              {"atol_deflection_m", 3},
+                                              {"atol_force_N", 0}};
+  for (const auto& [key, shift] : tol)
+    sets.push_back(std::string("simulate.") + key + "=1e-" + std::to_string(n + shift));
+  const Case c = load_case(VSFC_SOURCE_DIR "/tests/bench/cases/rigid-paper.toml", sets);
+  Summary last;
+  for (auto _ : s) {
+    SimulationResult r = simulate(c);
+    last = r.summary;
+    benchmark::DoNotOptimize(r.rows.data());
+  }
+  s.counters["steps"] = static_cast<double>(last.cvode.steps);
+  s.counters["rhs_evals"] = static_cast<double>(last.cvode.rhs_evals);
+  s.counters["events"] = static_cast<double>(last.cvode.events);
+  s.counters["final_N"] = last.final_force_N;
+}
+BENCHMARK(BM_ContinuousSignThreeAxesRtol)
+    ->ArgName("neg_log10_rtol")
+    ->DenseRange(6, 11)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig5_cont_continuous, "paper-fig5-cont.toml", "continuous")
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
