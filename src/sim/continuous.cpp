@@ -359,11 +359,12 @@ SimulationResult simulate_continuous(const Case& c_in) {
   ctl.reset(ideal_input(plant, yp.data()));
   // |h| within the force tolerance is on the surface: a sliding axis's h drifts by integration
   // error of that size, and a fixed 1e-9 N switched it at the next break (an extra event and
-  // restart each, at rtol 1e-4).
+  // restart each, at rtol 1e-4). At least 1e-9 N: the start pose's own h (round-off, 9e-12 N on
+  // the paper cases) is on it at any tolerance.
   double f_max = params.f_initial.cwiseAbs().maxCoeff();
   for (const auto& s : c.reference.segment)
     for (double f : s.force_N) f_max = std::max(f_max, std::abs(f));
-  const double h_tol = c.simulate.atol_force_N + c.simulate.rtol * f_max;
+  const double h_tol = std::max(1e-9, c.simulate.atol_force_N + c.simulate.rtol * f_max);
   model.reset_modes(0.0, x0.data(), h_tol);
 
   Eigen::VectorXd atol(nx);
