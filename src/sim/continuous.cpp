@@ -3,8 +3,11 @@
 #include <fmt/format.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
+#include <type_traits>
 
 #include "cvode.hpp"
 
@@ -18,6 +21,12 @@ int root_cb(sunrealtype t, N_Vector x, sunrealtype* g, void* ud) {
   static_cast<ContinuousModel*>(ud)->roots(t, N_VGetArrayPointer(x), g);
   return 0;
 }
+int jac_cb(sunrealtype t, N_Vector x, N_Vector fx, SUNMatrix J, void* ud, N_Vector tmp1,
+           N_Vector tmp2, N_Vector) {
+  return static_cast<ContinuousModel*>(ud)->jacobian(
+      t, N_VGetArrayPointer(x), N_VGetArrayPointer(fx), SUNDenseMatrix_Data(J),
+      N_VGetArrayPointer(tmp1), N_VGetArrayPointer(tmp2));
+}
 }  // namespace
 
 ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
@@ -27,10 +36,40 @@ ContinuousModel::ContinuousModel(Plant& plant, HybridController& controller)
   axis_ = p_.force_axis;
   xdot_a_.setZero(size());
   xdot_b_.setZero(size());
-  x_pert_.setZero(size());
+  dxdot_.setZero(size(), 3);
   n_ = plant.dof();
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
+  tau_a_ = VecN::Zero(n_);
+  dtau_.setZero(n_, 3);
+  // Magnitudes over which the right-hand side changes appreciably (rad, rad/s, m, m/s, N, m):
+  // not the tolerances, so that states at zero (q' at rest, w, X_f) get increments well above
+  // round-off however tight the tolerances are.
+  jac_scale_.setOnes(size());
+  if (plant.compliant()) {
+    jac_scale_.segment(2 * n_, 3).setConstant(1e-4);
+    jac_scale_.segment(2 * n_ + 3, 3).setConstant(1e-2);
+  }
+  jac_scale_.segment(np_ + 3, 3).setConstant(1e-4);
+}
+
+int ContinuousModel::jacobian(double t, const double* x, const double* fx, double* J, double* x_tmp,
+                              double* f_tmp) {
+  // CVODE's own difference quotients step a state near zero by its absolute tolerance times
+  // 1000 h eps n |f|_wrms: at tight tolerances a change of q' whose effect is below the round-off
+  // of z_eq (which depends on q' through K_e, ~1e4 N per rad/s). Those columns were noise and
+  // Newton failed on every other step (440 failures in 960 steps, rtol 1e-9, three-axis sign law).
+  const int nx = size();
+  std::copy(x, x + nx, x_tmp);
+  for (int j = 0; j < nx; ++j) {
+    const double inc = 1.5e-8 * std::max(std::abs(x[j]), jac_scale_[j]);
+    x_tmp[j] = x[j] + inc;
+    ++jacobian_rhs_evals_;
+    if (rhs(t, x_tmp, f_tmp) != 0) return 1;
+    for (int i = 0; i < nx; ++i) J[static_cast<size_t>(j) * nx + i] = (f_tmp[i] - fx[i]) / inc;
+    x_tmp[j] = x[j];
+  }
+  return 0;
 }
 
 Vec3 ContinuousModel::measured(const double* x) {
@@ -72,14 +111,9 @@ void ContinuousModel::h_and_hdot(double t, const double* x, const double* xdot, 
   const Vec3 w(x + np_), f(x + np_ + 6);
   const Vec3 fm = measured(x);
   const Vec3 fdot = (fm - f) / p_.T_f;
-  // f_m' along the trajectory: a central difference of f_m(x) in the direction of the model's
-  // own derivative (f_m depends on positions and velocities only).
-  const double eps = 1e-7;
-  for (int i = 0; i < np_; ++i) x_pert_[i] = x[i] + eps * xdot[i];
-  const Vec3 fp = measured(x_pert_.data());
-  for (int i = 0; i < np_; ++i) x_pert_[i] = x[i] - eps * xdot[i];
-  const Vec3 fmm = measured(x_pert_.data());
-  const Vec3 fm_dot = (fp - fmm) / (2 * eps);
+  // f_m' along the trajectory, exact: a difference quotient's round-off (1e-5 N/s here) would
+  // enter the equivalent control as noise, which no tolerance removes.
+  const Vec3 fm_dot = p_.R_K.transpose() * plant_.contact_force_rate(x, xdot);
   const Vec3 fddot = (fm_dot - fdot) / p_.T_f;
   for (int j = 0; j < 3; ++j) {
     if (!axis_[static_cast<size_t>(j)]) {
@@ -91,20 +125,42 @@ void ContinuousModel::h_and_hdot(double t, const double* x, const double* xdot, 
   }
 }
 
-Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out) {
-  Vec3 z = Vec3::Zero(), h, hd;
+Vec3 ContinuousModel::h_of(double t, const double* x) {
+  Vec3 f_d, f_d_dot, h = Vec3::Zero();
+  ctl_.reference(t, f_d, f_d_dot);
+  const Vec3 w(x + np_), f(x + np_ + 6);
+  const Vec3 fdot = (measured(x) - f) / p_.T_f;
+  for (int j = 0; j < 3; ++j)
+    if (axis_[static_cast<size_t>(j)])
+      h[j] = p_.T_s[j] * (f_d_dot[j] - fdot[j]) + (f_d[j] - f[j]) - p_.K_s[j] * w[j];
+  return h;
+}
+
+Vec3 ContinuousModel::hdot_change(const double* x, const double* dxdot, const Vec3& dz) {
+  // h' depends on x' only through f_m' (linear in x') and on z through w'.
+  const Vec3 dfm_dot = p_.R_K.transpose() * plant_.contact_force_rate(x, dxdot);
+  Vec3 d = Vec3::Zero();
+  for (int j = 0; j < 3; ++j)
+    if (axis_[static_cast<size_t>(j)])
+      d[j] = -p_.T_s[j] * dfm_dot[j] / p_.T_f - p_.K_s[j] * dz[j] / p_.T[j];
+  return d;
+}
+
+Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out, Vec3* hdot_out) {
+  Vec3 z = Vec3::Zero(), h;
   if (!sign_law_) {
     // Continuous laws: z is a function of h.
     Vec3 f_d, f_d_dot;
     ctl_.reference(t, f_d, f_d_dot);
-    const Vec3 w(x + np_), f(x + np_ + 6);
-    const Vec3 fdot = (measured(x) - f) / p_.T_f;
-    for (int j = 0; j < 3; ++j) {
-      if (!axis_[static_cast<size_t>(j)]) continue;
-      h[j] = p_.T_s[j] * (f_d_dot[j] - fdot[j]) + (f_d[j] - f[j]) - p_.K_s[j] * w[j];
-      z[j] = ctl_.law(j, h[j], f_d[j] - f[j]);
-    }
+    h = h_of(t, x);
+    const Vec3 f(x + np_ + 6);
+    for (int j = 0; j < 3; ++j)
+      if (axis_[static_cast<size_t>(j)]) z[j] = ctl_.law(j, h[j], f_d[j] - f[j]);
     if (h_out) *h_out = h;
+    if (hdot_out) {
+      derivative(t, x, z, xdot_a_.data());
+      h_and_hdot(t, x, xdot_a_.data(), z, h, *hdot_out);
+    }
     return z;
   }
   int S[3], ns = 0;
@@ -116,28 +172,36 @@ Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out) {
       z[j] = p_.u0[j] * mode_[static_cast<size_t>(j)];
   }
   if (ns == 0) {
-    if (h_out) {
+    if (h_out) *h_out = h_of(t, x);  // h needs no derivative
+    if (hdot_out) {
       derivative(t, x, z, xdot_a_.data());
-      h_and_hdot(t, x, xdot_a_.data(), z, h, hd);
-      *h_out = h;
+      h_and_hdot(t, x, xdot_a_.data(), z, h, *hdot_out);
     }
     return z;
   }
-  // h_S' = a + B z_S is affine in z_S: evaluate it at z_S = 0 and at unit z on each sliding axis,
-  // then solve h_S' = 0 for the equivalent control.
+  // h' = a + G z_S is affine in z_S: evaluate it at z_S = 0, and its change G e_k for a unit z on
+  // each sliding axis from the change of x' alone (exact, no difference of two h'), then solve
+  // h_S' = 0 for the equivalent control.
   for (int k = 0; k < ns; ++k) z[S[k]] = 0.0;
   derivative(t, x, z, xdot_a_.data());
   Vec3 a;
   h_and_hdot(t, x, xdot_a_.data(), z, h, a);
-  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  tau_a_ = last_tau_;
+  const PositionLoopSignals loop_a = last_loop_;
+  bool clipped = last_loop_.saturated_joints > 0;
+  Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
   for (int k = 0; k < ns; ++k) {
     Vec3 zk = z;
     zk[S[k]] = 1.0;
     derivative(t, x, zk, xdot_b_.data());
-    Vec3 hk, hdk;
-    h_and_hdot(t, x, xdot_b_.data(), zk, hk, hdk);
-    for (int r = 0; r < ns; ++r) B(r, k) = hdk[S[r]] - a[S[r]];
+    clipped = clipped || last_loop_.saturated_joints > 0;
+    dxdot_.col(k) = xdot_b_ - xdot_a_;
+    dtau_.col(k) = last_tau_ - tau_a_;
+    G.col(k) = hdot_change(x, dxdot_.col(k).data(), Vec3::Unit(S[k]));
   }
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  for (int r = 0; r < ns; ++r)
+    for (int k = 0; k < ns; ++k) B(r, k) = G(S[r], k);
   // Padded to a fixed 3 x 3 system (identity outside the sliding block): no heap allocation.
   for (int r = ns; r < 3; ++r) B(r, r) = 1.0;
   Eigen::Vector3d rhs_v = Eigen::Vector3d::Zero();
@@ -145,6 +209,18 @@ Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out) {
   const Eigen::Vector3d zs = B.partialPivLu().solve(rhs_v);
   for (int k = 0; k < ns; ++k) z[S[k]] = zs[k];
   if (h_out) *h_out = h;
+  if (hdot_out) {
+    if (clipped) {
+      // A clipped torque is not affine in z: evaluate at z itself.
+      derivative(t, x, z, xdot_a_.data());
+      h_and_hdot(t, x, xdot_a_.data(), z, h, *hdot_out);
+    } else {
+      // h' and the torque at z from the same affine parts (one right-hand side fewer).
+      *hdot_out = a + G.leftCols(ns) * zs.head(ns);
+      last_tau_ = tau_a_ + dtau_.leftCols(ns) * zs.head(ns);
+      last_loop_ = loop_a;  // the same pose and rates: the same DLS and posture error
+    }
+  }
   return z;
 }
 
@@ -191,12 +267,8 @@ void ContinuousModel::roots(double t, const double* x, double* g) {
 }
 
 void ContinuousModel::signals(double t, const double* x, Signals& s) {
-  s.z = control(t, x, &s.h);
-  derivative(t, x, s.z, xdot_a_.data());
+  s.z = control(t, x, &s.h, &s.h_dot);
   s.tau = last_tau_;
-  Vec3 h;
-  h_and_hdot(t, x, xdot_a_.data(), s.z, h, s.h_dot);
-  s.h = h;
   s.f_m = measured(x);
   s.w = Vec3(x + np_);
   s.X_f = Vec3(x + np_ + 3);
@@ -205,34 +277,29 @@ void ContinuousModel::signals(double t, const double* x, Signals& s) {
   ctl_.reference(t, s.f_d, fdd);
 }
 
+int ContinuousModel::filippov(int j, double t, const double* x, int otherwise) {
+  const size_t a = static_cast<size_t>(j);
+  const int keep = mode_[a];
+  Vec3 hdp, hdm;
+  mode_[a] = kPositive;
+  control(t, x, nullptr, &hdp);
+  mode_[a] = kNegative;
+  control(t, x, nullptr, &hdm);
+  mode_[a] = keep;
+  if (hdp[j] < 0 && hdm[j] > 0) return kSliding;
+  if (hdp[j] < 0 && hdm[j] < 0) return kNegative;
+  if (hdp[j] > 0 && hdm[j] > 0) return kPositive;
+  return otherwise;
+}
+
 int ContinuousModel::reset_modes(double t, const double* x, double tol) {
   if (!sign_law_) return 0;
   int changed = 0;
   for (int j = 0; j < 3; ++j) {
     if (!axis_[static_cast<size_t>(j)]) continue;
-    Vec3 h;
-    control(t, x, &h);
-    int m = h[j] > 0 ? kPositive : kNegative;
-    if (std::abs(h[j]) <= tol) {
-      // Filippov's test with the other axes as they are.
-      const int keep = mode_[static_cast<size_t>(j)];
-      mode_[static_cast<size_t>(j)] = kPositive;
-      Vec3 zp = control(t, x);
-      derivative(t, x, zp, xdot_a_.data());
-      Vec3 hh, hdp, hdm;
-      h_and_hdot(t, x, xdot_a_.data(), zp, hh, hdp);
-      mode_[static_cast<size_t>(j)] = kNegative;
-      Vec3 zm = control(t, x);
-      derivative(t, x, zm, xdot_a_.data());
-      h_and_hdot(t, x, xdot_a_.data(), zm, hh, hdm);
-      mode_[static_cast<size_t>(j)] = keep;
-      if (hdp[j] < 0 && hdm[j] > 0)
-        m = kSliding;
-      else if (hdp[j] < 0 && hdm[j] < 0)
-        m = kNegative;
-      else if (hdp[j] > 0 && hdm[j] > 0)
-        m = kPositive;
-    }
+    const double h = h_of(t, x)[j];
+    int m = h > 0 ? kPositive : kNegative;
+    if (std::abs(h) <= tol) m = filippov(j, t, x, m);
     if (m != mode_[static_cast<size_t>(j)]) ++changed;
     mode_[static_cast<size_t>(j)] = m;
   }
@@ -240,15 +307,18 @@ int ContinuousModel::reset_modes(double t, const double* x, double tol) {
 }
 
 void ContinuousModel::on_axis_root(int j, double t, const double* x) {
-  if (mode_[static_cast<size_t>(j)] == kSliding) {
+  const size_t a = static_cast<size_t>(j);
+  if (mode_[a] == kSliding) {
     // Leaving the sliding mode: the equivalent control reached u0; switch to that side.
     const Vec3 z = control(t, x);
-    mode_[static_cast<size_t>(j)] = z[j] > 0 ? kPositive : kNegative;
+    mode_[a] = z[j] > 0 ? kPositive : kNegative;
     return;
   }
-  const int before = mode_[static_cast<size_t>(j)];
-  reset_modes(t, x, kInf);  // at h = 0: the existence test decides
-  if (mode_[static_cast<size_t>(j)] == before) mode_[static_cast<size_t>(j)] = -before;  // crossing
+  // At h_j = 0 the existence test decides axis j alone: the other axes keep their modes (a
+  // switched axis far from its surface must not be tested for sliding there).
+  const int before = mode_[a];
+  const int m = filippov(j, t, x, before);
+  mode_[a] = m == before ? -before : m;  // the same mode: it crosses
 }
 
 SimulationResult simulate_continuous(const Case& c_in) {
@@ -287,7 +357,14 @@ SimulationResult simulate_continuous(const Case& c_in) {
   x0.head(np) = yp;
   x0.tail<3>() = params.R_K.transpose() * plant.contact_force(yp.data());
   ctl.reset(ideal_input(plant, yp.data()));
-  const double h_tol = 1e-9;
+  // |h| within the force tolerance is on the surface: a sliding axis's h drifts by integration
+  // error of that size, and a fixed 1e-9 N switched it at the next break (an extra event and
+  // restart each, at rtol 1e-4). At least 1e-9 N: the start pose's own h (round-off, 9e-12 N on
+  // the paper cases) is on it at any tolerance.
+  double f_max = params.f_initial.cwiseAbs().maxCoeff();
+  for (const auto& s : c.reference.segment)
+    for (double f : s.force_N) f_max = std::max(f_max, std::abs(f));
+  const double h_tol = std::max(1e-9, c.simulate.atol_force_N + c.simulate.rtol * f_max);
   model.reset_modes(0.0, x0.data(), h_tol);
 
   Eigen::VectorXd atol(nx);
@@ -301,7 +378,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
   atol.segment(np, 3).setConstant(c.simulate.atol_force_N);
   atol.segment(np + 3, 3).setConstant(c.simulate.atol_deflection_m);
   atol.segment(np + 6, 3).setConstant(c.simulate.atol_force_N);
-  Cvode cv(&model, rhs_cb, root_cb, ContinuousModel::kNumRoots, x0, atol, c.simulate.rtol, nullptr);
+  Cvode cv(&model, rhs_cb, root_cb, ContinuousModel::kNumRoots, x0, atol, c.simulate.rtol, jac_cb);
 
   // Known discontinuities of f_d and its slope: segment starts and ramp ends.
   std::vector<double> breaks;
@@ -342,14 +419,40 @@ SimulationResult simulate_continuous(const Case& c_in) {
   record(t, cv.y());
   long k_out = 1;
   constexpr long kMaxEventsPerRow = 200;
-  long events_this_row = 0;
+  long events_this_row = 0, steps_this_row = 0;
+  bool rows_done = false;
   size_t ib = 0;
   while (ib < breaks.size() && breaks[ib] <= 0) ++ib;
   CVodeSetStopTime(cv.mem(), breaks[ib]);
+  // One step per call and the rows from its interpolant: CVODE's normal mode stops at every row
+  // and evaluates the root functions there (2832 rows in a 5 s run against about 200 steps), each
+  // an equivalent control of 1 + (sliding axes) right-hand sides.
+  const std::unique_ptr<std::remove_pointer_t<N_Vector>, void (*)(N_Vector)> x_row(
+      N_VClone(cv.vec()), N_VDestroy);
   while (t < T_end - 1e-12) {
-    const double next_out = std::min(static_cast<double>(k_out) * out_dt, T_end);
-    const double target = std::min(next_out, breaks[ib]);
-    const int flag = CVode(cv.mem(), target, cv.vec(), &t, CV_NORMAL);
+    const int flag = CVode(cv.mem(), breaks[ib], cv.vec(), &t, CV_ONE_STEP);
+    if (flag < 0)
+      throw RuntimeFailure(fmt::format("integrator failed at t = {:.6f} s: {} (continuous mode)", t,
+                                       CVodeGetReturnFlagName(flag)));
+    for (double t_row;
+         !rows_done && (t_row = std::min(static_cast<double>(k_out) * out_dt, T_end)) <= t;) {
+      const double* x = cv.y();
+      if (t_row < t) {
+        CVodeGetDky(cv.mem(), t_row, 0, x_row.get());
+        x = N_VGetArrayPointer(x_row.get());
+      }
+      record(t_row, x);
+      ++k_out;
+      events_this_row = steps_this_row = 0;
+      rows_done = t_row >= T_end - 1e-12;
+    }
+    // The step budget CV_NORMAL had per row (a case that needs thousands of steps per position
+    // period is not integrable in useful time).
+    if (++steps_this_row > kMaxStepsPerCall)
+      throw RuntimeFailure(fmt::format(
+          "integrator failed at t = {:.6f} s: CV_TOO_MUCH_WORK (continuous mode: more than {} "
+          "steps within one output period)",
+          t, kMaxStepsPerCall));
     if (flag == CV_ROOT_RETURN) {
       int dir[ContinuousModel::kNumRoots];
       CVodeGetRootInfo(cv.mem(), dir);
@@ -377,14 +480,6 @@ SimulationResult simulate_continuous(const Case& c_in) {
       CVodeSetStopTime(cv.mem(), breaks[ib]);
       continue;
     }
-    if (flag < 0)
-      throw RuntimeFailure(fmt::format("integrator failed at t = {:.6f} s: {} (continuous mode)", t,
-                                       CVodeGetReturnFlagName(flag)));
-    if (t >= next_out - 1e-12) {
-      record(t, cv.y());
-      ++k_out;
-      events_this_row = 0;
-    }
     if (t >= breaks[ib] - 1e-12 && ib + 1 < breaks.size()) {
       // f_d jumped: restart and let the axes whose h left zero switch.
       ++ib;
@@ -394,6 +489,7 @@ SimulationResult simulate_continuous(const Case& c_in) {
     }
   }
   cv.harvest(cc);
+  cc.rhs_evals += model.jacobian_rhs_evals();  // CVODE counts only its own difference quotients
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const CvodeCounters keep = cc;

@@ -29,6 +29,12 @@ class ContinuousModel {
 
   /// xdot = F(t, x) in the current modes. 0 on success, 1 if the plant failed (recoverable).
   int rhs(double t, const double* x, double* xdot);
+  /// The forward-difference Jacobian d rhs / dx at (t, x) with fx = rhs(t, x), column-major into
+  /// J (size() x size()); x_tmp and f_tmp are scratch of size(). 0 on success.
+  int jacobian(double t, const double* x, const double* fx, double* J, double* x_tmp,
+               double* f_tmp);
+  /// Right-hand side evaluations jacobian() made so far.
+  long jacobian_rhs_evals() const { return jacobian_rhs_evals_; }
   /// [0]: contact; [1 + j]: h_j (switched axis j) or u0 - |z_eq,j| (sliding axis j).
   void roots(double t, const double* x, double* g);
 
@@ -62,8 +68,16 @@ class ContinuousModel {
   void derivative(double t, const double* x, const Vec3& z, double* xdot);
   // h and h'(z) of all axes given x, its derivative xdot for that z, and z.
   void h_and_hdot(double t, const double* x, const double* xdot, const Vec3& z, Vec3& h, Vec3& hd);
-  // z for the current modes (equivalent control on sliding axes).
-  Vec3 control(double t, const double* x, Vec3* h_out = nullptr);
+  // Filippov's test on axis j at h_j = 0 with the other axes as they are: kSliding, or the side
+  // both fields point to; `otherwise` when they point apart.
+  int filippov(int j, double t, const double* x, int otherwise);
+  // h at (t, x) (no derivative needed).
+  Vec3 h_of(double t, const double* x);
+  // The change of h' when x' changes by dxdot (plant part) and z by dz.
+  Vec3 hdot_change(const double* x, const double* dxdot, const Vec3& dz);
+  // z for the current modes (equivalent control on sliding axes); with hdot_out also h' at z,
+  // and last_tau_, last_loop_ those of z.
+  Vec3 control(double t, const double* x, Vec3* h_out = nullptr, Vec3* hdot_out = nullptr);
 
   Plant& plant_;
   HybridController& ctl_;
@@ -72,7 +86,12 @@ class ContinuousModel {
   bool sign_law_;
   std::array<bool, 3> axis_;
   std::array<int, 3> mode_{kSliding, kSliding, kSliding};
-  Eigen::VectorXd xdot_a_, xdot_b_, x_pert_;
+  Eigen::VectorXd xdot_a_, xdot_b_;
+  Eigen::MatrixXd dxdot_;  ///< change of x' per unit z of each sliding axis
+  Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kMaxDof, 3> dtau_;  ///< the same of the torque
+  VecN tau_a_;
+  Eigen::VectorXd jac_scale_;  ///< magnitudes the Jacobian's increments are relative to
+  long jacobian_rhs_evals_ = 0;
   VecN q_, qd_, last_tau_;
   PositionLoopSignals last_loop_;  ///< of the latest right-hand side (dls, saturation)
 };
