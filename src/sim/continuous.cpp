@@ -208,6 +208,7 @@ Vec3 ContinuousModel::control(double t, const double* x, Vec3* h_out, Vec3* hdot
   for (int r = 0; r < ns; ++r) rhs_v[r] = -a[S[r]];
   const Eigen::Vector3d zs = B.partialPivLu().solve(rhs_v);
   for (int k = 0; k < ns; ++k) z[S[k]] = zs[k];
+  affine_ = {a, G, {S[0], ns > 1 ? S[1] : 0, ns > 2 ? S[2] : 0}, ns, clipped};
   if (h_out) *h_out = h;
   if (hdot_out) {
     if (clipped) {
@@ -230,12 +231,27 @@ void ContinuousModel::existence(double t, const double* x, Vec3& z_eq, Vec3& hdo
   const auto modes = mode_;
   sign_law_ = true;  // the test is about the sign law's existence condition, whatever runs
   mode_ = {kSliding, kSliding, kSliding};
+  affine_.ns = 0;
   z_eq = control(t, x);
+  int n_axes = 0;
+  for (int j = 0; j < 3; ++j) n_axes += axis_[static_cast<size_t>(j)] ? 1 : 0;
+  // h' = a + G z is affine in the sliding z (the equivalent control's own parts): h'_j at z_eq
+  // with z_j = +-u0 follows without another right-hand side, unless a torque was clipped.
+  const bool affine = affine_.ns == n_axes && !affine_.clipped;
   Vec3 h;
   for (int j = 0; j < 3; ++j) {
     hdot_plus[j] = hdot_minus[j] = 0.0;
     if (!axis_[static_cast<size_t>(j)]) continue;
     for (double sgn : {1.0, -1.0}) {
+      if (affine) {
+        Vec3 z = z_eq;
+        z[j] = sgn * p_.u0[j];
+        double hd = affine_.a[j];
+        for (int k = 0; k < affine_.ns; ++k)
+          hd += affine_.G(j, k) * z[affine_.S[static_cast<size_t>(k)]];
+        (sgn > 0 ? hdot_plus : hdot_minus)[j] = hd;
+        continue;
+      }
       Vec3 z = z_eq;
       z[j] = sgn * p_.u0[j];
       derivative(t, x, z, xdot_a_.data());

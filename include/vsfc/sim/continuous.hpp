@@ -93,7 +93,16 @@ class ContinuousModel {
   Eigen::VectorXd jac_scale_;  ///< magnitudes the Jacobian's increments are relative to
   long jacobian_rhs_evals_ = 0;
   VecN q_, qd_, last_tau_;
-  PositionLoopSignals last_loop_;  ///< of the latest right-hand side (dls, saturation)
+  PositionLoopSignals last_loop_;
+  /// The affine parts of h' = a + G z_S from the latest equivalent control (sliding axes S[0..ns),
+  /// G's column k for axis S[k]); clipped: a torque limit made it not affine.
+  struct Affine {
+    Vec3 a = Vec3::Zero();
+    Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
+    std::array<int, 3> S{0, 0, 0};
+    int ns = 0;
+    bool clipped = true;
+  } affine_;  ///< of the latest right-hand side (dls, saturation)
 };
 
 /// Runs simulate.mode = "continuous".
