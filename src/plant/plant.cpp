@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "vsfc/dynamics/cholesky.hpp"
 #include "vsfc/plant/start_pose.hpp"
 #include "vsfc/util/errors.hpp"
 
@@ -94,6 +95,7 @@ Plant::Plant(const RobotDescription& robot, const PlantParams& p,
   tau_ = VecN::Zero(n_);
   q_ = VecN::Zero(n_);
   qd_ = VecN::Zero(n_);
+  rhs_q_ = rhs_qd_ = dqdd_ = VecN::Zero(n_);
   servo_on_ = p.servo.enabled;
   if (servo_on_) {
     if (!servo_model || static_cast<int>(servo_model->joints.size()) != n_)
@@ -140,6 +142,7 @@ Eigen::Vector3d Plant::contact_point(const double* y) {
 
 void Plant::set_contact(bool on, const Eigen::Ref<const Eigen::VectorXd>& y) {
   contact_ = on;
+  rhs_valid_ = false;
   if (on) anchor_ = contact_point(y.data());
 }
 
@@ -197,7 +200,11 @@ int Plant::rhs(double t, const double* y, double* ydot) {
   // The wrench the arm's tool point exerts: on the tool mass (compliant) or on the environment.
   w.head<3>() = compliant_ ? F.spring : Eigen::Vector3d(-F.contact);
   const Mat6N J = data_->J;
+  rhs_valid_ = false;
   if (!forward_dynamics(*model_, *data_, q_, qd_, tau, p_.dynamics, w, Frame::kBase)) return 1;
+  rhs_q_ = q_;  // fixed-capacity vectors: no allocation
+  rhs_qd_ = qd_;
+  rhs_valid_ = true;
   for (int i = 0; i < n_; ++i) {
     ydot[i] = qd_[i];
     ydot[n_ + i] = data_->qdd[i];
@@ -221,6 +228,20 @@ int Plant::rhs(double t, const double* y, double* ydot) {
     for (int i = 0; i < 3; ++i) ydot[k + i] = (s[i] - y[k + i]) / Tf;
   }
   return 0;
+}
+
+bool Plant::derivative_after_torque_change(const double* y, const double* ydot0, const VecN& dtau,
+                                           double* ydot) {
+  if (servo_on_ || compliant_ || analog_ || !rhs_valid_) return false;
+  for (int i = 0; i < n_; ++i)
+    if (y[i] != rhs_q_[i] || y[n_ + i] != rhs_qd_[i]) return false;
+  dqdd_ = dtau;
+  cholesky_solve_in_place(data_->L, dqdd_);
+  for (int i = 0; i < n_; ++i) {
+    ydot[i] = ydot0[i];
+    ydot[n_ + i] = ydot0[n_ + i] + dqdd_[i];
+  }
+  return true;
 }
 
 Eigen::Vector3d Plant::sensor_from(const double* y, const Forces& F, const double* ydot) {

@@ -63,6 +63,7 @@ ExplicitRk::ExplicitRk(const Eigen::VectorXd& y0, const Eigen::VectorXd& atol, d
   y1_.setZero(n_);
   ytmp_.setZero(n_);
   err_.setZero(n_);
+  k1_given_.setZero(n_);
   for (Vec& k : k_) k.setZero(n_);
 }
 
@@ -112,8 +113,12 @@ ExplicitRk::Stop ExplicitRk::advance(double& t, double t_end, int* root_dir) {
     return Stop::kReached;
   }
   // The right-hand side may have changed at t (a new held torque): the first stage afresh.
-  if (!stage(t, y_, k_[0]))
+  if (first_given_) {
+    k_[0] = k1_given_;
+    first_given_ = false;
+  } else if (!stage(t, y_, k_[0])) {
     throw RuntimeFailure(fmt::format("the plant's right-hand side failed at t = {:.6f} s", t));
+  }
   fsal_valid_ = false;
   eval_roots(t, y_.data(), g0_.data());
   double h = h_next_ > 0 ? h_next_ : t_end - t;

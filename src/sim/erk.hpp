@@ -60,6 +60,12 @@ class ExplicitRk {
   /// f(t, y) at the end of the last completed step (the right-hand side before any change made
   /// since); nullptr if the state was moved since (an event, set_state()).
   const double* end_derivative() const { return fsal_valid_ ? k_[6].data() : nullptr; }
+  /// f(t, y) for the next advance() under the right-hand side as it will be then (the caller
+  /// knows it without evaluating it: a changed torque moves q'' only); used once.
+  void provide_first_stage(const double* k1) {
+    for (int i = 0; i < n_; ++i) k1_given_[i] = k1[i];
+    first_given_ = true;
+  }
   /// Largest step, s (0: none).
   void set_max_step(double h_max) { h_max_ = h_max; }
   /// Replaces the state (after a change the integrator cannot see, e.g. a moved surface).
@@ -93,6 +99,8 @@ class ExplicitRk {
   double h_next_ = 0;  ///< the step the controller proposes next (0: none yet)
   double h_last_ = 0;
   double h_max_ = 0;
+  Vec k1_given_;
+  bool first_given_ = false;
   double facold_ = 1e-4;
   bool fsal_valid_ = false;
   Counters counters_;

@@ -206,7 +206,9 @@ struct SampledPlant::Impl {
   // The automatic choice: steps per tick over a window of ticks; the plant's spectral radius is
   // checked when the explicit method needs more than a few (it then decides).
   long window_ticks = 0, window_steps = 0, steps_seen = 0;
-  bool check_now = false;  ///< contact was made in this tick
+  bool check_now = false;     ///< contact was made in this tick
+  VecN tau_integrated, dtau;  ///< the torque of the last tick, and its change (N m)
+  Eigen::VectorXd k1;         ///< the first stage after a torque change
   Eigen::VectorXd atol, f0;
   double rtol = 1e-6;
   double switched_at = std::nan("");
@@ -248,6 +250,8 @@ SampledPlant::SampledPlant(const Case& c) : m_(std::make_unique<Impl>(c)) {
   m.jac.J.setZero(plant.state_size(), plant.state_size());
   m.jac.eig = Eigen::EigenSolver<Eigen::MatrixXd>(plant.state_size());
   m.f0.setZero(plant.state_size());
+  m.k1.setZero(plant.state_size());
+  m.tau_integrated = m.dtau = VecN::Zero(n);
   m.jac.y.setZero(plant.state_size());
   m.jac.f1.setZero(plant.state_size());
   m.jac.scale = atol * 1e4;  // typical magnitudes for the finite-difference increments
@@ -413,6 +417,14 @@ bool SampledPlant::stiff_plant() {
 void SampledPlant::advance_rk(double tk1) {
   Impl& m = *m_;
   ExplicitRk& rk = *m.rk;
+  // The new torque moves only q'' (by D^-1 dtau) where nothing else depends on it: the first
+  // stage from the last one without a right-hand side.
+  if (const double* k_end = rk.end_derivative(); k_end && !m.plant.servo()) {
+    m.dtau = m.plant.held_torque() - m.tau_integrated;
+    if (m.plant.derivative_after_torque_change(rk.y(), k_end, m.dtau, m.k1.data()))
+      rk.provide_first_stage(m.k1.data());
+  }
+  m.tau_integrated = m.plant.held_torque();
   long events = 0;
   ++m.counters.reinits;
   int dir[Plant::kNumRoots];

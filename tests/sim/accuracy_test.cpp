@@ -77,9 +77,10 @@ TEST(Accuracy, TheDefaultPaperRunMatchesBdfAtRoundOffTolerances) {
     worst = std::max(worst, (run.rows[i].f_true - bdf.rows[i].f_true).cwiseAbs().maxCoeff());
   EXPECT_LE(worst, 1e-4);  // measured 1.8e-6 N
   EXPECT_EQ(std::string(run.summary.cvode.method), "bs3");
-  // One step of 4 right-hand sides per tick: no restart cost.
+  // One step per tick and no restart cost: 3 right-hand sides a step, the first stage after a
+  // torque change from the last one (q'' moves by D^-1 dtau), a full one only at the start.
   EXPECT_EQ(run.summary.cvode.steps, static_cast<long>(run.rows.size() - 1));
-  EXPECT_EQ(run.summary.cvode.rhs_evals, 4 * run.summary.cvode.steps);
+  EXPECT_EQ(run.summary.cvode.rhs_evals, 3 * run.summary.cvode.steps + 1);
 }
 
 TEST(Accuracy, AStiffPlantIsHandedToBdfAndTheSwitchIsReported) {

@@ -63,6 +63,13 @@ class Plant {
   /// ydot = f(t, y) in the current mode (t in s matters only to the servo's set-point ramp).
   /// Returns 0, or 1 (recoverable) if forward dynamics failed.
   int rhs(double t, const double* y, double* ydot);
+  /// ydot at y after the held torque changed by dtau (N m), from ydot0 = f(y) under the torque
+  /// before: only q'' moves, by D^-1 dtau, with the factor of D that the latest rhs() at this
+  /// very y (and contact mode) left. Applies to a torque arm with a rigid sensor and no analog
+  /// filter (nothing else in f depends on the torque); returns false otherwise, or when the
+  /// latest rhs() was at another state: then call rhs().
+  bool derivative_after_torque_change(const double* y, const double* ydot0, const VecN& dtau,
+                                      double* ydot);
   /// The same at the start of the current set-point (torque arms: any time).
   int rhs(const double* y, double* ydot) { return rhs(st0_, y, ydot); }
   /// Root functions: [0] while out of contact: penetration (m, > 0 inside);
@@ -123,6 +130,10 @@ class Plant {
   double st0_ = 0;
   // RHS scratch
   VecN q_, qd_;
+  // The state of the latest successful rhs() (its D factor is in data_->L); reset by a contact
+  // mode change.
+  VecN rhs_q_, rhs_qd_, dqdd_;
+  bool rhs_valid_ = false;
   Eigen::VectorXd ydot_scratch_;
 };
 
