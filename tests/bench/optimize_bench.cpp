@@ -1,6 +1,7 @@
 // One candidate evaluation of `vsfc optimize` on the paper's Fig. 4 case (its 9 scenarios, each
-// simulated and verified) with 1 and 2 threads, Release build. Issue 5's target: 300 evaluations
-// in at most 5 minutes on this 2-core machine, i.e. at most 1 s per evaluation.
+// simulated and verified, and the candidate's certificate) with 1 and 2 threads, Release build.
+// Issue 14's target: a 300-evaluation optimize in at most 45 s on this 2-core machine, re-checks
+// and hold-out included (docs/performance.md has the whole command's time).
 #include <benchmark/benchmark.h>
 
 #include "vsfc/io/case.hpp"

@@ -1,7 +1,10 @@
 // One 5 s simulation of the paper's Fig. 4 and Fig. 5 cases (Release build), and the pieces
 // that dominate it: the plant right-hand side and the controller step.
-// Target from issue 3: the 5 s paper case in at most 50 ms wall on one core. Issue 13: a 7-joint
-// arm within 1.3x of a 6-joint one per tick (the *_table cases: same controller, same ticks).
+// Issue 14's targets: Fig. 4 and Fig. 5 at most 15 ms per 5-s run (continuous mode 50 ms); the
+// rigid-sensor paper configuration at most half a MuJoCo RK4 loop's time (scripts/mujoco/); a
+// 7-joint arm within 1.3x of the same arm with 6 joints (iiwa14_7_joints against
+// iiwa14_6_joints: joint 3 locked, same controller, contact and ticks). The integrator captures
+// give the three methods on the same case. docs/performance.md has the measured table.
 #include <benchmark/benchmark.h>
 
 #include "vsfc/control/controller.hpp"
@@ -41,6 +44,28 @@ BENCHMARK_CAPTURE(BM_SimulatePaperCase, panda_7_joints, "panda-table.toml", "sam
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig4_sign_continuous, "paper-fig4-sign.toml", "continuous")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatePaperCase, rigid_paper, "../tests/bench/cases/rigid-paper.toml",
+                  "sampled")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatePaperCase, iiwa14_6_joints,
+                  "../tests/bench/cases/iiwa14-6-joints.toml", "sampled")
+    ->Unit(benchmark::kMillisecond);
+
+void BM_Fig4Integrator(benchmark::State& s, const char* method) {
+  const Case c = load_case(kDir + "paper-fig4-sign.toml",
+                           {std::string("simulate.integrator=\"") + method + "\""});
+  Summary last;
+  for (auto _ : s) {
+    SimulationResult r = simulate(c);
+    last = r.summary;
+    benchmark::DoNotOptimize(r.rows.data());
+  }
+  s.counters["steps"] = static_cast<double>(last.cvode.steps);
+  s.counters["rhs_evals"] = static_cast<double>(last.cvode.rhs_evals);
+}
+BENCHMARK_CAPTURE(BM_Fig4Integrator, bs3, "bs3")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Fig4Integrator, dopri5, "dopri5")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Fig4Integrator, bdf, "bdf")->Unit(benchmark::kMillisecond);
 
 struct Loop {
   Case c;

@@ -1,5 +1,6 @@
 // A verify sweep of the paper's Fig. 4 case with 1 and 2 threads (Release build): the scaling in
-// --jobs. Issue 4's target: 1000 samples in at most 60 s on this 2-core machine.
+// --jobs. Issue 14's target: 1000 samples in at most 15 s on this 2-core machine (15 ms a sample
+// with 2 threads; `vsfc verify --samples 1000` is measured in docs/performance.md).
 #include <benchmark/benchmark.h>
 
 #include "vsfc/io/case.hpp"
