@@ -18,8 +18,8 @@ using namespace vsfc;
 
 const std::string kDir = VSFC_SOURCE_DIR "/cases/";
 
-void BM_SimulatePaperCase(benchmark::State& s, const char* file, const char* mode) {
-  const Case c = load_case(kDir + file, {std::string("simulate.mode=") + mode});
+/// Simulates c once per iteration; the counters: the integrator's work of the last run.
+Summary simulate_counted(benchmark::State& s, const Case& c) {
   Summary last;
   for (auto _ : s) {
     SimulationResult r = simulate(c);
@@ -31,6 +31,11 @@ void BM_SimulatePaperCase(benchmark::State& s, const char* file, const char* mod
   s.counters["jac_evals"] = static_cast<double>(last.cvode.jac_evals);
   s.counters["rhs_per_tick"] =
       static_cast<double>(last.cvode.rhs_evals) / static_cast<double>(last.cvode.reinits);
+  return last;
+}
+
+void BM_SimulatePaperCase(benchmark::State& s, const char* file, const char* mode) {
+  simulate_counted(s, load_case(kDir + file, {std::string("simulate.mode=") + mode}));
 }
 BENCHMARK_CAPTURE(BM_SimulatePaperCase, fig4_sign_sampled, "paper-fig4-sign.toml", "sampled")
     ->Unit(benchmark::kMillisecond);
@@ -52,16 +57,8 @@ BENCHMARK_CAPTURE(BM_SimulatePaperCase, iiwa14_6_joints,
     ->Unit(benchmark::kMillisecond);
 
 void BM_Fig4Integrator(benchmark::State& s, const char* method) {
-  const Case c = load_case(kDir + "paper-fig4-sign.toml",
-                           {std::string("simulate.integrator=\"") + method + "\""});
-  Summary last;
-  for (auto _ : s) {
-    SimulationResult r = simulate(c);
-    last = r.summary;
-    benchmark::DoNotOptimize(r.rows.data());
-  }
-  s.counters["steps"] = static_cast<double>(last.cvode.steps);
-  s.counters["rhs_evals"] = static_cast<double>(last.cvode.rhs_evals);
+  simulate_counted(s, load_case(kDir + "paper-fig4-sign.toml",
+                                {std::string("simulate.integrator=\"") + method + "\""}));
 }
 BENCHMARK_CAPTURE(BM_Fig4Integrator, bs3, "bs3")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Fig4Integrator, dopri5, "dopri5")->Unit(benchmark::kMillisecond);
@@ -120,15 +117,8 @@ void BM_ContinuousSignThreeAxesRtol(benchmark::State& s) {
                                               {"atol_force_N", 0}};
   for (const auto& [key, shift] : tol)
     sets.push_back(std::string("simulate.") + key + "=1e-" + std::to_string(n + shift));
-  const Case c = load_case(VSFC_SOURCE_DIR "/tests/bench/cases/rigid-paper.toml", sets);
-  Summary last;
-  for (auto _ : s) {
-    SimulationResult r = simulate(c);
-    last = r.summary;
-    benchmark::DoNotOptimize(r.rows.data());
-  }
-  s.counters["steps"] = static_cast<double>(last.cvode.steps);
-  s.counters["rhs_evals"] = static_cast<double>(last.cvode.rhs_evals);
+  const Summary last =
+      simulate_counted(s, load_case(VSFC_SOURCE_DIR "/tests/bench/cases/rigid-paper.toml", sets));
   s.counters["events"] = static_cast<double>(last.cvode.events);
   s.counters["final_N"] = last.final_force_N;
 }
