@@ -70,14 +70,14 @@ bool fd_jacobian(Plant& plant, JacobianCache& c, double t, const double* y0, con
 }
 
 /// True when the plant at (t, y) is too stiff for explicit steps of the position period TP to pay:
-/// rho(J) TP > 6 (see SampledPlant::stiff_plant). f0: scratch of the state's size.
+/// rho(J) TP > 2.5 (see SampledPlant::stiff_plant). f0: scratch of the state's size.
 bool stiff_at(Plant& plant, JacobianCache& c, double t, const double* y, Eigen::VectorXd& f0,
               double TP) {
   if (plant.rhs(t, y, f0.data()) != 0) return false;
   if (!fd_jacobian(plant, c, t, y, f0.data())) return false;
   c.eig.compute(c.J, /*computeEigenvectors=*/false);
   if (c.eig.info() != Eigen::Success) return false;
-  return c.eig.eigenvalues().cwiseAbs().maxCoeff() * TP > 6.0;
+  return c.eig.eigenvalues().cwiseAbs().maxCoeff() * TP > 2.5;
 }
 
 int jac_cb(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix Jm, void* ud, N_Vector, N_Vector,
@@ -382,10 +382,10 @@ void SampledPlant::advance(long k) {
       m.counters.steps += m.rk->counters().steps;
       m.counters.rhs_evals += m.rk->counters().rhs_evals;
       m.counters.rejected += m.rk->counters().rejected;
+      m.h_last = m.rk->last_step();  // BDF's first step: the explicit method's last one
       m.rk.reset();
       m.start_bdf(y);
       m.switched_at = m.t;
-      m.h_last = 0;
     }
     return;
   }
@@ -393,11 +393,12 @@ void SampledPlant::advance(long k) {
 }
 
 bool SampledPlant::stiff_plant() {
-  // Bogacki-Shampine takes one step (4 right-hand sides) per tick on every shipped case; BDF
-  // costs about 4 right-hand sides, a Newton matrix and its LU per tick (restarted at order 1).
-  // Explicit steps are limited by stability once rho(J) h passes about 2.5 (the method's real
-  // stability boundary; Dormand-Prince's is 3.3), so BDF pays off only past rho(J) T_P ~ 6. Checked
-  // when a window of 20 ticks averaged more than 2.5 steps per tick; a plant that is merely
+  // Bogacki-Shampine takes one step (3 to 4 right-hand sides) per tick on every shipped case
+  // (rho(J) T_P at most 2.0). Past rho(J) T_P ~ 2.5, its real stability boundary, a step of T_P
+  // is unstable: the step control then cuts and rejects steps near that boundary, where the
+  // error estimate is no longer trustworthy (a 5e7 N/m contact wandered by 6 N), so BDF takes
+  // over there. Checked at the start, at each contact make, and when a window of 20 ticks
+  // averaged more than 2.5 steps (accepted or rejected) per tick; a plant that is merely
   // accuracy-limited (tight rtol) stays explicit.
   Impl& m = *m_;
   constexpr long kWindow = 20;
@@ -406,7 +407,10 @@ bool SampledPlant::stiff_plant() {
   m.steps_seen = steps;
   const bool contact_made = m.check_now;
   m.check_now = false;
-  if (contact_made) return stiff_at(m.plant, m.jac, m.t, m.rk->y(), m.f0, m.TP);
+  if (contact_made) {
+    m.window_ticks = m.window_steps = 0;  // a new window from the contact on
+    return stiff_at(m.plant, m.jac, m.t, m.rk->y(), m.f0, m.TP);
+  }
   if (++m.window_ticks < kWindow) return false;
   const bool busy = m.window_steps > 5 * kWindow / 2;
   m.window_ticks = m.window_steps = 0;
