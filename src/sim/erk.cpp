@@ -223,17 +223,19 @@ ExplicitRk::Stop ExplicitRk::advance(double& t, double t_end, int* root_dir) {
     const double ttol = 100 * kEps * (std::abs(t) + std::abs(hs)) / hs;
     int kept = 0;    // the end that stayed in the last iteration: -1 a, +1 b
     Vec& ym = err_;  // scratch: the error estimate is no longer needed
-    while (b - a > ttol) {
+    // The weights halve for every repeat of the same end (Illinois); after 40 secant steps the
+    // rest is bisection, which bounds the work at about 40 + log2(1 / ttol) evaluations.
+    double wa_scale = 1, wb_scale = 1;
+    for (int iter = 0; b - a > ttol; ++iter) {
       double theta = b;
       for (int i = 0; i < nroots_; ++i) {
         const size_t u = static_cast<size_t>(i);
         if (gb[u] != 0 && (ga[u] < 0) == (gb[u] < 0)) continue;
-        double wa = ga[u], wb = gb[u];
-        if (kept == -1) wa *= 0.5;  // Illinois: halve the value of the end that stays
-        if (kept == 1) wb *= 0.5;
+        const double wa = ga[u] * wa_scale, wb = gb[u] * wb_scale;
         const double s = gb[u] == 0 ? b : a + (b - a) * wa / (wa - wb);
         theta = std::min(theta, s);
       }
+      if (iter >= 40) theta = 0.5 * (a + b);
       // Keep the trial point strictly inside, off the ends by a tenth of the tolerance.
       theta = std::clamp(theta, a + 0.1 * ttol, b - 0.1 * ttol);
       dense(theta, ym);
@@ -244,8 +246,12 @@ ExplicitRk::Stop ExplicitRk::advance(double& t, double t_end, int* root_dir) {
         if (ga[u] != 0 && (gm_[u] == 0 || (ga[u] < 0) != (gm_[u] < 0))) sign_change = true;
       }
       if (sign_change) {
+        wa_scale = kept == -1 ? 0.5 * wa_scale : 1.0;  // a stays again: halve its weight
+        wb_scale = 1.0;
         b = theta, gb = gm_, kept = -1;
       } else {
+        wb_scale = kept == 1 ? 0.5 * wb_scale : 1.0;
+        wa_scale = 1.0;
         a = theta, ga = gm_, kept = 1;
       }
     }
