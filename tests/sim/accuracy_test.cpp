@@ -94,8 +94,8 @@ TEST(Accuracy, AStiffPlantIsHandedToBdfAndTheSwitchIsReported) {
   EXPECT_EQ(std::string(a.summary.cvode.method), "bdf");
   // Just past BS3's stability boundary (rho T_P ~ 2.7 at 5e7 N/m), where a forced BS3 wanders by
   // newtons: auto is on BDF there too.
-  const SimulationResult edge = simulate(
-      load_case(file, {"environment.stiffness_N_per_m=5e7", "simulate.duration_s=0.05"}));
+  const SimulationResult edge =
+      simulate(load_case(file, {"environment.stiffness_N_per_m=5e7", "simulate.duration_s=0.05"}));
   EXPECT_EQ(std::string(edge.summary.cvode.method), "bdf");
   EXPECT_TRUE(std::isnan(a.summary.cvode.switched_at_s));
   std::vector<std::string> forced = stiff;

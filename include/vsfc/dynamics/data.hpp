@@ -52,7 +52,7 @@ struct RobotData {
   MatN C;      ///< coriolis_matrix(): Christoffel-form C(q, q'), N m s
   Mat6N J;     ///< jacobian()
   Vec6 Jdqd;   ///< jdot_qdot(): J'(q, q') q', m/s^2 and rad/s^2
-  MatN L;  ///< forward_dynamics(): Cholesky factor of D (lower triangle)
+  MatN L;      ///< forward_dynamics(): Cholesky factor of D (lower triangle)
   VecN scratch;
 };
 
