@@ -405,21 +405,11 @@ void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, con
   }
   // With D = L L^T and Z = L^-1 J^T (forward substitution only): J D^-1 J^T = Z^T Z and
   // D^-1 J^T mu = L^-T (Z mu), one backward substitution.
-  const int n6 = static_cast<int>(L_.rows());
   Y_ = J.transpose();
-  for (int c = 0; c < 6; ++c)
-    for (int i = 0; i < n6; ++i) {
-      double v = Y_(i, c);
-      for (int k = 0; k < i; ++k) v -= L_(i, k) * Y_(k, c);
-      Y_(i, c) = v / L_(i, i);
-    }
+  cholesky_forward_in_place(L_, Y_);
   const Eigen::Matrix<double, 6, 6> Lambda_inv = Y_.transpose() * Y_;
   VecN x = Y_ * Lambda_inv.ldlt().solve(r);
-  for (int i = n6 - 1; i >= 0; --i) {
-    double v = x[i];
-    for (int k = i + 1; k < n6; ++k) v -= L_(k, i) * x[k];
-    x[i] = v / L_(i, i);
-  }
+  cholesky_backward_in_place(L_, x);
   qdd_ = qdd0_ + x;
 }
 

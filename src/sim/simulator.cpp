@@ -346,6 +346,13 @@ constexpr long kMaxEventsPerTick = 200;
 
 namespace {
 
+/// Adds the explicit integrator's work to c.
+void add_rk_counters(CvodeCounters& c, const ExplicitRk& rk) {
+  c.steps += rk.counters().steps;
+  c.rhs_evals += rk.counters().rhs_evals;
+  c.rejected += rk.counters().rejected;
+}
+
 /// The contact mode change at a root of Plant's root function (direction dir): contact is made
 /// only when penetration grows and left only when the force falls. Returns true if it changed.
 bool contact_event(Plant& plant, int dir, const double* y, double t, long& events) {
@@ -379,9 +386,7 @@ void SampledPlant::advance(long k) {
     advance_rk(tk1);
     if (m.auto_switch && stiff_plant()) {
       const Eigen::VectorXd y = Eigen::Map<const Eigen::VectorXd>(m.rk->y(), m.plant.state_size());
-      m.counters.steps += m.rk->counters().steps;
-      m.counters.rhs_evals += m.rk->counters().rhs_evals;
-      m.counters.rejected += m.rk->counters().rejected;
+      add_rk_counters(m.counters, *m.rk);
       m.h_last = m.rk->last_step();  // BDF's first step: the explicit method's last one
       m.rk.reset();
       m.start_bdf(y);
@@ -527,9 +532,7 @@ CvodeCounters SampledPlant::counters() {
   Impl& m = *m_;
   CvodeCounters cc = m.counters;
   if (m.rk) {
-    cc.steps += m.rk->counters().steps;
-    cc.rhs_evals += m.rk->counters().rhs_evals;
-    cc.rejected += m.rk->counters().rejected;
+    add_rk_counters(cc, *m.rk);
     cc.method = m.rk_method;
     return cc;
   }

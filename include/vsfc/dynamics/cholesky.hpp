@@ -28,22 +28,35 @@ inline bool cholesky(const MatN& D, MatN& L) {
   return true;
 }
 
-/// Solves L L^T x = b in place (x holds b on entry), for a column (or each column of) x.
+/// Solves L y = b in place (x holds b on entry, y on return), column by column.
 template <class X>
-void cholesky_solve_in_place(const MatN& L, X& x) {
+void cholesky_forward_in_place(const MatN& L, X& x) {
   const int n = static_cast<int>(L.rows());
-  for (int c = 0; c < x.cols(); ++c) {
-    for (int i = 0; i < n; ++i) {  // L y = b
+  for (int c = 0; c < x.cols(); ++c)
+    for (int i = 0; i < n; ++i) {
       double v = x(i, c);
       for (int k = 0; k < i; ++k) v -= L(i, k) * x(k, c);
       x(i, c) = v / L(i, i);
     }
-    for (int i = n - 1; i >= 0; --i) {  // L^T x = y
+}
+
+/// Solves L^T x = y in place (x holds y on entry), column by column.
+template <class X>
+void cholesky_backward_in_place(const MatN& L, X& x) {
+  const int n = static_cast<int>(L.rows());
+  for (int c = 0; c < x.cols(); ++c)
+    for (int i = n - 1; i >= 0; --i) {
       double v = x(i, c);
       for (int k = i + 1; k < n; ++k) v -= L(k, i) * x(k, c);
       x(i, c) = v / L(i, i);
     }
-  }
+}
+
+/// Solves L L^T x = b in place (x holds b on entry), for a column (or each column of) x.
+template <class X>
+void cholesky_solve_in_place(const MatN& L, X& x) {
+  cholesky_forward_in_place(L, x);
+  cholesky_backward_in_place(L, x);
 }
 
 }  // namespace vsfc
