@@ -13,7 +13,7 @@
 #include <limits>
 #include <string>
 
-#include "vsfc/model/builtin.hpp"
+#include "common/plant_fixture.hpp"
 #include "vsfc/plant/plant.hpp"
 
 namespace vsfc {
@@ -28,31 +28,16 @@ using Tangential = ContactParams::Tangential;
 constexpr int kN = 6;
 
 PlantParams params(Sensor sensor, Normal normal, Tangential tangential) {
-  PlantParams p;
-  p.contact.surface_point_W_m = Vector3d(0.45, -0.15, -0.25);
+  PlantParams p = test::fig4_plant_params(sensor, normal);
   p.contact.surface_normal_W = Vector3d(0.1, -0.15, 1).normalized();  // every component in play
-  p.contact.normal = normal;
-  p.contact.stiffness_N_per_m = normal == Normal::kLinear ? 5e4 : 2e6;
-  p.contact.damping_N_s_per_m = 50.0;
-  p.contact.hc_exponent = 1.5;
-  p.contact.hc_damping_s_per_m = 0.5;
   p.contact.tangential = tangential;
   p.contact.tangential_stiffness_N_per_m = {4e4, 6e4};
   p.contact.tangential_damping_N_s_per_m = {30.0, 70.0};
   p.contact.friction_coefficient = 0.3;
   p.contact.friction_smoothing_m_s = 1e-3;
-  p.tool.sensor = sensor;
-  p.tool.tool_mass_kg = 0.2;
-  p.tool.stiffness_N_per_m = 2e5;
-  p.tool.damping_N_s_per_m = 40.0;
   return p;
 }
-
-RobotDescription arm(const PlantParams& p) {
-  RobotDescription d = puma560_description();
-  if (p.tool.sensor == Sensor::kRigid) add_point_mass_at_tool(d, p.tool.tool_mass_kg);
-  return d;
-}
+const auto arm = test::plant_arm;
 
 struct Reference {
   Vector3d rate, bound;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "common/alloc_counter.hpp"
+#include "common/plant_fixture.hpp"
 #include "vsfc/dynamics/dynamics.hpp"
 #include "vsfc/model/builtin.hpp"
 
@@ -26,29 +27,10 @@ using Sensor = ToolSensorParams::Sensor;
 
 constexpr int kN = 6;
 
-/// The Fig. 4 contact (cases/paper-fig4-sign.toml) with the chosen sensor.
 PlantParams params(Sensor sensor, ContactParams::Normal normal = ContactParams::Normal::kLinear) {
-  PlantParams p;
-  p.contact.surface_point_W_m = Vector3d(0.45, -0.15, -0.25);
-  p.contact.surface_normal_W = Vector3d(0, 0, 1);
-  p.contact.normal = normal;
-  p.contact.stiffness_N_per_m = normal == ContactParams::Normal::kLinear ? 5e4 : 2e6;
-  p.contact.damping_N_s_per_m = 50.0;
-  p.contact.hc_exponent = 1.5;
-  p.contact.hc_damping_s_per_m = 0.5;
-  p.tool.sensor = sensor;
-  p.tool.tool_mass_kg = 0.2;
-  p.tool.stiffness_N_per_m = 2e5;
-  p.tool.damping_N_s_per_m = 40.0;
-  return p;
+  return test::fig4_plant_params(sensor, normal);
 }
-
-/// The arm a plant simulates: with a rigid sensor the tool is a payload of the last link.
-RobotDescription arm(const PlantParams& p) {
-  RobotDescription d = puma560_description();
-  if (p.tool.sensor == Sensor::kRigid) add_point_mass_at_tool(d, p.tool.tool_mass_kg);
-  return d;
-}
+const auto arm = test::plant_arm;
 
 VecN q_guess() {
   return puma_pose("qn");  // the cases' simulate.q_guess_rad
