@@ -250,14 +250,16 @@ void HybridController::position_command(const VecN& q, const VecN& qd, const Vec
 
 bool HybridController::solve_six(const Mat6N& J, const Vec6& r, VecN& x) const {
   const Eigen::Matrix<double, 6, 6> J6 = J;
-  const bool dls = std::abs(J6.determinant()) < p_.dls_manipulability;
+  // One factorisation for the test and the solve (Eigen's determinant() of a 6 x 6 is this LU's).
+  const Eigen::PartialPivLU<Eigen::Matrix<double, 6, 6>> lu(J6);
+  const bool dls = std::abs(lu.determinant()) < p_.dls_manipulability;
   if (dls) {
     const double l2 = p_.dls_damping * p_.dls_damping;
     const Eigen::Matrix<double, 6, 6> A =
         J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
     x = J6.transpose() * A.ldlt().solve(r);
   } else {
-    x = J6.partialPivLu().solve(r);
+    x = lu.solve(r);
   }
   return dls;
 }

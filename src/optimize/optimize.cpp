@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <map>
 #include <thread>
 
@@ -514,7 +515,8 @@ bool CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
       try {
         Case s = cases[k];
         apply(s, vars_, x);
-        const SampleResult r = evaluate_sample(s, static_cast<long>(k), {}, Ks18, cert);
+        const SampleResult r =
+            evaluate_sample(s, static_cast<long>(k), {}, Ks18, cert, SampleDepth::kVerdict);
         d.error = r.error;
         d.settling_s = r.metrics.settling_time_s;
         d.deadline_s = s.spec.settling_deadline_s;
@@ -559,6 +561,12 @@ bool CaseProblem::evaluate_scenarios(const std::vector<Case>& cases, const std::
 }
 
 void CaseProblem::evaluate(const std::vector<double>& x, Evaluation& e) {
+  // The candidate's certificate needs no scenario: with more than one thread it is computed
+  // beside them, and its grid points fill the cores the last scenarios leave idle.
+  const bool want_cert = cfg_.require_verified && cert_applies_;
+  std::future<Certificate> cert;
+  if (want_cert && jobs_ > 1)
+    cert = std::async(std::launch::async, [this, &x] { return certify(tuned(x)); });
   evaluate_scenarios(scenarios_, x, detail_, &e.J);
   e.g.clear();
   double worst_ts = 0, worst_ov = 0, worst_rp = 0, min_margin = kInf;
@@ -578,9 +586,9 @@ void CaseProblem::evaluate(const std::vector<double>& x, Evaluation& e) {
     min_margin = std::min(min_margin, ok ? d.margin : -kInf);
   }
   double cert_violation = std::nan("");
-  if (cfg_.require_verified && cert_applies_) {
+  if (want_cert) {
     try {
-      cert_violation = certificate_violation(certify(tuned(x)));
+      cert_violation = certificate_violation(cert.valid() ? cert.get() : certify(tuned(x)));
       e.g.push_back(std::isnan(cert_violation) ? 1.0 : cert_violation);
     } catch (const std::exception&) {
       e.g.push_back(1.0);

@@ -199,7 +199,7 @@ int Plant::rhs(double t, const double* y, double* ydot) {
   Vec6 w = Vec6::Zero();
   // The wrench the arm's tool point exerts: on the tool mass (compliant) or on the environment.
   w.head<3>() = compliant_ ? F.spring : Eigen::Vector3d(-F.contact);
-  const Mat6N J = data_->J;
+  const Mat6N& J = data_->J;  // forward_dynamics() leaves it as evaluate() set it
   rhs_valid_ = false;
   if (!forward_dynamics(*model_, *data_, q_, qd_, tau, p_.dynamics, w, Frame::kBase)) return 1;
   rhs_q_ = q_;  // fixed-capacity vectors: no allocation

@@ -6,6 +6,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <string>
+#include <utility>
 
 #include "vsfc/plant/plant.hpp"
 #include "vsfc/util/errors.hpp"
@@ -286,9 +291,90 @@ bool wrap_joints(const RobotDescription& d, const VecN& seed, VecN& q) {
   return changed;
 }
 
+namespace {
+
+/// Everything the solve reads, as raw bytes: the chain's kinematics (what forward_kinematics()
+/// uses), the joint ranges, the target, the seed and the options. Equal keys give equal solves.
+std::string pose_key(const RobotModel& model, const Eigen::Vector3d& p, const Eigen::Matrix3d& R,
+                     const VecN& seed, const PoseSolveOptions& opts) {
+  std::string k;
+  auto put = [&k](const double* v, size_t n) {
+    k.append(reinterpret_cast<const char*>(v), n * sizeof(double));
+  };
+  const int n = model.dof();
+  k.append(reinterpret_cast<const char*>(&n), sizeof n);
+  for (int i = 0; i < n; ++i) {
+    const RobotModel::Body& b = model.body(i);
+    put(b.R_parent.data(), 9);
+    put(b.p_parent.data(), 3);
+    const JointSpec& j = model.description().joints[static_cast<size_t>(i)];
+    put(&j.q_min_rad, 1);
+    put(&j.q_max_rad, 1);
+  }
+  put(model.tool_in_last_body().matrix().data(), 16);
+  put(p.data(), 3);
+  put(R.data(), 9);
+  const int ns = static_cast<int>(seed.size()), nn = static_cast<int>(opts.near.size());
+  k.append(reinterpret_cast<const char*>(&ns), sizeof ns);
+  put(seed.data(), static_cast<size_t>(ns));
+  k.append(reinterpret_cast<const char*>(&nn), sizeof nn);
+  put(opts.near.data(), static_cast<size_t>(nn));
+  k.append(reinterpret_cast<const char*>(&opts.random_starts), sizeof opts.random_starts);
+  k.append(reinterpret_cast<const char*>(&opts.seed), sizeof opts.seed);
+  return k;
+}
+
+/// The last solves of this process. A sweep or an optimizer simulates the same arm from the same
+/// start hundreds of times with other gains or environments, and a bounded solve costs up to
+/// 10 M instructions; the solve is deterministic, so a hit returns the very doubles it would.
+class PoseMemo {
+ public:
+  bool find(const std::string& key, PoseSolution& out) {
+    const std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& [k, s] : entries_)
+      if (k == key) {
+        out = s;
+        return true;
+      }
+    return false;
+  }
+  void add(std::string key, const PoseSolution& s) {
+    const std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& e : entries_)
+      if (e.first == key) return;  // another thread solved it meanwhile
+    entries_.emplace_back(std::move(key), s);
+    if (entries_.size() > kCapacity) entries_.pop_front();
+  }
+
+ private:
+  static constexpr size_t kCapacity = 64;
+  std::mutex mu_;
+  std::deque<std::pair<std::string, PoseSolution>> entries_;
+};
+
+PoseSolution solve_uncached(const RobotModel& model, RobotData& data, const Eigen::Vector3d& p,
+                            const Eigen::Matrix3d& R, const VecN& seed,
+                            const PoseSolveOptions& opts);
+
+}  // namespace
+
 PoseSolution solve_start_pose(const RobotModel& model, RobotData& data, const Eigen::Vector3d& p,
                               const Eigen::Matrix3d& R, const VecN& seed,
                               const PoseSolveOptions& opts) {
+  static PoseMemo memo;
+  std::string key = pose_key(model, p, R, seed, opts);
+  PoseSolution s;
+  if (memo.find(key, s)) return s;
+  s = solve_uncached(model, data, p, R, seed, opts);
+  memo.add(std::move(key), s);
+  return s;
+}
+
+namespace {
+
+PoseSolution solve_uncached(const RobotModel& model, RobotData& data, const Eigen::Vector3d& p,
+                            const Eigen::Matrix3d& R, const VecN& seed,
+                            const PoseSolveOptions& opts) {
   const RobotDescription& d = model.description();
   const int n = model.dof();
   const Box box = limit_box(d);
@@ -327,6 +413,8 @@ PoseSolution solve_start_pose(const RobotModel& model, RobotData& data, const Ei
   diagnose(model, data, p, R, seed, from, plain_ok ? &plain : nullptr, s);
   return s;
 }
+
+}  // namespace
 
 std::string pose_failure_text(const RobotDescription& d, const PoseSolution& s) {
   const std::string best = fmt::format(

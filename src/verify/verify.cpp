@@ -366,7 +366,7 @@ void existence_condition(const Case& c, const ControllerParams& p, const RobotMo
 }  // namespace
 
 SampleResult evaluate_sample(const Case& c0, long index, const std::vector<double>& values,
-                             double Ks18, const Certificate* cert) {
+                             double Ks18, const Certificate* cert, SampleDepth depth) {
   SampleResult out;
   out.index = index;
   out.values = values;
@@ -394,7 +394,7 @@ SampleResult evaluate_sample(const Case& c0, long index, const std::vector<doubl
                          out.metrics.reaching_time_s.value_or(kInf);
   // Filippov's test needs the continuous analysis model, which is the torque loop: with a
   // joint-position interface it is not evaluated (its count stays 0 and the report says so).
-  if (c.robot.interface != "joint_position")
+  if (c.robot.interface != "joint_position" && depth == SampleDepth::kReport)
     existence_condition(c, p, nominal, sim.rows, t_reach, out);
   // Pass: the sampled sliding condition of the controller that runs (4: Sarpturk), the spec, and
   // no contradiction of a certified bound. Conditions 1-3 ((22) under (18), (22') and Filippov's

@@ -111,6 +111,45 @@ std::string elbow_range(const VecN& q) {
                      format_number(q[2] + 0.5));
 }
 
+// Solves are remembered (a sweep asks for the same start hundreds of times): a repeat is
+// answered without touching the arm's data and with the same doubles, and a request that
+// differs only in a joint range, the tool or the seed is solved afresh.
+TEST(StartPose, TheMemoAnswersOnlyTheVerySameRequest) {
+  const RobotModel m(ur5());
+  const VecN zero = VecN::Zero(6);
+  const Eigen::Vector3d p(0.35, -0.05, 0.25);  // no other test asks for this pose
+  RobotData d1(m);
+  const PoseSolution s = solve_start_pose(m, d1, p, table_frame(), zero);
+  ASSERT_TRUE(s.ok());
+  EXPECT_TRUE(d1.fk_valid);  // solved
+  RobotData d2(m);
+  const PoseSolution again = solve_start_pose(m, d2, p, table_frame(), zero);
+  EXPECT_FALSE(d2.fk_valid);  // remembered: no kinematics ran
+  EXPECT_EQ(again.q, s.q);
+  EXPECT_EQ(again.position_error_m, s.position_error_m);
+  EXPECT_EQ(again.orientation_error_rad, s.orientation_error_rad);
+  // Only the ranges differ: the remembered pose is outside them, so it must not come back.
+  const RobotModel tight(ur5_tight(s.q));
+  RobotData d3(tight);
+  EXPECT_FALSE(solve_start_pose(tight, d3, p, table_frame(), zero).ok());
+  EXPECT_TRUE(d3.fk_valid);
+  // Only the tool differs: another pose.
+  RobotDescription longer = ur5();
+  longer.tool.translation().z() += 0.05;
+  const RobotModel ml(longer);
+  RobotData d4(ml);
+  const PoseSolution sl = solve_start_pose(ml, d4, p, table_frame(), zero);
+  EXPECT_TRUE(d4.fk_valid);
+  ASSERT_TRUE(sl.ok());
+  EXPECT_GT((sl.q - s.q).norm(), 1e-3);
+  // Only the seed differs (by less than any branch change): solved again.
+  RobotData d5(m);
+  VecN seed = zero;
+  seed[0] = 1e-9;
+  (void)solve_start_pose(m, d5, p, table_frame(), seed);
+  EXPECT_TRUE(d5.fk_valid);
+}
+
 TEST(StartPose, APoseWhoseOnlyBranchViolatesALimitIsRefusedNamingTheJoint) {
   const VecN q = ur5_table_q();
   const RobotModel m(ur5_tight(q));

@@ -22,6 +22,32 @@ namespace {
 
 const std::string kFig4 = std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml";
 
+// The optimizer's depth leaves out Filippov's test only: the verdict, every margin and metric
+// that decides are those of the full report, on a sample that passes and on one that fails.
+TEST(Sample, VerdictDepthDecidesAsTheFullReportWithoutConditionThree) {
+  for (const double deadline : {-1.0, 0.05}) {  // the case's spec, and one it cannot meet
+    Case c = load_case(kFig4);
+    if (deadline > 0) c.spec.settling_deadline_s = deadline;
+    const double Ks18 = matched_surface_gain(c);
+    const SampleResult full = evaluate_sample(c, 0, {}, Ks18);
+    const SampleResult verdict = evaluate_sample(c, 0, {}, Ks18, nullptr, SampleDepth::kVerdict);
+    EXPECT_GT(full.conditions[2].evaluated, 0);
+    EXPECT_EQ(verdict.conditions[2].evaluated, 0);
+    EXPECT_EQ(full.pass, deadline < 0);
+    EXPECT_EQ(verdict.pass, full.pass);
+    for (int i : {0, 1, 3}) {
+      EXPECT_EQ(verdict.conditions[i].holds, full.conditions[i].holds) << i;
+      EXPECT_EQ(verdict.conditions[i].min_margin, full.conditions[i].min_margin) << i;
+    }
+    for (int i = 0; i < kSpecItems; ++i) {
+      EXPECT_EQ(verdict.spec[i].pass, full.spec[i].pass) << kSpecNames[i];
+      EXPECT_EQ(verdict.spec[i].value, full.spec[i].value) << kSpecNames[i];
+    }
+    EXPECT_EQ(verdict.band_predicted_N, full.band_predicted_N);
+    EXPECT_EQ(conditions_margin(verdict), conditions_margin(full));
+  }
+}
+
 TEST(Samplers, LatinHypercubeHitsEveryStratumOnce) {
   const long N = 50;
   for (int j = 0; j < 3; ++j) {

@@ -69,6 +69,13 @@ struct SpecItem {
 /// torque-saturated ticks, rows with a joint outside its range.
 std::array<SpecItem, kSpecItems> evaluate_spec(const Case& c, const Summary& s);
 
+/// What evaluate_sample() computes. kReport: everything a verify report shows. kVerdict: what
+/// decides `pass` and the margins (condition 4, the spec, the certificate's bounds) and
+/// conditions 1 and 2, without Filippov's existence test (condition 3: reported, never decisive,
+/// and a tenth of a sample's cost); its ConditionResult then has evaluated = 0. The optimizer's
+/// scenarios and re-checks use it.
+enum class SampleDepth { kReport, kVerdict };
+
 struct SampleResult {
   long index = 0;
   std::vector<double> values;  ///< box coordinates
@@ -106,7 +113,8 @@ double matched_surface_gain(const Case& nominal);
 /// (condition 1). With a certificate that applies, the trajectory is checked against every
 /// certified bound.
 SampleResult evaluate_sample(const Case& sample, long index, const std::vector<double>& values,
-                             double Ks18, const Certificate* cert = nullptr);
+                             double Ks18, const Certificate* cert = nullptr,
+                             SampleDepth depth = SampleDepth::kReport);
 
 /// What a recorded trajectory alone shows (a robot's log or a simulate CSV): the metrics,
 /// condition 4 (Sarpturk, needs h only) and the bands. Conditions 1-3 need the plant's state and
