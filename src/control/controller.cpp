@@ -371,6 +371,39 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
 
 namespace vsfc {
 
+namespace {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+/// A A^T for a 6 x n A, written out: Eigen's product over a run-time inner size takes its general
+/// path, several times slower at n = 7.
+Mat6 row_gram(const Mat6N& A) {
+  Mat6 G;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j <= i; ++j) {
+      double v = 0;
+      for (int k = 0; k < A.cols(); ++k) v += A(i, k) * A(j, k);
+      G(i, j) = v;
+      G(j, i) = v;
+    }
+  return G;
+}
+
+/// B^T B for an n x 6 B, written out likewise.
+template <class B>
+Mat6 column_gram(const B& b) {
+  Mat6 G;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j <= i; ++j) {
+      const double v = b.col(i).dot(b.col(j));
+      G(i, j) = v;
+      G(j, i) = v;
+    }
+  return G;
+}
+
+}  // namespace
+
 void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, const Mat6N& J,
                                               const Vec6& acc, PositionLoopSignals& out) {
   const int n = model_.dof();
@@ -384,15 +417,16 @@ void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, con
   // Manipulability sqrt(det(J J^T)) (m^3 like |det J| of a 6-joint arm).
   // J J^T is symmetric positive semi-definite: sqrt(det) is the product of its Cholesky diagonal
   // (0 where the factorisation fails: singular).
-  const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose();
-  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> jjt(JJt);
-  const double manip = jjt.info() == Eigen::Success ? jjt.matrixLLT().diagonal().prod() : 0.0;
+  const Mat6 JJt = row_gram(J);
+  Mat6 C;
+  const double manip = cholesky(JJt, C) ? C.diagonal().prod() : 0.0;
   out.dls = manip < p_.dls_manipulability;
-  const Vec6 r = acc - J * qdd0_;  // what the task still needs after the posture acceleration
+  Vec6 r = acc;  // what the task still needs after the posture acceleration: a - J q''_0
+  for (int k = 0; k < n; ++k) r -= J.col(k) * qdd0_[k];
   if (out.dls) {
     // Near a singularity: damped least squares, whose null space is approximately J's.
     const double l2 = p_.dls_damping * p_.dls_damping;
-    const Eigen::Matrix<double, 6, 6> A = JJt + l2 * Eigen::Matrix<double, 6, 6>::Identity();
+    const Mat6 A = JJt + l2 * Mat6::Identity();
     qdd_ = qdd0_ + J.transpose() * A.ldlt().solve(r);
     return;
   }
@@ -402,15 +436,22 @@ void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, con
   DynamicsOptions nominal;
   nominal.friction = false;
   if (!cholesky(crba(model_, data_, q, nominal), L_)) {  // not positive definite: no inverse
-    qdd_ = qdd0_ + J.transpose() * (J * J.transpose()).ldlt().solve(r);
+    qdd_ = qdd0_ + J.transpose() * JJt.ldlt().solve(r);
     return;
   }
   // With D = L L^T and Z = L^-1 J^T (forward substitution only): J D^-1 J^T = Z^T Z and
-  // D^-1 J^T mu = L^-T (Z mu), one backward substitution.
+  // D^-1 J^T mu = L^-T (Z mu), one backward substitution. Z^T Z is positive definite here (J has
+  // full rank, D is positive definite), so its Cholesky factor solves for mu.
   Y_ = J.transpose();
   cholesky_forward_in_place(L_, Y_);
-  const Eigen::Matrix<double, 6, 6> Lambda_inv = Y_.transpose() * Y_;
-  VecN x = Y_ * Lambda_inv.ldlt().solve(r);
+  const Mat6 Lambda_inv = column_gram(Y_);
+  Vec6 mu = r;
+  if (cholesky(Lambda_inv, C))
+    cholesky_solve_in_place(C, mu);
+  else
+    mu = Lambda_inv.ldlt().solve(r);  // rounding on the edge of the manipulability threshold
+  VecN x = VecN::Zero(n);
+  for (int j = 0; j < 6; ++j) x += Y_.col(j) * mu[j];
   cholesky_backward_in_place(L_, x);
   qdd_ = qdd0_ + x;
 }

@@ -1,7 +1,8 @@
 #pragma once
-// Cholesky factorisation of a joint-space inertia matrix (n <= kMaxDof, symmetric positive
-// definite) and its solves, written out: Eigen's LLT on a run-time size takes its blocked path even
-// at 6 x 6, three times slower than these loops. No allocation.
+// Cholesky factorisation of a small symmetric positive definite matrix (a joint-space inertia,
+// n <= kMaxDof, or a 6 x 6 task-space one) and its solves, written out: Eigen's LLT on a run-time
+// size takes its blocked path even at 6 x 6, three times slower than these loops. M is MatN or a
+// fixed-size Eigen matrix. No allocation.
 #include <cmath>
 
 #include "vsfc/model/robot_model.hpp"
@@ -10,7 +11,8 @@ namespace vsfc {
 
 /// L (n x n, lower triangle used) = the Cholesky factor of D: D = L L^T. False if D is not
 /// positive definite (L is then partial).
-inline bool cholesky(const MatN& D, MatN& L) {
+template <class M>
+bool cholesky(const M& D, M& L) {
   const int n = static_cast<int>(D.rows());
   L = D;
   for (int j = 0; j < n; ++j) {
@@ -29,8 +31,8 @@ inline bool cholesky(const MatN& D, MatN& L) {
 }
 
 /// Solves L y = b in place (x holds b on entry, y on return), column by column.
-template <class X>
-void cholesky_forward_in_place(const MatN& L, X& x) {
+template <class M, class X>
+void cholesky_forward_in_place(const M& L, X& x) {
   const int n = static_cast<int>(L.rows());
   for (int c = 0; c < x.cols(); ++c)
     for (int i = 0; i < n; ++i) {
@@ -41,8 +43,8 @@ void cholesky_forward_in_place(const MatN& L, X& x) {
 }
 
 /// Solves L^T x = y in place (x holds y on entry), column by column.
-template <class X>
-void cholesky_backward_in_place(const MatN& L, X& x) {
+template <class M, class X>
+void cholesky_backward_in_place(const M& L, X& x) {
   const int n = static_cast<int>(L.rows());
   for (int c = 0; c < x.cols(); ++c)
     for (int i = n - 1; i >= 0; --i) {
@@ -53,8 +55,8 @@ void cholesky_backward_in_place(const MatN& L, X& x) {
 }
 
 /// Solves L L^T x = b in place (x holds b on entry), for a column (or each column of) x.
-template <class X>
-void cholesky_solve_in_place(const MatN& L, X& x) {
+template <class M, class X>
+void cholesky_solve_in_place(const M& L, X& x) {
   cholesky_forward_in_place(L, x);
   cholesky_backward_in_place(L, x);
 }
