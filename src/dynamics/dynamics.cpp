@@ -3,8 +3,6 @@
 #include <cmath>
 #include <limits>
 
-#include "vsfc/dynamics/cholesky.hpp"
-
 namespace vsfc {
 
 namespace {
@@ -13,40 +11,99 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
+// R I_com R^T of every body into data.Iw, once per set of frames. R I_com is formed first, then
+// only the upper triangle of (R I_com) R^T, mirrored: the result is exactly symmetric.
+void world_inertias(const RobotModel& model, RobotData& data) {
+  if (data.iw_valid) return;
+  for (int i = 0; i < model.dof(); ++i) {
+    const Matrix3d& R = data.R[i];
+    const Matrix3d& I = model.body(i).inertia_com;
+    // Row r of T = R I.
+    const auto row = [&](int r, double& t0, double& t1, double& t2) {
+      const double a = R(r, 0), b = R(r, 1), c = R(r, 2);
+      t0 = a * I(0, 0) + b * I(1, 0) + c * I(2, 0);
+      t1 = a * I(0, 1) + b * I(1, 1) + c * I(2, 1);
+      t2 = a * I(0, 2) + b * I(1, 2) + c * I(2, 2);
+    };
+    const auto dot_row = [&](double t0, double t1, double t2, int c) {
+      return t0 * R(c, 0) + t1 * R(c, 1) + t2 * R(c, 2);
+    };
+    double x0, x1, x2, y0, y1, y2, z0, z1, z2;
+    row(0, x0, x1, x2);
+    row(1, y0, y1, y2);
+    row(2, z0, z1, z2);
+    Matrix3d& W = data.Iw[i];
+    W(0, 0) = dot_row(x0, x1, x2, 0);
+    W(0, 1) = W(1, 0) = dot_row(x0, x1, x2, 1);
+    W(0, 2) = W(2, 0) = dot_row(x0, x1, x2, 2);
+    W(1, 1) = dot_row(y0, y1, y2, 1);
+    W(1, 2) = W(2, 1) = dot_row(y0, y1, y2, 2);
+    W(2, 2) = dot_row(z0, z1, z2, 2);
+  }
+  data.iw_valid = true;
+}
+
 // Body-i wrench (force, moment about p_i) required beyond joint i, as the Newton-Euler backward
 // pass; forward pass fills data.w, data.dw, data.a (acceleration of p_i) from a base acceleration.
-void newton_euler(const RobotModel& model, RobotData& data, const JointIn& qd, const JointIn& qdd,
+// kMoving: q' may be nonzero (else the joint rates are taken as zero and qd is not read);
+// kAccel: q'' is read (else taken as zero). Each body's own wrench (m a_c, and
+// I_W w' + w x I_W w + r_c x m a_c) is formed in the forward pass, kept in data.f, data.m, and
+// the backward pass only accumulates.
+template <bool kMoving, bool kAccel>
+void newton_euler(const RobotModel& model, RobotData& data, const double* qd, const double* qdd,
                   const Vector3d& a_base, const Vector3d& f_tip, const Vector3d& m_tip) {
   const int n = model.dof();
+  if (kMoving || kAccel) world_inertias(model, data);
   Vector3d w = Vector3d::Zero(), dw = Vector3d::Zero(), a = a_base;
   Vector3d p_prev = Vector3d::Zero();
   for (int i = 0; i < n; ++i) {
-    const Vector3d r = data.p[i] - p_prev;
-    a += dw.cross(r) + w.cross(w.cross(r));
-    const Vector3d z = data.R[i].col(2);
-    const Vector3d zq = z * qd[i];
-    dw += w.cross(zq) + z * qdd[i];
-    w += zq;
+    const RobotModel::Body& b = model.body(i);
+    const Vector3d& p = data.p[i];
+    const Vector3d rc = data.c[i] - p;
+    Vector3d ac;
+    if (kMoving || kAccel) {
+      const Vector3d r = p - p_prev;
+      a += dw.cross(r) + w.cross(w.cross(r));
+      const Vector3d z = data.R[i].col(2);
+      if (kMoving) {
+        const Vector3d zq = z * qd[i];
+        if (kAccel)
+          dw += w.cross(zq) + z * qdd[i];
+        else
+          dw += w.cross(zq);
+        w += zq;
+      } else {
+        dw += z * qdd[i];
+      }
+      ac = a + dw.cross(rc) + w.cross(w.cross(rc));
+    } else {
+      ac = a;  // static: every point accelerates with the base
+    }
     data.w[i] = w;
     data.dw[i] = dw;
     data.a[i] = a;
-    p_prev = data.p[i];
+    p_prev = p;
+    const Vector3d F = b.mass_kg * ac;
+    // Euler's equation with the W-frame inertia I_W = R I_B R^T.
+    Vector3d N;
+    if (kMoving || kAccel) {
+      const Matrix3d& Iw = data.Iw[i];
+      if (kMoving)
+        N = Iw * dw + w.cross(Iw * w);
+      else
+        N = Iw * dw;
+      data.m[i] = N + rc.cross(F);
+    } else {
+      data.m[i] = rc.cross(F);
+    }
+    data.f[i] = F;
   }
   Vector3d f = f_tip;
   Vector3d m = m_tip + (data.T_tool.translation() - data.p[n - 1]).cross(f_tip);
   for (int i = n - 1; i >= 0; --i) {
-    const RobotModel::Body& b = model.body(i);
-    const Matrix3d& R = data.R[i];
-    const Vector3d rc = data.c[i] - data.p[i];
-    const Vector3d wi = data.w[i], dwi = data.dw[i];
-    const Vector3d ac = data.a[i] + dwi.cross(rc) + wi.cross(wi.cross(rc));
-    const Vector3d F = b.mass_kg * ac;
-    // Euler's equation with the body-frame inertia: I_W x = R I_B R^T x.
-    const Vector3d Iw = R * (b.inertia_com * (R.transpose() * wi));
-    const Vector3d N = R * (b.inertia_com * (R.transpose() * dwi)) + wi.cross(Iw);
     if (i < n - 1) m += (data.p[i + 1] - data.p[i]).cross(f);
-    f += F;
-    m += N + rc.cross(F);
+    f += data.f[i];
+    m += data.m[i];
     data.f[i] = f;
     data.m[i] = m;
   }
@@ -88,17 +145,26 @@ Mat6 crm(const Vec6& s) {
 // subtrees rooted at each body. Needs forward_kinematics().
 void composite_inertias(const RobotModel& model, RobotData& data) {
   const int n = model.dof();
+  world_inertias(model, data);
   Matrix3d I = Matrix3d::Zero();
   Vector3d h = Vector3d::Zero();
   double mass = 0.0;
   for (int i = n - 1; i >= 0; --i) {
-    const RobotModel::Body& b = model.body(i);
-    const Matrix3d& R = data.R[i];
+    const double mb = model.body(i).mass_kg;
     const Vector3d& c = data.c[i];
-    // Parallel-axis theorem moves the com inertia to the W origin.
-    I += R * b.inertia_com * R.transpose() + parallel_axis(b.mass_kg, c);
-    h += b.mass_kg * c;
-    mass += b.mass_kg;
+    const Matrix3d& Iw = data.Iw[i];
+    // Parallel-axis theorem moves the com inertia to the W origin: + m (|c|^2 1 - c c^T).
+    const double c2 = c.squaredNorm();
+    for (int r = 0; r < 3; ++r) {
+      I(r, r) += Iw(r, r) + mb * (c2 - c[r] * c[r]);
+      for (int k = r + 1; k < 3; ++k) {
+        const double v = I(r, k) + (Iw(r, k) + mb * -(c[r] * c[k]));
+        I(r, k) = v;
+        I(k, r) = v;
+      }
+    }
+    h += mb * c;
+    mass += mb;
     data.Ic[i] = I;
     data.hc[i] = h;
     data.mc[i] = mass;
@@ -119,6 +185,66 @@ Vec6 joint_axis(const RobotData& data, int i) {
   return s;
 }
 
+// data.tau = z_i . m_i plus the rotor (with kAccel) and friction torques, after newton_euler.
+template <bool kAccel>
+void joint_torques(const RobotModel& model, RobotData& data, const JointIn& qd, const double* qdd,
+                   const DynamicsOptions& opt) {
+  for (int i = 0; i < model.dof(); ++i) {
+    const RobotModel::Body& b = model.body(i);
+    double t = data.R[i].col(2).dot(data.m[i]);
+    if (kAccel && opt.rotor_inertia) t += b.rotor_joint_kg_m2 * qdd[i];
+    if (opt.friction)
+      t += b.viscous_joint * qd[i] +
+           coulomb(qd[i], b.coulomb_pos_joint, b.coulomb_neg_joint, opt.coulomb_smoothing_rad_s);
+    data.tau[i] = t;
+  }
+}
+
+// cholesky(data.D, data.L) and cholesky_solve_in_place(data.L, x) of vsfc/dynamics/cholesky.hpp,
+// the same operations in the same order, on the raw column-major arrays with the size a
+// compile-time constant (N > 0) for the common arms, so that the short loops unroll.
+template <int N>
+bool cholesky_solve_fixed(RobotData& data, int n_run, double* x) {
+  const int n = N > 0 ? N : n_run;
+  const double* D = data.D.data();
+  double* L = data.L.data();
+  for (int k = 0; k < n * n; ++k) L[k] = D[k];
+  for (int j = 0; j < n; ++j) {
+    double d = L[j + n * j];
+    for (int k = 0; k < j; ++k) d -= L[j + n * k] * L[j + n * k];
+    if (!(d > 0)) return false;
+    d = std::sqrt(d);
+    L[j + n * j] = d;
+    for (int i = j + 1; i < n; ++i) {
+      double v = L[i + n * j];
+      for (int k = 0; k < j; ++k) v -= L[i + n * k] * L[j + n * k];
+      L[i + n * j] = v / d;
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    double v = x[i];
+    for (int k = 0; k < i; ++k) v -= L[i + n * k] * x[k];
+    x[i] = v / L[i + n * i];
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    double v = x[i];
+    for (int k = i + 1; k < n; ++k) v -= L[k + n * i] * x[k];
+    x[i] = v / L[i + n * i];
+  }
+  return true;
+}
+
+bool cholesky_solve_d(RobotData& data, int n, double* x) {
+  switch (n) {
+    case 6:
+      return cholesky_solve_fixed<6>(data, n, x);
+    case 7:
+      return cholesky_solve_fixed<7>(data, n, x);
+    default:
+      return cholesky_solve_fixed<0>(data, n, x);
+  }
+}
+
 }  // namespace
 
 const VecN& rnea(const RobotModel& model, RobotData& data, const JointIn& q, const JointIn& qd,
@@ -128,25 +254,16 @@ const VecN& rnea(const RobotModel& model, RobotData& data, const JointIn& q, con
   Vector3d f_tip, m_tip;
   wrench_to_world(data, wrench, wrench_frame, f_tip, m_tip);
   // Gravity enters as an upward acceleration of the base (Luh, Walker and Paul).
-  newton_euler(model, data, qd, qdd, -model.gravity(), f_tip, m_tip);
-  for (int i = 0; i < model.dof(); ++i) {
-    const RobotModel::Body& b = model.body(i);
-    double t = data.R[i].col(2).dot(data.m[i]);
-    if (opt.rotor_inertia) t += b.rotor_joint_kg_m2 * qdd[i];
-    if (opt.friction)
-      t += b.viscous_joint * qd[i] +
-           coulomb(qd[i], b.coulomb_pos_joint, b.coulomb_neg_joint, opt.coulomb_smoothing_rad_s);
-    data.tau[i] = t;
-  }
+  newton_euler<true, true>(model, data, qd.data(), qdd.data(), -model.gravity(), f_tip, m_tip);
+  joint_torques<true>(model, data, qd, qdd.data(), opt);
   return data.tau;
 }
 
 const VecN& gravity(const RobotModel& model, RobotData& data, const JointIn& q) {
   forward_kinematics(model, data, q);
   // Static Newton-Euler: only the base acceleration -g acts.
-  data.scratch.setZero(model.dof());
-  newton_euler(model, data, data.scratch, data.scratch, -model.gravity(), Vector3d::Zero(),
-               Vector3d::Zero());
+  newton_euler<false, false>(model, data, nullptr, nullptr, -model.gravity(), Vector3d::Zero(),
+                             Vector3d::Zero());
   for (int i = 0; i < model.dof(); ++i) data.g[i] = data.R[i].col(2).dot(data.m[i]);
   return data.g;
 }
@@ -168,15 +285,16 @@ const MatN& crba(const RobotModel& model, RobotData& data, const JointIn& q,
   forward_kinematics(model, data, q);
   composite_inertias(model, data);
   const int n = model.dof();
+  // Joint i's spatial axis (z_i, p_i x z_i): angular part, linear part at the W origin.
+  std::array<Vector3d, kMaxDof> v;
+  for (int i = 0; i < n; ++i) v[i] = data.p[i].cross(data.R[i].col(2));
   for (int i = 0; i < n; ++i) {
     // Spatial force that accelerates the subtree of body i at unit q_i''.
     const Vector3d z = data.R[i].col(2);
-    const Vector3d v = data.p[i].cross(z);
-    const Vector3d F_ang = data.Ic[i] * z + data.hc[i].cross(v);
-    const Vector3d F_lin = data.mc[i] * v - data.hc[i].cross(z);
+    const Vector3d F_ang = data.Ic[i] * z + data.hc[i].cross(v[i]);
+    const Vector3d F_lin = data.mc[i] * v[i] - data.hc[i].cross(z);
     for (int j = 0; j <= i; ++j) {
-      const Vector3d zj = data.R[j].col(2);
-      const double Dij = zj.dot(F_ang) + data.p[j].cross(zj).dot(F_lin);
+      const double Dij = data.R[j].col(2).dot(F_ang) + v[j].dot(F_lin);
       data.D(i, j) = Dij;
       data.D(j, i) = Dij;
     }
@@ -224,16 +342,19 @@ bool forward_dynamics(const RobotModel& model, RobotData& data, const JointIn& q
                       const JointIn& tau, const DynamicsOptions& opt, const Vec6& wrench,
                       Frame wrench_frame) {
   const int n = model.dof();
-  data.qdd.setZero(n);
-  rnea(model, data, q, qd, data.qdd, opt, wrench, wrench_frame);  // bias terms at q'' = 0
+  forward_kinematics(model, data, q);
+  Vector3d f_tip, m_tip;
+  wrench_to_world(data, wrench, wrench_frame, f_tip, m_tip);
+  // The bias terms (rnea at q'' = 0) into data.tau.
+  newton_euler<true, false>(model, data, qd.data(), nullptr, -model.gravity(), f_tip, m_tip);
+  joint_torques<false>(model, data, qd, nullptr, opt);
   data.scratch = tau - data.tau;
   crba(model, data, q, opt);
-  if (!cholesky(data.D, data.L)) {
+  data.qdd = data.scratch;
+  if (!cholesky_solve_d(data, n, data.qdd.data())) {
     data.qdd.setConstant(n, std::numeric_limits<double>::quiet_NaN());
     return false;
   }
-  data.qdd = data.scratch;
-  cholesky_solve_in_place(data.L, data.qdd);
   return true;
 }
 

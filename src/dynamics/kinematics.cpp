@@ -15,6 +15,7 @@ RobotData::RobotData(const RobotModel& model)
     a[i].setZero();
     f[i].setZero();
     m[i].setZero();
+    Iw[i].setZero();
     Ic[i].setZero();
     hc[i].setZero();
     mc[i] = 0.0;
@@ -56,6 +57,7 @@ void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn&
   data.T_tool.translation() = p_prev + R_prev * tl.translation();
   data.fk_q = q;
   data.fk_valid = true;
+  data.iw_valid = false;
 }
 
 Eigen::Vector3d rotation_vector(const Eigen::Matrix3d& R_err) {

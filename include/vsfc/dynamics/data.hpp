@@ -34,6 +34,11 @@ struct RobotData {
   /// same q (the algorithms call it one after another on the same state).
   VecN fk_q;
   bool fk_valid = false;
+  /// R I_com R^T of each body: its inertia about its centre of mass in W axes, for the frames
+  /// above. Filled on demand by the dynamics algorithms (rnea and crba share it);
+  /// forward_kinematics() clears iw_valid whenever it recomputes the frames.
+  std::array<Eigen::Matrix3d, kMaxDof> Iw;
+  bool iw_valid = false;
 
   // Recursive Newton-Euler scratch (W frame).
   std::array<Eigen::Vector3d, kMaxDof> w, dw, a, f, m;
