@@ -245,6 +245,31 @@ bool cholesky_solve_d(RobotData& data, int n, double* x) {
   }
 }
 
+// D_ij = S_j . (I^c_i S_i), j <= i, mirrored, from the composite inertias; N > 0 fixes the size
+// at compile time (see cholesky_solve_fixed).
+template <int N>
+void joint_space_inertia(const RobotModel& model, RobotData& data, const DynamicsOptions& opt) {
+  const int n = N > 0 ? N : model.dof();
+  // Joint i's spatial axis (z_i, p_i x z_i): angular part, linear part at the W origin.
+  std::array<Vector3d, kMaxDof> z, v;
+  for (int i = 0; i < n; ++i) {
+    z[i] = data.R[i].col(2);
+    v[i] = data.p[i].cross(z[i]);
+  }
+  double* D = data.D.data();  // column-major, n x n
+  for (int i = 0; i < n; ++i) {
+    // Spatial force that accelerates the subtree of body i at unit q_i''.
+    const Vector3d F_ang = data.Ic[i] * z[i] + data.hc[i].cross(v[i]);
+    const Vector3d F_lin = data.mc[i] * v[i] - data.hc[i].cross(z[i]);
+    for (int j = 0; j <= i; ++j) {
+      const double Dij = z[j].dot(F_ang) + v[j].dot(F_lin);
+      D[i + n * j] = Dij;
+      D[j + n * i] = Dij;
+    }
+    if (opt.rotor_inertia) D[i + n * i] += model.body(i).rotor_joint_kg_m2;
+  }
+}
+
 }  // namespace
 
 const VecN& rnea(const RobotModel& model, RobotData& data, const JointIn& q, const JointIn& qd,
@@ -284,21 +309,15 @@ const MatN& crba(const RobotModel& model, RobotData& data, const JointIn& q,
                  const DynamicsOptions& opt) {
   forward_kinematics(model, data, q);
   composite_inertias(model, data);
-  const int n = model.dof();
-  // Joint i's spatial axis (z_i, p_i x z_i): angular part, linear part at the W origin.
-  std::array<Vector3d, kMaxDof> v;
-  for (int i = 0; i < n; ++i) v[i] = data.p[i].cross(data.R[i].col(2));
-  for (int i = 0; i < n; ++i) {
-    // Spatial force that accelerates the subtree of body i at unit q_i''.
-    const Vector3d z = data.R[i].col(2);
-    const Vector3d F_ang = data.Ic[i] * z + data.hc[i].cross(v[i]);
-    const Vector3d F_lin = data.mc[i] * v[i] - data.hc[i].cross(z);
-    for (int j = 0; j <= i; ++j) {
-      const double Dij = data.R[j].col(2).dot(F_ang) + v[j].dot(F_lin);
-      data.D(i, j) = Dij;
-      data.D(j, i) = Dij;
-    }
-    if (opt.rotor_inertia) data.D(i, i) += model.body(i).rotor_joint_kg_m2;
+  switch (model.dof()) {
+    case 6:
+      joint_space_inertia<6>(model, data, opt);
+      break;
+    case 7:
+      joint_space_inertia<7>(model, data, opt);
+      break;
+    default:
+      joint_space_inertia<0>(model, data, opt);
   }
   return data.D;
 }
