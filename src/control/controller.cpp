@@ -68,7 +68,7 @@ HybridController::HybridController(const RobotModel& nominal, const ControllerPa
   qdd_ = VecN::Zero(n);
   q_post_ = VecN::Zero(n);
   qdd0_ = VecN::Zero(n);
-  Y_.setZero(n, 6);
+  W_.setZero(6, n);
   q_set_ = VecN::Zero(n);
   qd_set_ = VecN::Zero(n);
   q_next_ = VecN::Zero(n);
@@ -375,30 +375,14 @@ namespace {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-/// A A^T for a 6 x n A, written out: Eigen's product over a run-time inner size takes its general
-/// path, several times slower at n = 7.
+/// A A^T for a 6 x n A, as n fixed-size outer products of its columns: Eigen's product over a
+/// run-time inner size takes its general path, several times slower at n = 7.
 Mat6 row_gram(const Mat6N& A) {
-  Mat6 G;
-  for (int i = 0; i < 6; ++i)
-    for (int j = 0; j <= i; ++j) {
-      double v = 0;
-      for (int k = 0; k < A.cols(); ++k) v += A(i, k) * A(j, k);
-      G(i, j) = v;
-      G(j, i) = v;
-    }
-  return G;
-}
-
-/// B^T B for an n x 6 B, written out likewise.
-template <class B>
-Mat6 column_gram(const B& b) {
-  Mat6 G;
-  for (int i = 0; i < 6; ++i)
-    for (int j = 0; j <= i; ++j) {
-      const double v = b.col(i).dot(b.col(j));
-      G(i, j) = v;
-      G(j, i) = v;
-    }
+  Mat6 G = Mat6::Zero();
+  for (int k = 0; k < A.cols(); ++k) {
+    const Vec6 c = A.col(k);
+    G.noalias() += c * c.transpose();
+  }
   return G;
 }
 
@@ -439,19 +423,23 @@ void HybridController::redundant_acceleration(const VecN& q, const VecN& qd, con
     qdd_ = qdd0_ + J.transpose() * JJt.ldlt().solve(r);
     return;
   }
-  // With D = L L^T and Z = L^-1 J^T (forward substitution only): J D^-1 J^T = Z^T Z and
-  // D^-1 J^T mu = L^-T (Z mu), one backward substitution. Z^T Z is positive definite here (J has
-  // full rank, D is positive definite), so its Cholesky factor solves for mu.
-  Y_ = J.transpose();
-  cholesky_forward_in_place(L_, Y_);
-  const Mat6 Lambda_inv = column_gram(Y_);
+  // With D = L L^T and W = J L^-T (6 x n): J D^-1 J^T = W W^T and D^-1 J^T mu = L^-T (W^T mu),
+  // one backward substitution. From W L^T = J, column j of W follows from those before it, each
+  // a 6-vector operation. W W^T is positive definite here (J has full rank, D is positive
+  // definite), so its Cholesky factor solves for mu.
+  for (int j = 0; j < n; ++j) {
+    W_.col(j) = J.col(j);
+    for (int k = 0; k < j; ++k) W_.col(j) -= L_(j, k) * W_.col(k);
+    W_.col(j) /= L_(j, j);
+  }
+  const Mat6 Lambda_inv = row_gram(W_);
   Vec6 mu = r;
   if (cholesky(Lambda_inv, C))
     cholesky_solve_in_place(C, mu);
   else
     mu = Lambda_inv.ldlt().solve(r);  // rounding on the edge of the manipulability threshold
-  VecN x = VecN::Zero(n);
-  for (int j = 0; j < 6; ++j) x += Y_.col(j) * mu[j];
+  VecN x(n);
+  for (int j = 0; j < n; ++j) x[j] = W_.col(j).dot(mu);
   cholesky_backward_in_place(L_, x);
   qdd_ = qdd0_ + x;
 }

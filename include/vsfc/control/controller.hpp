@@ -184,11 +184,11 @@ class HybridController {
   VecN tau_, qdd_;
   // Redundancy (n > 6): posture target, and scratch of the dynamically consistent inverse.
   VecN q_post_, qdd0_;
-  MatN L_;  ///< Cholesky factor of the nominal D (n > 6)
-  Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxDof, 6> Y_;  ///< L^-1 J^T (D = L L^T), n x 6
-  double unload_t0_ = 1e301, unload_ramp_ = 0;                 ///< s
-  Vec3 unload_from_ = Vec3::Zero();                            ///< N
-  PositionLoopSignals loop_;                                   ///< of this tick's position loop
+  MatN L_;                                      ///< Cholesky factor of the nominal D (n > 6)
+  Mat6N W_;                                     ///< J L^-T (D = L L^T), 6 x n
+  double unload_t0_ = 1e301, unload_ramp_ = 0;  ///< s
+  Vec3 unload_from_ = Vec3::Zero();             ///< N
+  PositionLoopSignals loop_;                    ///< of this tick's position loop
   VecN q_set_, qd_set_, q_next_;  ///< set-points (rad, rad/s) and q_d of the next tick (rad)
 };
 
