@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "vsfc/dynamics/cholesky.hpp"
+
 namespace vsfc {
 
 namespace {
@@ -200,37 +202,13 @@ void joint_torques(const RobotModel& model, RobotData& data, const JointIn& qd, 
   }
 }
 
-// cholesky(data.D, data.L) and cholesky_solve_in_place(data.L, x) of vsfc/dynamics/cholesky.hpp,
-// the same operations in the same order, on the raw column-major arrays with the size a
-// compile-time constant (N > 0) for the common arms, so that the short loops unroll.
+// cholesky(data.D, data.L) and cholesky_solve_in_place(data.L, x) with the size a compile-time
+// constant (N > 0) for the common arms, so that the short loops unroll.
 template <int N>
-bool cholesky_solve_fixed(RobotData& data, int n_run, double* x) {
-  const int n = N > 0 ? N : n_run;
-  const double* D = data.D.data();
-  double* L = data.L.data();
-  for (int k = 0; k < n * n; ++k) L[k] = D[k];
-  for (int j = 0; j < n; ++j) {
-    double d = L[j + n * j];
-    for (int k = 0; k < j; ++k) d -= L[j + n * k] * L[j + n * k];
-    if (!(d > 0)) return false;
-    d = std::sqrt(d);
-    L[j + n * j] = d;
-    for (int i = j + 1; i < n; ++i) {
-      double v = L[i + n * j];
-      for (int k = 0; k < j; ++k) v -= L[i + n * k] * L[j + n * k];
-      L[i + n * j] = v / d;
-    }
-  }
-  for (int i = 0; i < n; ++i) {
-    double v = x[i];
-    for (int k = 0; k < i; ++k) v -= L[i + n * k] * x[k];
-    x[i] = v / L[i + n * i];
-  }
-  for (int i = n - 1; i >= 0; --i) {
-    double v = x[i];
-    for (int k = i + 1; k < n; ++k) v -= L[k + n * i] * x[k];
-    x[i] = v / L[i + n * i];
-  }
+bool cholesky_solve_fixed(RobotData& data, int n, double* x) {
+  if (!cholesky_raw<N>(data.D.data(), data.L.data(), n)) return false;
+  cholesky_forward_raw<N>(data.L.data(), x, n);
+  cholesky_backward_raw<N>(data.L.data(), x, n);
   return true;
 }
 

@@ -1,57 +1,79 @@
 #pragma once
 // Cholesky factorisation of a small symmetric positive definite matrix (a joint-space inertia,
 // n <= kMaxDof, or a 6 x 6 task-space one) and its solves, written out: Eigen's LLT on a run-time
-// size takes its blocked path even at 6 x 6, three times slower than these loops. M is MatN or a
-// fixed-size Eigen matrix. No allocation.
+// size takes its blocked path even at 6 x 6, three times slower than these loops. The loops work
+// on column-major arrays; N > 0 makes the size a compile-time constant so that the short loops
+// unroll (forward_dynamics uses 6 and 7). No allocation.
 #include <cmath>
 
 #include "vsfc/model/robot_model.hpp"
 
 namespace vsfc {
 
-/// L (n x n, lower triangle used) = the Cholesky factor of D: D = L L^T. False if D is not
-/// positive definite (L is then partial).
-template <class M>
-bool cholesky(const M& D, M& L) {
-  const int n = static_cast<int>(D.rows());
-  L = D;
+/// L = the lower Cholesky factor of D (both n x n, column-major, leading dimension n; L's upper
+/// triangle is D's). False if D is not positive definite (L is then partial).
+template <int N = 0>
+bool cholesky_raw(const double* D, double* L, int n_run) {
+  const int n = N > 0 ? N : n_run;
+  for (int k = 0; k < n * n; ++k) L[k] = D[k];
   for (int j = 0; j < n; ++j) {
-    double d = L(j, j);
-    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+    double d = L[j + n * j];
+    for (int k = 0; k < j; ++k) d -= L[j + n * k] * L[j + n * k];
     if (!(d > 0)) return false;
     d = std::sqrt(d);
-    L(j, j) = d;
+    L[j + n * j] = d;
     for (int i = j + 1; i < n; ++i) {
-      double v = L(i, j);
-      for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
-      L(i, j) = v / d;
+      double v = L[i + n * j];
+      for (int k = 0; k < j; ++k) v -= L[i + n * k] * L[j + n * k];
+      L[i + n * j] = v / d;
     }
   }
   return true;
 }
 
-/// Solves L y = b in place (x holds b on entry, y on return), column by column.
+/// Solves L y = b for one vector in place (x holds b on entry, y on return).
+template <int N = 0>
+void cholesky_forward_raw(const double* L, double* x, int n_run) {
+  const int n = N > 0 ? N : n_run;
+  for (int i = 0; i < n; ++i) {
+    double v = x[i];
+    for (int k = 0; k < i; ++k) v -= L[i + n * k] * x[k];
+    x[i] = v / L[i + n * i];
+  }
+}
+
+/// Solves L^T x = y for one vector in place (x holds y on entry).
+template <int N = 0>
+void cholesky_backward_raw(const double* L, double* x, int n_run) {
+  const int n = N > 0 ? N : n_run;
+  for (int i = n - 1; i >= 0; --i) {
+    double v = x[i];
+    for (int k = i + 1; k < n; ++k) v -= L[k + n * i] * x[k];
+    x[i] = v / L[i + n * i];
+  }
+}
+
+/// L (n x n, lower triangle used) = the Cholesky factor of D: D = L L^T. False if D is not
+/// positive definite (L is then partial). M: MatN or a fixed-size square matrix.
+template <class M>
+bool cholesky(const M& D, M& L) {
+  L.resize(D.rows(), D.cols());
+  return cholesky_raw(D.data(), L.data(), static_cast<int>(D.rows()));
+}
+
+/// Solves L y = b in place (x holds b on entry, y on return), column by column (x's columns
+/// contiguous: a vector or a column-major matrix).
 template <class M, class X>
 void cholesky_forward_in_place(const M& L, X& x) {
-  const int n = static_cast<int>(L.rows());
   for (int c = 0; c < x.cols(); ++c)
-    for (int i = 0; i < n; ++i) {
-      double v = x(i, c);
-      for (int k = 0; k < i; ++k) v -= L(i, k) * x(k, c);
-      x(i, c) = v / L(i, i);
-    }
+    cholesky_forward_raw(L.data(), &x(0, c), static_cast<int>(L.rows()));
 }
 
 /// Solves L^T x = y in place (x holds y on entry), column by column.
 template <class M, class X>
 void cholesky_backward_in_place(const M& L, X& x) {
-  const int n = static_cast<int>(L.rows());
   for (int c = 0; c < x.cols(); ++c)
-    for (int i = n - 1; i >= 0; --i) {
-      double v = x(i, c);
-      for (int k = i + 1; k < n; ++k) v -= L(k, i) * x(k, c);
-      x(i, c) = v / L(i, i);
-    }
+    cholesky_backward_raw(L.data(), &x(0, c), static_cast<int>(L.rows()));
 }
 
 /// Solves L L^T x = b in place (x holds b on entry), for a column (or each column of) x.
