@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cmath>
+#include <utility>
 
 #include "vsfc/dynamics/cholesky.hpp"
 #include "vsfc/util/errors.hpp"
@@ -248,18 +250,64 @@ void HybridController::position_command(const VecN& q, const VecN& qd, const Vec
     position_torque(q, qd, Xr, Xr_d, Xr_dd, f_ff_K, loop_);
 }
 
+namespace {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+/// LU factorisation with partial pivoting of a 6 x 6 matrix in place, as Eigen's PartialPivLU
+/// (P A = L U, L unit lower, the largest pivot of each column, first on ties; perm holds the
+/// original row of each row); returns det A. Written out: Eigen's takes a run-time-strided path
+/// at this size, 1.6 k instructions a tick.
+double lu6(Mat6& A, std::array<int, 6>& perm) {
+  double det = 1;
+  for (int i = 0; i < 6; ++i) perm[static_cast<size_t>(i)] = i;
+  for (int k = 0; k < 6; ++k) {
+    int p = k;
+    double best = std::abs(A(k, k));
+    for (int i = k + 1; i < 6; ++i)
+      if (std::abs(A(i, k)) > best) best = std::abs(A(i, k)), p = i;
+    if (p != k) {
+      A.row(k).swap(A.row(p));
+      std::swap(perm[static_cast<size_t>(k)], perm[static_cast<size_t>(p)]);
+      det = -det;
+    }
+    const double pivot = A(k, k);
+    det *= pivot;
+    if (pivot == 0) continue;  // singular: det is 0, and the caller takes the damped path
+    for (int i = k + 1; i < 6; ++i) A(i, k) /= pivot;
+    for (int j = k + 1; j < 6; ++j)
+      for (int i = k + 1; i < 6; ++i) A(i, j) -= A(i, k) * A(k, j);
+  }
+  return det;
+}
+
+/// x = A^-1 b from lu6()'s factors.
+Vec6 lu6_solve(const Mat6& LU, const std::array<int, 6>& perm, const Vec6& b) {
+  Vec6 x;
+  for (int i = 0; i < 6; ++i) x[i] = b[perm[static_cast<size_t>(i)]];
+  for (int j = 0; j < 6; ++j)  // L y = P b, column by column
+    for (int i = j + 1; i < 6; ++i) x[i] -= LU(i, j) * x[j];
+  for (int j = 5; j >= 0; --j) {  // U x = y
+    x[j] /= LU(j, j);
+    for (int i = 0; i < j; ++i) x[i] -= LU(i, j) * x[j];
+  }
+  return x;
+}
+
+}  // namespace
+
 bool HybridController::solve_six(const Mat6N& J, const Vec6& r, VecN& x) const {
-  const Eigen::Matrix<double, 6, 6> J6 = J;
-  // One factorisation for the test and the solve (Eigen's determinant() of a 6 x 6 is this LU's).
-  const Eigen::PartialPivLU<Eigen::Matrix<double, 6, 6>> lu(J6);
-  const bool dls = std::abs(lu.determinant()) < p_.dls_manipulability;
+  const Mat6 J6 = J;
+  // One factorisation for the singularity test and the solve.
+  Mat6 LU = J6;
+  std::array<int, 6> perm;
+  const bool dls = std::abs(lu6(LU, perm)) < p_.dls_manipulability;
   if (dls) {
     const double l2 = p_.dls_damping * p_.dls_damping;
-    const Eigen::Matrix<double, 6, 6> A =
-        J6 * J6.transpose() + l2 * Eigen::Matrix<double, 6, 6>::Identity();
+    const Mat6 A = J6 * J6.transpose() + l2 * Mat6::Identity();
     x = J6.transpose() * A.ldlt().solve(r);
   } else {
-    x = lu.solve(r);
+    x = lu6_solve(LU, perm, r);
   }
   return dls;
 }
@@ -372,8 +420,6 @@ const VecN& HybridController::position_torque(const VecN& q, const VecN& qd, con
 namespace vsfc {
 
 namespace {
-
-using Mat6 = Eigen::Matrix<double, 6, 6>;
 
 /// A A^T for a 6 x n A, as n fixed-size outer products of its columns: Eigen's product over a
 /// run-time inner size takes its general path, several times slower at n = 7.

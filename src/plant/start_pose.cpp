@@ -251,6 +251,9 @@ double limit_distance(const JointSpec& j, double q) {
 }
 
 bool joint_in_range(const JointSpec& j, double q) {
+  // Literally inside: in range, without the wrap (whose rounding could push a value on a limit
+  // just outside it; a safety monitor calls this for every joint at every tick).
+  if (q >= j.q_min_rad && q <= j.q_max_rad) return true;
   const double span = j.q_max_rad - j.q_min_rad;
   if (std::isfinite(span) && span < kTwoPi)
     q = j.q_min_rad + std::fmod(std::fmod(q - j.q_min_rad, kTwoPi) + kTwoPi, kTwoPi);
