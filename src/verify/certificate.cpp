@@ -112,32 +112,46 @@ double spectral_radius(const Matrix3d& F) {
   return F.eigenvalues().cwiseAbs().maxCoeff();
 }
 
-/// sum_{n >= 0} |c F^n v| with a rigorous tail: once ||F^N||_F = p < 1, the rest is at most
-/// ||c|| p / (1 - p) sum_{i < N} ||F^i v||. The states mix units (N, m, m/s), so ||c|| can be
-/// 1e5 times the terms: iterate until that tail is below 1e-12 of the sum. Infinite if F is not
-/// contracting in time.
-double l1(const Row3& c, const Matrix3d& F, const Vector3d& v) {
+/// sum_{n >= 0} |c F^n v| with a rigorous tail, for each row c of `cs` (into `out`): once
+/// ||F^N||_F = p < 1, the rest is at most ||c|| p / (1 - p) sum_{i < N} ||F^i v||. The states mix
+/// units (N, m, m/s), so ||c|| can be 1e5 times the terms: iterate until that tail is below 1e-12
+/// of the sum. Infinite if F is not contracting in time. The rows share the iterates F^n v, their
+/// norms and the tail's ||F^N||: one pass for all, each sum stopped at its own term (the same
+/// terms in the same order as a pass of its own).
+void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
+        std::vector<double>& out) {
+  const size_t nc = cs.size();
+  out.assign(nc, kInf);
+  std::vector<double> sum(nc, 0.0), cnorm(nc);
+  std::vector<size_t> live(nc);  // the rows still summing
+  for (size_t i = 0; i < nc; ++i) cnorm[i] = cs[i].norm(), live[i] = i;
   // P = F^(n+1) is needed only every 32 terms for the tail bound: one product with F^32 there
   // instead of a 3 x 3 product per term.
   Matrix3d F32 = F;
   for (int i = 0; i < 5; ++i) F32 = F32 * F32;
   Vector3d x = v;
   Matrix3d P = Matrix3d::Identity();
-  double sum = 0, norms = 0;
-  for (long n = 0; n < 400000; ++n) {
-    sum += std::abs(c.dot(x));
+  double norms = 0;
+  for (long n = 0; n < 400000 && !live.empty(); ++n) {
+    for (const size_t i : live) sum[i] += std::abs(cs[i].dot(x));
     norms += x.norm();
     x = F * x;
     if ((n + 1) % 32 == 0) {
       P = F32 * P;
       const double p = P.norm();
       if (p < 0.5) {
-        const double tail = c.norm() * p / (1 - p) * norms;
-        if (tail <= 1e-12 * sum || tail < 1e-300) return sum + tail;
+        size_t keep = 0;
+        for (const size_t i : live) {
+          const double tail = cnorm[i] * p / (1 - p) * norms;
+          if (tail <= 1e-12 * sum[i] || tail < 1e-300)
+            out[i] = sum[i] + tail;
+          else
+            live[keep++] = i;
+        }
+        live.resize(keep);
       }
     }
   }
-  return kInf;
 }
 
 /// Everything proven at one environment.
@@ -164,19 +178,23 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   const Matrix3d Ft = m.F + m.q * m.alpha / m.beta;
   if (!(m.beta > 0) || !(spectral_radius(m.F) < 1) || !(spectral_radius(Ft) < 1)) return R;
   R.stable = true;
-  const double A1 = l1(m.alpha, m.F, m.q);
+  // alpha and the unit rows over (F, q): the reaching rate, the band and eta's bounds.
+  std::vector<double> sums;
+  l1({m.alpha, Row3::Unit(0), Row3::Unit(1), Row3::Unit(2)}, m.F, m.q, sums);
+  const double A1 = sums[0];
   R.r = L.u0 * (m.beta - A1);
   R.J = L.u0 * (m.beta + A1);
   Vector3d eta;  // componentwise bounds of eta under |z| <= u0 from eta_0 = 0
-  for (int i = 0; i < 3; ++i) eta[i] = L.u0 * l1(Row3::Unit(i), m.F, m.q);
+  for (int i = 0; i < 3; ++i) eta[i] = L.u0 * sums[static_cast<size_t>(i) + 1];
   const size_t nj = m.c.size();
   const Vector3d dq = (Ft - Matrix3d::Identity()) * m.q;
+  l1(m.c, Ft, dq, sums);
   double Finf = 0;
   std::vector<double> L_any(nj);  // |c_j| eta + |d_j| u0: the part not carried by h
   for (size_t j = 0; j < nj; ++j) {
     const double cq = m.c[j].dot(m.q) / m.beta;
     const double v =
-        std::abs(m.c0[j] - cq) * R.J + R.J / m.beta * l1(m.c[j], Ft, dq) + std::abs(m.d[j]) * L.u0;
+        std::abs(m.c0[j] - cq) * R.J + R.J / m.beta * sums[j] + std::abs(m.d[j]) * L.u0;
     Finf = std::max(Finf, v);
     L_any[j] = m.c[j].cwiseAbs().dot(eta.transpose()) + std::abs(m.d[j]) * L.u0;
   }
