@@ -120,11 +120,17 @@ double spectral_radius(const Matrix3d& F) {
 /// terms in the same order as a pass of its own).
 void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
         std::vector<double>& out) {
-  const size_t nc = cs.size();
-  out.assign(nc, kInf);
-  std::vector<double> sum(nc, 0.0), cnorm(nc);
-  std::vector<size_t> live(nc);  // the rows still summing
-  for (size_t i = 0; i < nc; ++i) cnorm[i] = cs[i].norm(), live[i] = i;
+  const Eigen::Index nc = static_cast<Eigen::Index>(cs.size());
+  out.assign(cs.size(), kInf);
+  // The rows by column, for all the terms c x at once: each is (c_0 x_0 + c_1 x_1) + c_2 x_2, the
+  // order of c.dot(x).
+  Eigen::ArrayXd c0(nc), c1(nc), c2(nc), cnorm(nc), sum = Eigen::ArrayXd::Zero(nc);
+  for (Eigen::Index i = 0; i < nc; ++i) {
+    const Row3& c = cs[static_cast<size_t>(i)];
+    c0[i] = c[0], c1[i] = c[1], c2[i] = c[2], cnorm[i] = c.norm();
+  }
+  std::vector<char> stopped(cs.size(), 0);
+  Eigen::Index live = nc;  // the rows still summing
   // P = F^(n+1) is needed only every 32 terms for the tail bound: one product with F^32 there
   // instead of a 3 x 3 product per term.
   Matrix3d F32 = F;
@@ -132,23 +138,21 @@ void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
   Vector3d x = v;
   Matrix3d P = Matrix3d::Identity();
   double norms = 0;
-  for (long n = 0; n < 400000 && !live.empty(); ++n) {
-    for (const size_t i : live) sum[i] += std::abs(cs[i].dot(x));
+  for (long n = 0; n < 400000 && live > 0; ++n) {
+    sum += ((c0 * x[0] + c1 * x[1]) + c2 * x[2]).abs();
     norms += x.norm();
     x = F * x;
     if ((n + 1) % 32 == 0) {
       P = F32 * P;
       const double p = P.norm();
       if (p < 0.5) {
-        size_t keep = 0;
-        for (const size_t i : live) {
+        for (Eigen::Index i = 0; i < nc; ++i) {
+          const size_t o = static_cast<size_t>(i);
+          if (stopped[o]) continue;
           const double tail = cnorm[i] * p / (1 - p) * norms;
           if (tail <= 1e-12 * sum[i] || tail < 1e-300)
-            out[i] = sum[i] + tail;
-          else
-            live[keep++] = i;
+            out[o] = sum[i] + tail, stopped[o] = 1, --live;
         }
-        live.resize(keep);
       }
     }
   }
