@@ -216,12 +216,18 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   double pM1 = 1, norm_Pm = Pm.norm();
   for (size_t j = 0; j < nj; ++j) cmax = std::max(cmax, m.c[j].norm());
   long Mused = M;
+  // c_j Ft^(m-1): the previous m's c_j Ft^m (the same product, to the bit).
+  std::vector<Row3> cPm(nj);
+  for (size_t j = 0; j < nj; ++j) cPm[j] = m.c[j] * Pm;
   for (long k = 1; k <= M; ++k) {
     const Matrix3d Pn = Ft * Pm;  // Ft^m
     double v = 0;
-    for (size_t j = 0; j < nj; ++j)
-      v = std::max(v, R.J / m.beta * std::abs((m.c[j] * Pm * m.q).value()) +
-                          (m.c[j] * Pn).cwiseAbs().dot(eta.transpose()));
+    for (size_t j = 0; j < nj; ++j) {
+      const Row3 cPn = m.c[j] * Pn;
+      v = std::max(
+          v, R.J / m.beta * std::abs((cPm[j] * m.q).value()) + cPn.cwiseAbs().dot(eta.transpose()));
+      cPm[j] = cPn;
+    }
     tr.push_back(v);
     const double norm_Pn = Pn.norm();
     K0 = std::max(K0, norm_Pn);
