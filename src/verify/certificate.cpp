@@ -216,18 +216,31 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   double pM1 = 1, norm_Pm = Pm.norm();
   for (size_t j = 0; j < nj; ++j) cmax = std::max(cmax, m.c[j].norm());
   long Mused = M;
-  // c_j Ft^(m-1): the previous m's c_j Ft^m (the same product, to the bit).
-  std::vector<Row3> cPm(nj);
-  for (size_t j = 0; j < nj; ++j) cPm[j] = m.c[j] * Pm;
+  // The rows c_j Ft^m of all ticks spelt out: entry i of c_j P is (c_j0 P_0i + c_j1 P_1i) +
+  // c_j2 P_2i, the order of the product c_j * P. c_j Ft^(m-1) q is the previous m's row times q,
+  // (r_0 q_0 + r_1 q_1) + r_2 q_2 as (r * q).value() sums it.
+  std::vector<double> C0(nj), C1(nj), C2(nj), cPmq(nj), v_j(nj);
+  for (size_t j = 0; j < nj; ++j) {
+    C0[j] = m.c[j][0], C1[j] = m.c[j][1], C2[j] = m.c[j][2];
+    cPmq[j] = (m.c[j] * Pm * m.q).value();
+  }
+  const double Jb = R.J / m.beta, e0 = eta[0], e1 = eta[1], e2 = eta[2];
+  const double q0 = m.q[0], q1 = m.q[1], q2 = m.q[2];
   for (long k = 1; k <= M; ++k) {
     const Matrix3d Pn = Ft * Pm;  // Ft^m
-    double v = 0;
+    const double P00 = Pn(0, 0), P10 = Pn(1, 0), P20 = Pn(2, 0), P01 = Pn(0, 1), P11 = Pn(1, 1),
+                 P21 = Pn(2, 1), P02 = Pn(0, 2), P12 = Pn(1, 2), P22 = Pn(2, 2);
     for (size_t j = 0; j < nj; ++j) {
-      const Row3 cPn = m.c[j] * Pn;
-      v = std::max(
-          v, R.J / m.beta * std::abs((cPm[j] * m.q).value()) + cPn.cwiseAbs().dot(eta.transpose()));
-      cPm[j] = cPn;
+      const double r0 = (C0[j] * P00 + C1[j] * P10) + C2[j] * P20;
+      const double r1 = (C0[j] * P01 + C1[j] * P11) + C2[j] * P21;
+      const double r2 = (C0[j] * P02 + C1[j] * P12) + C2[j] * P22;
+      // J / beta |c_j Ft^(m-1) q| + |c_j Ft^m| eta
+      v_j[j] =
+          Jb * std::abs(cPmq[j]) + ((std::abs(r0) * e0 + std::abs(r1) * e1) + std::abs(r2) * e2);
+      cPmq[j] = (r0 * q0 + r1 * q1) + r2 * q2;
     }
+    double v = 0;
+    for (size_t j = 0; j < nj; ++j) v = std::max(v, v_j[j]);
     tr.push_back(v);
     const double norm_Pn = Pn.norm();
     K0 = std::max(K0, norm_Pn);
