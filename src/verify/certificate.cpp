@@ -24,6 +24,7 @@ using Row3 = Eigen::RowVector3d;
 using Eigen::Matrix3d;
 using Eigen::Matrix4d;
 using Eigen::Vector3d;
+using Pair = Eigen::Array2d;  ///< two rows' values at once, lane by lane
 
 /// What the certificate needs of a case (contact axis z).
 struct Loop {
@@ -120,17 +121,20 @@ double spectral_radius(const Matrix3d& F) {
 /// terms in the same order as a pass of its own).
 void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
         std::vector<double>& out) {
-  const Eigen::Index nc = static_cast<Eigen::Index>(cs.size());
-  out.assign(cs.size(), kInf);
-  // The rows by column, for all the terms c x at once: each is (c_0 x_0 + c_1 x_1) + c_2 x_2, the
-  // order of c.dot(x).
-  Eigen::ArrayXd c0(nc), c1(nc), c2(nc), cnorm(nc), sum = Eigen::ArrayXd::Zero(nc);
-  for (Eigen::Index i = 0; i < nc; ++i) {
-    const Row3& c = cs[static_cast<size_t>(i)];
-    c0[i] = c[0], c1[i] = c[1], c2[i] = c[2], cnorm[i] = c.norm();
+  const size_t nc = cs.size(), np = (nc + 1) / 2;
+  out.assign(nc, kInf);
+  // The rows by column, two at a time (a padding row of zeros when nc is odd): each term is
+  // (c_0 x_0 + c_1 x_1) + c_2 x_2, the order of c.dot(x).
+  std::vector<Pair> c0(np, Pair::Zero()), c1(np, Pair::Zero()), c2(np, Pair::Zero()),
+      sum(np, Pair::Zero());
+  std::vector<double> cnorm(nc);
+  for (size_t i = 0; i < nc; ++i) {
+    const Row3& c = cs[i];
+    c0[i / 2][i % 2] = c[0], c1[i / 2][i % 2] = c[1], c2[i / 2][i % 2] = c[2];
+    cnorm[i] = c.norm();
   }
-  std::vector<char> stopped(cs.size(), 0);
-  Eigen::Index live = nc;  // the rows still summing
+  std::vector<char> stopped(nc, 0);
+  size_t live = nc;  // the rows still summing
   // P = F^(n+1) is needed only every 32 terms for the tail bound: one product with F^32 there
   // instead of a 3 x 3 product per term.
   Matrix3d F32 = F;
@@ -139,19 +143,18 @@ void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
   Matrix3d P = Matrix3d::Identity();
   double norms = 0;
   for (long n = 0; n < 400000 && live > 0; ++n) {
-    sum += ((c0 * x[0] + c1 * x[1]) + c2 * x[2]).abs();
+    const double x0 = x[0], x1 = x[1], x2 = x[2];
+    for (size_t k = 0; k < np; ++k) sum[k] += ((c0[k] * x0 + c1[k] * x1) + c2[k] * x2).abs();
     norms += x.norm();
     x = F * x;
     if ((n + 1) % 32 == 0) {
       P = F32 * P;
       const double p = P.norm();
       if (p < 0.5) {
-        for (Eigen::Index i = 0; i < nc; ++i) {
-          const size_t o = static_cast<size_t>(i);
-          if (stopped[o]) continue;
-          const double tail = cnorm[i] * p / (1 - p) * norms;
-          if (tail <= 1e-12 * sum[i] || tail < 1e-300)
-            out[o] = sum[i] + tail, stopped[o] = 1, --live;
+        for (size_t i = 0; i < nc; ++i) {
+          if (stopped[i]) continue;
+          const double si = sum[i / 2][i % 2], tail = cnorm[i] * p / (1 - p) * norms;
+          if (tail <= 1e-12 * si || tail < 1e-300) out[i] = si + tail, stopped[i] = 1, --live;
         }
       }
     }
@@ -219,10 +222,14 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   // The rows c_j Ft^m of all ticks spelt out: entry i of c_j P is (c_j0 P_0i + c_j1 P_1i) +
   // c_j2 P_2i, the order of the product c_j * P. c_j Ft^(m-1) q is the previous m's row times q,
   // (r_0 q_0 + r_1 q_1) + r_2 q_2 as (r * q).value() sums it.
-  std::vector<double> C0(nj), C1(nj), C2(nj), cPmq(nj), v_j(nj);
+  // Two ticks at a time (a padding row of zeros when nj is odd: its v_j is 0 or NaN, which the
+  // maximum ignores as std::max(v, v_j) from v = 0 does).
+  const size_t np = (nj + 1) / 2;
+  std::vector<Pair> C0(np, Pair::Zero()), C1(np, Pair::Zero()), C2(np, Pair::Zero()),
+      cPmq(np, Pair::Zero());
   for (size_t j = 0; j < nj; ++j) {
-    C0[j] = m.c[j][0], C1[j] = m.c[j][1], C2[j] = m.c[j][2];
-    cPmq[j] = (m.c[j] * Pm * m.q).value();
+    C0[j / 2][j % 2] = m.c[j][0], C1[j / 2][j % 2] = m.c[j][1], C2[j / 2][j % 2] = m.c[j][2];
+    cPmq[j / 2][j % 2] = (m.c[j] * Pm * m.q).value();
   }
   const double Jb = R.J / m.beta, e0 = eta[0], e1 = eta[1], e2 = eta[2];
   const double q0 = m.q[0], q1 = m.q[1], q2 = m.q[2];
@@ -230,17 +237,19 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
     const Matrix3d Pn = Ft * Pm;  // Ft^m
     const double P00 = Pn(0, 0), P10 = Pn(1, 0), P20 = Pn(2, 0), P01 = Pn(0, 1), P11 = Pn(1, 1),
                  P21 = Pn(2, 1), P02 = Pn(0, 2), P12 = Pn(1, 2), P22 = Pn(2, 2);
-    for (size_t j = 0; j < nj; ++j) {
-      const double r0 = (C0[j] * P00 + C1[j] * P10) + C2[j] * P20;
-      const double r1 = (C0[j] * P01 + C1[j] * P11) + C2[j] * P21;
-      const double r2 = (C0[j] * P02 + C1[j] * P12) + C2[j] * P22;
+    // max_j v_j as std::max(v, v_j) takes it from v = 0: the largest v_j that is not NaN, or 0;
+    // the same in any order, here lane by lane and then across the lanes.
+    Pair vmax = Pair::Zero();
+    for (size_t p = 0; p < np; ++p) {
+      const Pair r0 = (C0[p] * P00 + C1[p] * P10) + C2[p] * P20;
+      const Pair r1 = (C0[p] * P01 + C1[p] * P11) + C2[p] * P21;
+      const Pair r2 = (C0[p] * P02 + C1[p] * P12) + C2[p] * P22;
       // J / beta |c_j Ft^(m-1) q| + |c_j Ft^m| eta
-      v_j[j] =
-          Jb * std::abs(cPmq[j]) + ((std::abs(r0) * e0 + std::abs(r1) * e1) + std::abs(r2) * e2);
-      cPmq[j] = (r0 * q0 + r1 * q1) + r2 * q2;
+      const Pair vj = Jb * cPmq[p].abs() + ((r0.abs() * e0 + r1.abs() * e1) + r2.abs() * e2);
+      vmax = (vmax < vj).select(vj, vmax);
+      cPmq[p] = (r0 * q0 + r1 * q1) + r2 * q2;
     }
-    double v = 0;
-    for (size_t j = 0; j < nj; ++j) v = std::max(v, v_j[j]);
+    const double v = std::max(vmax[0], vmax[1]);
     tr.push_back(v);
     const double norm_Pn = Pn.norm();
     K0 = std::max(K0, norm_Pn);
