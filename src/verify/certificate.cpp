@@ -24,6 +24,7 @@ using Row3 = Eigen::RowVector3d;
 using Eigen::Matrix3d;
 using Eigen::Matrix4d;
 using Eigen::Vector3d;
+using Pair = Eigen::Array2d;  ///< two rows' values at once, lane by lane
 
 /// What the certificate needs of a case (contact axis z).
 struct Loop {
@@ -112,32 +113,52 @@ double spectral_radius(const Matrix3d& F) {
   return F.eigenvalues().cwiseAbs().maxCoeff();
 }
 
-/// sum_{n >= 0} |c F^n v| with a rigorous tail: once ||F^N||_F = p < 1, the rest is at most
-/// ||c|| p / (1 - p) sum_{i < N} ||F^i v||. The states mix units (N, m, m/s), so ||c|| can be
-/// 1e5 times the terms: iterate until that tail is below 1e-12 of the sum. Infinite if F is not
-/// contracting in time.
-double l1(const Row3& c, const Matrix3d& F, const Vector3d& v) {
+/// sum_{n >= 0} |c F^n v| with a rigorous tail, for each row c of `cs` (into `out`): once
+/// ||F^N||_F = p < 1, the rest is at most ||c|| p / (1 - p) sum_{i < N} ||F^i v||. The states mix
+/// units (N, m, m/s), so ||c|| can be 1e5 times the terms: iterate until that tail is below 1e-12
+/// of the sum. Infinite if F is not contracting in time. The rows share the iterates F^n v, their
+/// norms and the tail's ||F^N||: one pass for all, each sum stopped at its own term (the same
+/// terms in the same order as a pass of its own).
+void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
+        std::vector<double>& out) {
+  const size_t nc = cs.size(), np = (nc + 1) / 2;
+  out.assign(nc, kInf);
+  // The rows by column, two at a time (a padding row of zeros when nc is odd): each term is
+  // (c_0 x_0 + c_1 x_1) + c_2 x_2, the order of c.dot(x).
+  std::vector<Pair> c0(np, Pair::Zero()), c1(np, Pair::Zero()), c2(np, Pair::Zero()),
+      sum(np, Pair::Zero());
+  std::vector<double> cnorm(nc);
+  for (size_t i = 0; i < nc; ++i) {
+    const Row3& c = cs[i];
+    c0[i / 2][i % 2] = c[0], c1[i / 2][i % 2] = c[1], c2[i / 2][i % 2] = c[2];
+    cnorm[i] = c.norm();
+  }
+  std::vector<char> stopped(nc, 0);
+  size_t live = nc;  // the rows still summing
   // P = F^(n+1) is needed only every 32 terms for the tail bound: one product with F^32 there
   // instead of a 3 x 3 product per term.
   Matrix3d F32 = F;
   for (int i = 0; i < 5; ++i) F32 = F32 * F32;
   Vector3d x = v;
   Matrix3d P = Matrix3d::Identity();
-  double sum = 0, norms = 0;
-  for (long n = 0; n < 400000; ++n) {
-    sum += std::abs(c.dot(x));
+  double norms = 0;
+  for (long n = 0; n < 400000 && live > 0; ++n) {
+    const double x0 = x[0], x1 = x[1], x2 = x[2];
+    for (size_t k = 0; k < np; ++k) sum[k] += ((c0[k] * x0 + c1[k] * x1) + c2[k] * x2).abs();
     norms += x.norm();
     x = F * x;
     if ((n + 1) % 32 == 0) {
       P = F32 * P;
       const double p = P.norm();
       if (p < 0.5) {
-        const double tail = c.norm() * p / (1 - p) * norms;
-        if (tail <= 1e-12 * sum || tail < 1e-300) return sum + tail;
+        for (size_t i = 0; i < nc; ++i) {
+          if (stopped[i]) continue;
+          const double si = sum[i / 2][i % 2], tail = cnorm[i] * p / (1 - p) * norms;
+          if (tail <= 1e-12 * si || tail < 1e-300) out[i] = si + tail, stopped[i] = 1, --live;
+        }
       }
     }
   }
-  return kInf;
 }
 
 /// Everything proven at one environment.
@@ -164,19 +185,23 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   const Matrix3d Ft = m.F + m.q * m.alpha / m.beta;
   if (!(m.beta > 0) || !(spectral_radius(m.F) < 1) || !(spectral_radius(Ft) < 1)) return R;
   R.stable = true;
-  const double A1 = l1(m.alpha, m.F, m.q);
+  // alpha and the unit rows over (F, q): the reaching rate, the band and eta's bounds.
+  std::vector<double> sums;
+  l1({m.alpha, Row3::Unit(0), Row3::Unit(1), Row3::Unit(2)}, m.F, m.q, sums);
+  const double A1 = sums[0];
   R.r = L.u0 * (m.beta - A1);
   R.J = L.u0 * (m.beta + A1);
   Vector3d eta;  // componentwise bounds of eta under |z| <= u0 from eta_0 = 0
-  for (int i = 0; i < 3; ++i) eta[i] = L.u0 * l1(Row3::Unit(i), m.F, m.q);
+  for (int i = 0; i < 3; ++i) eta[i] = L.u0 * sums[static_cast<size_t>(i) + 1];
   const size_t nj = m.c.size();
   const Vector3d dq = (Ft - Matrix3d::Identity()) * m.q;
+  l1(m.c, Ft, dq, sums);
   double Finf = 0;
   std::vector<double> L_any(nj);  // |c_j| eta + |d_j| u0: the part not carried by h
   for (size_t j = 0; j < nj; ++j) {
     const double cq = m.c[j].dot(m.q) / m.beta;
     const double v =
-        std::abs(m.c0[j] - cq) * R.J + R.J / m.beta * l1(m.c[j], Ft, dq) + std::abs(m.d[j]) * L.u0;
+        std::abs(m.c0[j] - cq) * R.J + R.J / m.beta * sums[j] + std::abs(m.d[j]) * L.u0;
     Finf = std::max(Finf, v);
     L_any[j] = m.c[j].cwiseAbs().dot(eta.transpose()) + std::abs(m.d[j]) * L.u0;
   }
@@ -194,12 +219,37 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   double pM1 = 1, norm_Pm = Pm.norm();
   for (size_t j = 0; j < nj; ++j) cmax = std::max(cmax, m.c[j].norm());
   long Mused = M;
+  // The rows c_j Ft^m of all ticks spelt out: entry i of c_j P is (c_j0 P_0i + c_j1 P_1i) +
+  // c_j2 P_2i, the order of the product c_j * P. c_j Ft^(m-1) q is the previous m's row times q,
+  // (r_0 q_0 + r_1 q_1) + r_2 q_2 as (r * q).value() sums it.
+  // Two ticks at a time (a padding row of zeros when nj is odd: its v_j is 0 or NaN, which the
+  // maximum ignores as std::max(v, v_j) from v = 0 does).
+  const size_t np = (nj + 1) / 2;
+  std::vector<Pair> C0(np, Pair::Zero()), C1(np, Pair::Zero()), C2(np, Pair::Zero()),
+      cPmq(np, Pair::Zero());
+  for (size_t j = 0; j < nj; ++j) {
+    C0[j / 2][j % 2] = m.c[j][0], C1[j / 2][j % 2] = m.c[j][1], C2[j / 2][j % 2] = m.c[j][2];
+    cPmq[j / 2][j % 2] = (m.c[j] * Pm * m.q).value();
+  }
+  const double Jb = R.J / m.beta, e0 = eta[0], e1 = eta[1], e2 = eta[2];
+  const double q0 = m.q[0], q1 = m.q[1], q2 = m.q[2];
   for (long k = 1; k <= M; ++k) {
     const Matrix3d Pn = Ft * Pm;  // Ft^m
-    double v = 0;
-    for (size_t j = 0; j < nj; ++j)
-      v = std::max(v, R.J / m.beta * std::abs((m.c[j] * Pm * m.q).value()) +
-                          (m.c[j] * Pn).cwiseAbs().dot(eta.transpose()));
+    const double P00 = Pn(0, 0), P10 = Pn(1, 0), P20 = Pn(2, 0), P01 = Pn(0, 1), P11 = Pn(1, 1),
+                 P21 = Pn(2, 1), P02 = Pn(0, 2), P12 = Pn(1, 2), P22 = Pn(2, 2);
+    // max_j v_j as std::max(v, v_j) takes it from v = 0: the largest v_j that is not NaN, or 0;
+    // the same in any order, here lane by lane and then across the lanes.
+    Pair vmax = Pair::Zero();
+    for (size_t p = 0; p < np; ++p) {
+      const Pair r0 = (C0[p] * P00 + C1[p] * P10) + C2[p] * P20;
+      const Pair r1 = (C0[p] * P01 + C1[p] * P11) + C2[p] * P21;
+      const Pair r2 = (C0[p] * P02 + C1[p] * P12) + C2[p] * P22;
+      // J / beta |c_j Ft^(m-1) q| + |c_j Ft^m| eta
+      const Pair vj = Jb * cPmq[p].abs() + ((r0.abs() * e0 + r1.abs() * e1) + r2.abs() * e2);
+      vmax = (vmax < vj).select(vj, vmax);
+      cPmq[p] = (r0 * q0 + r1 * q1) + r2 * q2;
+    }
+    const double v = std::max(vmax[0], vmax[1]);
     tr.push_back(v);
     const double norm_Pn = Pn.norm();
     K0 = std::max(K0, norm_Pn);
