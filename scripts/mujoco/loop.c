@@ -303,13 +303,15 @@ int main(int argc, char** argv) {
   const double t_main = now_s();
   const char *xml = NULL, *out = NULL;
   double q0[6];
-  int have_q = 0, substeps = 1;
+  int have_q = 0, substeps = 1, repeat = 1;
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--q") && i + 6 < argc) {
       for (int j = 0; j < 6; ++j) q0[j] = strtod(argv[++i], NULL);
       have_q = 1;
     } else if (!strcmp(argv[i], "--substeps") && i + 1 < argc) {
       substeps = atoi(argv[++i]);
+    } else if (!strcmp(argv[i], "--repeat") && i + 1 < argc) {
+      repeat = atoi(argv[++i]);
     } else if (!strcmp(argv[i], "--out") && i + 1 < argc) {
       out = argv[++i];
     } else if (!xml && argv[i][0] != '-') {
@@ -319,8 +321,9 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (!xml || !have_q || substeps < 1) {
-    fprintf(stderr, "usage: %s MODEL.xml --q q1..q6 [--substeps N] [--out FILE.csv]\n", argv[0]);
+  if (!xml || !have_q || substeps < 1 || repeat < 1) {
+    fprintf(stderr, "usage: %s MODEL.xml --q q1..q6 [--substeps N] [--repeat N] [--out FILE.csv]\n",
+            argv[0]);
     return 2;
   }
   char err[1000] = "";
@@ -348,44 +351,64 @@ int main(int argc, char** argv) {
   const long K = lround(kDuration / TP);
   double* fz = malloc(sizeof(double) * (size_t)(K + 1) * 3);
   long lost = 0;
-  const double t0 = now_s();
-  for (int j = 0; j < 6; ++j) d->qpos[j] = q0[j];  // at rest: qvel = 0 from mj_makeData
+  double* loop_times = malloc(sizeof(double) * (size_t)repeat);
   Controller C;
-  memset(&C, 0, sizeof C);
-  task_frame(C.RK);
-  for (long k = 0; k <= K; ++k) {
-    mj_forward(m, d);  // kinematics, M, bias and the contact at the state of tick k
-    double jacp[18];
-    const double fn = contact_normal(m, d, jacp);
-    if (fn < 0 && g_in_contact) {  // vsfc's contact mode ends when the force falls through 0
-      g_in_contact = 0;
-      ++lost;
+  for (int rep = 0; rep < repeat; ++rep) {
+    // Every repetition runs the same 5-s loop from the same start (warm caches after the first),
+    // as vsfc's benchmark repeats simulate() in one process.
+    mj_resetData(m, d);
+    g_in_contact = 1;
+    g_dls_ticks = 0;
+    lost = 0;
+    const double t0 = now_s();
+    for (int j = 0; j < 6; ++j) d->qpos[j] = q0[j];  // at rest: qvel = 0 after the reset
+    memset(&C, 0, sizeof C);
+    task_frame(C.RK);
+    for (long k = 0; k <= K; ++k) {
+      mj_forward(m, d);  // kinematics, M, bias and the contact at the state of tick k
+      double jacp[18];
+      const double fn = contact_normal(m, d, jacp);
+      if (fn < 0 && g_in_contact) {  // vsfc's contact mode ends when the force falls through 0
+        g_in_contact = 0;
+        ++lost;
+      }
+      const double fS = g_in_contact ? fn : 0.0;
+      double fK[3] = {0, 0, 0};
+      {
+        const double f[3] = {-fS * kN[0], -fS * kN[1], -fS * kN[2]};
+        mulT(C.RK, f, fK);  // the force on the environment in K (vsfc's f_true)
+      }
+      for (int i = 0; i < 3; ++i) fz[3 * k + i] = fK[i];
+      if (k == 0) {  // HybridController::reset
+        memcpy(C.p0, d->site_xpos + 3 * g_site, sizeof C.p0);
+        memcpy(C.R0, d->site_xmat + 9 * g_site, sizeof C.R0);
+        double s[3], w[3];
+        sensor_S(d, fS, s);
+        mul(C.R0, s, w);
+        mulT(C.RK, w, C.f_m);
+        memcpy(C.f, C.f_m, sizeof C.f);
+        memcpy(C.f_prev, C.f_m, sizeof C.f);
+      }
+      if (k == K) break;
+      controller_step(&C, m, d, k, fS, tool_body);
+      // qacc under the new torque (position and velocity stages are those of tick k), then RK4
+      mj_forwardSkip(m, d, mjSTAGE_VEL, 1);
+      mj_RungeKutta(m, d, 4);
+      for (int s = 1; s < substeps; ++s) mj_step(m, d);
     }
-    const double fS = g_in_contact ? fn : 0.0;
-    double fK[3] = {0, 0, 0};
-    {
-      const double f[3] = {-fS * kN[0], -fS * kN[1], -fS * kN[2]};
-      mulT(C.RK, f, fK);  // the force on the environment in K (vsfc's f_true)
-    }
-    for (int i = 0; i < 3; ++i) fz[3 * k + i] = fK[i];
-    if (k == 0) {  // HybridController::reset
-      memcpy(C.p0, d->site_xpos + 3 * g_site, sizeof C.p0);
-      memcpy(C.R0, d->site_xmat + 9 * g_site, sizeof C.R0);
-      double s[3], w[3];
-      sensor_S(d, fS, s);
-      mul(C.R0, s, w);
-      mulT(C.RK, w, C.f_m);
-      memcpy(C.f, C.f_m, sizeof C.f);
-      memcpy(C.f_prev, C.f_m, sizeof C.f);
-    }
-    if (k == K) break;
-    controller_step(&C, m, d, k, fS, tool_body);
-    // qacc under the new torque (position and velocity stages are those of tick k), then RK4
-    mj_forwardSkip(m, d, mjSTAGE_VEL, 1);
-    mj_RungeKutta(m, d, 4);
-    for (int s = 1; s < substeps; ++s) mj_step(m, d);
+    loop_times[rep] = now_s() - t0;
   }
-  const double loop_s = now_s() - t0;
+  // The first run's time (a process that runs the loop once) and the median of all.
+  const double loop_s = loop_times[0];
+  for (int i = 1; i < repeat; ++i)  // insertion sort of the repeats
+    for (int j = i; j > 0 && loop_times[j] < loop_times[j - 1]; --j) {
+      const double t = loop_times[j];
+      loop_times[j] = loop_times[j - 1];
+      loop_times[j - 1] = t;
+    }
+  const double loop_median_s = repeat % 2
+                                   ? loop_times[repeat / 2]
+                                   : 0.5 * (loop_times[repeat / 2 - 1] + loop_times[repeat / 2]);
   if (out) {
     FILE* fp = fopen(out, "w");
     if (!fp) {
@@ -402,7 +425,8 @@ int main(int argc, char** argv) {
           "mujoco %s RK4 dt = T_P/%d = %.6g s, %ld ticks, contact_lost=%ld dls_ticks=%ld "
           "f_z_end=%.9f N\n",
           mj_versionString(), substeps, m->opt.timestep, K, lost, g_dls_ticks, fz[3 * K + 2]);
-  fprintf(stderr, "loop_wall_s=%.6f\nprocess_wall_s=%.6f\n", loop_s, now_s() - t_main);
+  fprintf(stderr, "loop_wall_s=%.6f\nloop_median_s=%.6f\nrepeats=%d\nprocess_wall_s=%.6f\n", loop_s,
+          loop_median_s, repeat, now_s() - t_main);
   free(fz);
   mj_deleteData(d);
   mj_deleteModel(m);

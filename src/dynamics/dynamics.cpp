@@ -202,29 +202,8 @@ void joint_torques(const RobotModel& model, RobotData& data, const JointIn& qd, 
   }
 }
 
-// cholesky(data.D, data.L) and cholesky_solve_in_place(data.L, x) with the size a compile-time
-// constant (N > 0) for the common arms, so that the short loops unroll.
-template <int N>
-bool cholesky_solve_fixed(RobotData& data, int n, double* x) {
-  if (!cholesky_raw<N>(data.D.data(), data.L.data(), n)) return false;
-  cholesky_forward_raw<N>(data.L.data(), x, n);
-  cholesky_backward_raw<N>(data.L.data(), x, n);
-  return true;
-}
-
-bool cholesky_solve_d(RobotData& data, int n, double* x) {
-  switch (n) {
-    case 6:
-      return cholesky_solve_fixed<6>(data, n, x);
-    case 7:
-      return cholesky_solve_fixed<7>(data, n, x);
-    default:
-      return cholesky_solve_fixed<0>(data, n, x);
-  }
-}
-
 // D_ij = S_j . (I^c_i S_i), j <= i, mirrored, from the composite inertias; N > 0 fixes the size
-// at compile time (see cholesky_solve_fixed).
+// at compile time for the common arms (as the Cholesky loops of cholesky.hpp).
 template <int N>
 void joint_space_inertia(const RobotModel& model, RobotData& data, const DynamicsOptions& opt) {
   const int n = N > 0 ? N : model.dof();
@@ -347,11 +326,12 @@ bool forward_dynamics(const RobotModel& model, RobotData& data, const JointIn& q
   joint_torques<false>(model, data, qd, nullptr, opt);
   data.scratch = tau - data.tau;
   crba(model, data, q, opt);
-  data.qdd = data.scratch;
-  if (!cholesky_solve_d(data, n, data.qdd.data())) {
+  if (!cholesky(data.D, data.L)) {
     data.qdd.setConstant(n, std::numeric_limits<double>::quiet_NaN());
     return false;
   }
+  data.qdd = data.scratch;
+  cholesky_solve_in_place(data.L, data.qdd);
   return true;
 }
 

@@ -112,6 +112,10 @@ ExplicitRk::Stop ExplicitRk::advance(double& t, double t_end, int* root_dir) {
     t = t_end;
     return Stop::kReached;
   }
+  // The root functions depend on the state and the contact mode only, not on the torque: where
+  // the end of the last step still stands (fsal_valid_: no event, no moved state or surface
+  // since), its values are those at t.
+  const bool roots_known = fsal_valid_;
   // The right-hand side may have changed at t (a new held torque): the first stage afresh.
   if (first_given_) {
     k_[0] = k1_given_;
@@ -120,7 +124,7 @@ ExplicitRk::Stop ExplicitRk::advance(double& t, double t_end, int* root_dir) {
     throw RuntimeFailure(fmt::format("the plant's right-hand side failed at t = {:.6f} s", t));
   }
   fsal_valid_ = false;
-  eval_roots(t, y_.data(), g0_.data());
+  if (!roots_known) eval_roots(t, y_.data(), g0_.data());
   double h = h_next_ > 0 ? h_next_ : t_end - t;
   bool rejected = false;
   int failures = 0;

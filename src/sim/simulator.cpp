@@ -114,20 +114,17 @@ struct UpdateAnalysis {
 };
 
 UpdateAnalysis analyse_update(Plant& plant, RobotData& pdata, const HybridController& ctl,
-                              const double* y, double t, Eigen::VectorXd& ydot) {
+                              const double* y, double t, const double* ydot_known,
+                              Eigen::VectorXd& ydot) {
   UpdateAnalysis out;
   const ControllerParams& p = ctl.params();
   const ControllerSnapshot& s = ctl.snapshot();
-  if (plant.rhs(y, ydot.data()) != 0) return out;
-  auto fm_at = [&](const double* x) { return Vec3(p.R_K.transpose() * plant.contact_force(x)); };
-  const Vec3 fm = fm_at(y);
-  const int n = plant.state_size();
-  Eigen::VectorXd xp(n);
-  const double eps = 1e-7;
-  for (int i = 0; i < n; ++i) xp[i] = y[i] + eps * ydot[i];
-  const Vec3 fp = fm_at(xp.data());
-  for (int i = 0; i < n; ++i) xp[i] = y[i] - eps * ydot[i];
-  const Vec3 fmd = (fp - fm_at(xp.data())) / (2 * eps);
+  if (ydot_known)  // the integrator's first stage of the coming tick: no right-hand side
+    ydot = Eigen::Map<const Eigen::VectorXd>(ydot_known, plant.state_size());
+  else if (plant.rhs(y, ydot.data()) != 0)
+    return out;
+  const Vec3 fm = p.R_K.transpose() * plant.contact_force(y);
+  const Vec3 fmd = p.R_K.transpose() * plant.contact_force_rate(y, ydot.data());  // exact
   Vec3 f_d, f_d_dot;
   ctl.reference(t, f_d, f_d_dot);
   // Task-frame velocity and acceleration of the arm's tool point.
@@ -423,6 +420,16 @@ bool SampledPlant::stiff_plant() {
   return stiff_at(m.plant, m.jac, m.t, m.rk->y(), m.f0, m.TP);
 }
 
+const double* SampledPlant::derivative_under_new_torque() {
+  Impl& m = *m_;
+  if (!m.rk || m.plant.servo()) return nullptr;
+  const double* k_end = m.rk->end_derivative();
+  if (!k_end) return nullptr;
+  m.dtau = m.plant.held_torque() - m.tau_integrated;
+  return m.plant.derivative_after_torque_change(m.rk->y(), k_end, m.dtau, m.k1.data()) ? m.k1.data()
+                                                                                       : nullptr;
+}
+
 void SampledPlant::advance_rk(double tk1) {
   Impl& m = *m_;
   ExplicitRk& rk = *m.rk;
@@ -589,7 +596,8 @@ SimulationResult simulate(const Case& c) {
     if (controller.snapshot().saturated_joints) ++saturated_ticks;
     if (controller.snapshot().dls) ++dls_ticks;
     if (controller.snapshot().force_tick && !controller.snapshot().approach)
-      update = analyse_update(plant, pdata, controller, y, tk, ydot_buf);
+      update = analyse_update(plant, pdata, controller, y, tk, sp.derivative_under_new_torque(),
+                              ydot_buf);
     if (k % out_every == 0) {
       const ControllerSnapshot& s = controller.snapshot();
       TrajectoryRow r = plant_row(tk, plant, y, in.q, in.qd, tau);

@@ -139,6 +139,11 @@ class SampledPlant {
   void apply_setpoint(const VecN& q_d, const VecN& qd_d);
   /// The controller's command of this tick, in the arm's interface.
   void apply(const HybridController& controller);
+  /// f(y) at the current state under the torque applied since the last advance(), where the
+  /// explicit method's last stage gives it without a right-hand side (a torque arm whose q''
+  /// alone depends on the torque, Plant::derivative_after_torque_change); nullptr otherwise.
+  /// Valid until the next call on this object.
+  const double* derivative_under_new_torque();
   /// True when the arm takes joint set-points (robot.interface = "joint_position").
   bool joint_position() const;
   /// The torques (N m) the arm's drives apply now: the held torque, or the servo's at t().
