@@ -112,7 +112,31 @@ echo "  vsfc   whole process $WV   (its own 'speed' line, simulate only: $(media
 echo "  MuJoCo whole process $WM   (5-s loop alone: $(median "$OUT/loop_mujoco"))"
 echo "  ratio vsfc / MuJoCo  $(echo "$WV / $WM" | bc -l | xargs printf '%.2f')"
 
-# 6. Instruction counts (Ir) of each whole process
+# 6. The loops alone, warm, as vsfc's benchmark measures simulate(): the 5-s loop repeated in one
+# process (MuJoCo: --repeat 21; vsfc: bench_simulate's rigid_paper, 5 repetitions of its own
+# iteration count), medians, alternating the two programs RUNS times.
+BENCH=${BENCH:-$ROOT/build/tests/bench/bench_simulate}
+if [ -x "$BENCH" ]; then
+  : >"$OUT/warm_vsfc"
+  : >"$OUT/warm_mujoco"
+  for ((i = 0; i < RUNS; ++i)); do
+    "$BENCH" --benchmark_filter='rigid_paper$' --benchmark_repetitions=5 \
+      --benchmark_report_aggregates_only=true --benchmark_format=csv 2>/dev/null |
+      awk -F, '/_median"?,/ {print $3 / 1e3}' >>"$OUT/warm_vsfc"  # real_time, ms -> s
+    "$OUT/loop" "$XML" --q "${Q[@]}" --repeat 21 2>&1 >/dev/null |
+      sed -n 's/^loop_median_s=//p' >>"$OUT/warm_mujoco"
+  done
+  VV=$(median "$OUT/warm_vsfc")
+  VM=$(median "$OUT/warm_mujoco")
+  echo "== the 5-s loop alone, warm (median of $RUNS medians, s)"
+  echo "  vsfc   $VV   (bench_simulate rigid_paper: simulate(), rows included, the start pose remembered)"
+  echo "  MuJoCo $VM   (loop --repeat 21)"
+  echo "  ratio vsfc / MuJoCo  $(echo "$VV / $VM" | bc -l | xargs printf '%.2f')"
+else
+  echo "== warm loops skipped: no $BENCH (bash scripts/dev.sh bench builds it)"
+fi
+
+# 7. Instruction counts (Ir) of each whole process
 if [ "${NO_CALLGRIND:-0}" != 1 ]; then
   ir() { "$@" 2>&1 >/dev/null | sed -n 's/.*Collected : *\([0-9]*\).*/\1/p' | tail -1; }
   IV=$(ir valgrind --tool=callgrind --callgrind-out-file="$OUT/callgrind.vsfc" \
