@@ -4,6 +4,43 @@
 
 namespace vsfc {
 
+namespace {
+
+// A x for a 3 x 3 A and a 3-vector x whose nonzero entries are flagged in `nz` (bit k: x[k] != 0):
+// the terms with an exact zero are left out, which changes no result but the sign of a zero.
+// The full product sums (A0 x0 + A1 x1) + A2 x2 (as Eigen's 3 x 3 product for a column).
+inline void mul_masked(const Eigen::Matrix3d& A, const double* x, unsigned nz, double* out) {
+  const double* a = A.data();  // column-major
+  switch (nz) {
+    case 0:
+      out[0] = out[1] = out[2] = 0.0;
+      return;
+    case 1:
+      for (int r = 0; r < 3; ++r) out[r] = a[r] * x[0];
+      return;
+    case 2:
+      for (int r = 0; r < 3; ++r) out[r] = a[3 + r] * x[1];
+      return;
+    case 4:
+      for (int r = 0; r < 3; ++r) out[r] = a[6 + r] * x[2];
+      return;
+    case 3:
+      for (int r = 0; r < 3; ++r) out[r] = a[r] * x[0] + a[3 + r] * x[1];
+      return;
+    case 5:
+      for (int r = 0; r < 3; ++r) out[r] = a[r] * x[0] + a[6 + r] * x[2];
+      return;
+    case 6:
+      for (int r = 0; r < 3; ++r) out[r] = a[3 + r] * x[1] + a[6 + r] * x[2];
+      return;
+    default:
+      for (int r = 0; r < 2; ++r) out[r] = (a[r] * x[0] + a[3 + r] * x[1]) + a[6 + r] * x[2];
+      out[2] = a[2] * x[0] + (a[5] * x[1] + a[8] * x[2]);
+  }
+}
+
+}  // namespace
+
 RobotData::RobotData(const RobotModel& model)
     : n(model.dof()), L(MatN::Zero(model.dof(), model.dof())) {
   for (int i = 0; i < kMaxDof; ++i) {
@@ -34,27 +71,62 @@ RobotData::RobotData(const RobotModel& model)
 }
 
 void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn& q) {
+  using Rotation = RobotModel::Body::Rotation;
   const int n = model.dof();
   if (data.fk_valid && data.fk_q == q) return;
-  Eigen::Matrix3d R_prev = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d p_prev = Eigen::Vector3d::Zero();
+  // Frame i from frame i - 1 (W for i = 0): R_i = R_{i-1} R_parent Rz(q_i),
+  // p_i = p_{i-1} + R_{i-1} p_parent. Products with the exact zeros and ones of R_parent,
+  // p_parent and com_m (RobotModel::Body) are left out.
   for (int i = 0; i < n; ++i) {
     const RobotModel::Body& b = model.body(i);
-    const Eigen::Matrix3d Rpre = R_prev * b.R_parent;
-    data.p[i] = p_prev + R_prev * b.p_parent;
+    double Rpre[9];  // R_{i-1} R_parent, column-major
+    double* pi = data.p[i].data();
+    if (i == 0) {
+      // R_{-1} = 1, p_{-1} = 0.
+      for (int k = 0; k < 9; ++k) Rpre[k] = b.R_parent.data()[k];
+      for (int k = 0; k < 3; ++k) pi[k] = b.p_parent[k];
+    } else {
+      const Eigen::Matrix3d& Rp = data.R[i - 1];
+      const double* rp = Rp.data();
+      switch (b.r_parent_kind) {
+        case Rotation::kIdentity:
+          for (int k = 0; k < 9; ++k) Rpre[k] = rp[k];
+          break;
+        case Rotation::kAboutX: {
+          const double c1 = b.R_parent(1, 1), s1 = b.R_parent(2, 1);
+          const double c2 = b.R_parent(1, 2), s2 = b.R_parent(2, 2);
+          for (int r = 0; r < 3; ++r) {
+            Rpre[r] = rp[r];
+            Rpre[3 + r] = rp[3 + r] * c1 + rp[6 + r] * s1;
+            Rpre[6 + r] = rp[3 + r] * c2 + rp[6 + r] * s2;
+          }
+          break;
+        }
+        default:
+          Eigen::Map<Eigen::Matrix3d>(Rpre).noalias() = Rp * b.R_parent;
+      }
+      double d[3];
+      mul_masked(Rp, b.p_parent.data(), b.p_parent_nonzero, d);
+      const double* pp = data.p[i - 1].data();
+      for (int k = 0; k < 3; ++k) pi[k] = pp[k] + d[k];
+    }
     // Right-multiplication by Rz(q) mixes the first two columns only.
-    const double cq = std::cos(q[i]), sq = std::sin(q[i]);
-    Eigen::Matrix3d& Ri = data.R[i];
-    Ri.col(0) = cq * Rpre.col(0) + sq * Rpre.col(1);
-    Ri.col(1) = -sq * Rpre.col(0) + cq * Rpre.col(1);
-    Ri.col(2) = Rpre.col(2);
-    data.c[i] = data.p[i] + Ri * b.com_m;
-    R_prev = Ri;
-    p_prev = data.p[i];
+    const double c = std::cos(q[i]), s = std::sin(q[i]);
+    double* ri = data.R[i].data();
+    for (int r = 0; r < 3; ++r) {
+      ri[r] = c * Rpre[r] + s * Rpre[3 + r];
+      ri[3 + r] = -s * Rpre[r] + c * Rpre[3 + r];
+      ri[6 + r] = Rpre[6 + r];
+    }
+    double d[3];
+    mul_masked(data.R[i], b.com_m.data(), b.com_nonzero, d);
+    double* ci = data.c[i].data();
+    for (int k = 0; k < 3; ++k) ci[k] = pi[k] + d[k];
   }
+  const Eigen::Matrix3d& R_last = data.R[n - 1];
   const Eigen::Isometry3d& tl = model.tool_in_last_body();
-  data.T_tool.linear() = R_prev * tl.linear();
-  data.T_tool.translation() = p_prev + R_prev * tl.translation();
+  data.T_tool.linear() = R_last * tl.linear();
+  data.T_tool.translation() = data.p[n - 1] + R_last * tl.translation();
   data.fk_q = q;
   data.fk_valid = true;
   data.iw_valid = false;

@@ -108,6 +108,30 @@ Eigen::Matrix3d z_onto(const Eigen::Vector3d& a) {
   return Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), a).toRotationMatrix();
 }
 
+unsigned char nonzero_mask(const Eigen::Vector3d& v) {
+  return static_cast<unsigned char>((v[0] != 0.0 ? 1 : 0) | (v[1] != 0.0 ? 2 : 0) |
+                                    (v[2] != 0.0 ? 4 : 0));
+}
+
+void classify(RobotModel::Body& b) {
+  using Rotation = RobotModel::Body::Rotation;
+  const Eigen::Matrix3d& R = b.R_parent;
+  // Exact tests: the kernels' shortcuts are then exactly the generic products.
+  const bool x_fixed =
+      R(0, 0) == 1.0 && R(1, 0) == 0.0 && R(2, 0) == 0.0 && R(0, 1) == 0.0 && R(0, 2) == 0.0;
+  if (R == Eigen::Matrix3d::Identity())
+    b.r_parent_kind = Rotation::kIdentity;
+  else if (x_fixed)
+    b.r_parent_kind = Rotation::kAboutX;
+  else
+    b.r_parent_kind = Rotation::kGeneral;
+  b.p_parent_nonzero = nonzero_mask(b.p_parent);
+  b.com_nonzero = nonzero_mask(b.com_m);
+  const Eigen::Matrix3d& I = b.inertia_com;
+  b.inertia_diagonal = I(0, 1) == 0.0 && I(1, 0) == 0.0 && I(0, 2) == 0.0 && I(2, 0) == 0.0 &&
+                       I(1, 2) == 0.0 && I(2, 1) == 0.0;
+}
+
 }  // namespace
 
 RobotModel::RobotModel(RobotDescription description) : desc_(std::move(description)) {
@@ -144,6 +168,7 @@ RobotModel::RobotModel(RobotDescription description) : desc_(std::move(descripti
     b.coulomb_pos_joint = std::abs(G) * j.coulomb_pos_motor_N_m;
     b.coulomb_neg_joint = std::abs(G) * j.coulomb_neg_motor_N_m;
     prev_B_to_link = b.B_to_link;
+    classify(b);
   }
   tool_in_last_ = bodies_.back().B_to_link * desc_.tool;
 }

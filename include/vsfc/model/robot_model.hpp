@@ -115,6 +115,18 @@ class RobotModel {
     double viscous_joint;         ///< B G^2, N m s/rad
     double coulomb_pos_joint;     ///< |G| Tc+, N m
     double coulomb_neg_joint;     ///< |G| Tc-, N m (negative)
+    // Structure of the data above, found by exact tests on their entries (set by the
+    // constructor), for the kinematics and dynamics kernels: a product with an exact 0 or 1 is
+    // skipped, which changes no result but the sign of a zero.
+    enum class Rotation : unsigned char {
+      kIdentity,  ///< R_parent = 1
+      kAboutX,    ///< R_parent = [1 0 0; 0 c -s; 0 s c] (DH alpha; URDF rpy (a, 0, 0))
+      kGeneral,
+    };
+    Rotation r_parent_kind;
+    unsigned char p_parent_nonzero;  ///< bit k set: p_parent[k] != 0
+    unsigned char com_nonzero;       ///< bit k set: com_m[k] != 0
+    bool inertia_diagonal;           ///< the off-diagonal entries of inertia_com are exactly 0
   };
   const Body& body(int i) const { return bodies_[static_cast<size_t>(i)]; }
   /// Tool frame T in the last body frame B_{n-1}.
