@@ -207,19 +207,44 @@ void joint_torques(const RobotModel& model, RobotData& data, const JointIn& qd, 
 template <int N>
 void joint_space_inertia(const RobotModel& model, RobotData& data, const DynamicsOptions& opt) {
   const int n = N > 0 ? N : model.dof();
-  // Joint i's spatial axis (z_i, p_i x z_i): angular part, linear part at the W origin.
-  std::array<Vector3d, kMaxDof> z, v;
+  // Joint i's spatial axis (z_i, p_i x z_i): angular part, linear part at the W origin, stored
+  // by coordinate so that two D_ij (j, j + 1) are formed at once.
+  alignas(16) double zc[3][kMaxDof], vc[3][kMaxDof];
   for (int i = 0; i < n; ++i) {
-    z[i] = data.R[i].col(2);
-    v[i] = data.p[i].cross(z[i]);
+    const Vector3d z = data.R[i].col(2);
+    const Vector3d v = data.p[i].cross(z);
+    for (int k = 0; k < 3; ++k) {
+      zc[k][i] = z[k];
+      vc[k][i] = v[k];
+    }
   }
+  using V2 = double __attribute__((vector_size(16)));
   double* D = data.D.data();  // column-major, n x n
   for (int i = 0; i < n; ++i) {
     // Spatial force that accelerates the subtree of body i at unit q_i''.
-    const Vector3d F_ang = data.Ic[i] * z[i] + data.hc[i].cross(v[i]);
-    const Vector3d F_lin = data.mc[i] * v[i] - data.hc[i].cross(z[i]);
-    for (int j = 0; j <= i; ++j) {
-      const double Dij = z[j].dot(F_ang) + v[j].dot(F_lin);
+    const Vector3d z(zc[0][i], zc[1][i], zc[2][i]), v(vc[0][i], vc[1][i], vc[2][i]);
+    const Vector3d F_ang = data.Ic[i] * z + data.hc[i].cross(v);
+    const Vector3d F_lin = data.mc[i] * v - data.hc[i].cross(z);
+    // D_ij = z_j . F_ang + v_j . F_lin, each dot summed as Eigen's: (x0 y0 + x1 y1) + x2 y2.
+    const V2 a0 = {F_ang[0], F_ang[0]}, a1 = {F_ang[1], F_ang[1]}, a2 = {F_ang[2], F_ang[2]};
+    const V2 l0 = {F_lin[0], F_lin[0]}, l1 = {F_lin[1], F_lin[1]}, l2 = {F_lin[2], F_lin[2]};
+    int j = 0;
+    for (; j + 1 <= i; j += 2) {
+      V2 z0, z1, z2, v0, v1, v2;
+      __builtin_memcpy(&z0, &zc[0][j], 16);
+      __builtin_memcpy(&z1, &zc[1][j], 16);
+      __builtin_memcpy(&z2, &zc[2][j], 16);
+      __builtin_memcpy(&v0, &vc[0][j], 16);
+      __builtin_memcpy(&v1, &vc[1][j], 16);
+      __builtin_memcpy(&v2, &vc[2][j], 16);
+      const V2 d = ((z0 * a0 + z1 * a1) + z2 * a2) + ((v0 * l0 + v1 * l1) + v2 * l2);
+      __builtin_memcpy(&D[j + n * i], &d, 16);
+      D[i + n * j] = d[0];
+      D[i + n * (j + 1)] = d[1];
+    }
+    for (; j <= i; ++j) {
+      const double Dij = ((zc[0][j] * F_ang[0] + zc[1][j] * F_ang[1]) + zc[2][j] * F_ang[2]) +
+                         ((vc[0][j] * F_lin[0] + vc[1][j] * F_lin[1]) + vc[2][j] * F_lin[2]);
       D[i + n * j] = Dij;
       D[j + n * i] = Dij;
     }
