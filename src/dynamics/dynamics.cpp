@@ -31,9 +31,17 @@ void world_inertias(const RobotModel& model, RobotData& data) {
       return t0 * R(c, 0) + t1 * R(c, 1) + t2 * R(c, 2);
     };
     double x0, x1, x2, y0, y1, y2, z0, z1, z2;
-    row(0, x0, x1, x2);
-    row(1, y0, y1, y2);
-    row(2, z0, z1, z2);
+    if (model.body(i).inertia_diagonal) {
+      // The products with the exact zeros of I left out (changes no result).
+      const double i0 = I(0, 0), i1 = I(1, 1), i2 = I(2, 2);
+      x0 = R(0, 0) * i0, x1 = R(0, 1) * i1, x2 = R(0, 2) * i2;
+      y0 = R(1, 0) * i0, y1 = R(1, 1) * i1, y2 = R(1, 2) * i2;
+      z0 = R(2, 0) * i0, z1 = R(2, 1) * i1, z2 = R(2, 2) * i2;
+    } else {
+      row(0, x0, x1, x2);
+      row(1, y0, y1, y2);
+      row(2, z0, z1, z2);
+    }
     Matrix3d& W = data.Iw[i];
     W(0, 0) = dot_row(x0, x1, x2, 0);
     W(0, 1) = W(1, 0) = dot_row(x0, x1, x2, 1);
