@@ -62,7 +62,7 @@ add_test(NAME LayerRulesSelfTest
 
 # The controller and the plant on their own, from typed parameters (alloc_counter: step() and
 # rhs() are checked for heap allocations; it counts only while a guard is armed).
-vsfc_test(test_control control/controller_test.cpp common/alloc_counter.cpp)
+vsfc_test(test_control control/controller_test.cpp control/lu6_test.cpp common/alloc_counter.cpp)
 vsfc_test(test_plant plant/plant_test.cpp plant/contact_rate_test.cpp plant/torque_change_test.cpp
           common/alloc_counter.cpp)
 vsfc_test(test_start_pose plant/start_pose_test.cpp)

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "vsfc/dynamics/cholesky.hpp"
+#include "vsfc/dynamics/lu6.hpp"
 #include "vsfc/util/errors.hpp"
 
 namespace vsfc {
@@ -253,46 +254,6 @@ void HybridController::position_command(const VecN& q, const VecN& qd, const Vec
 namespace {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
-
-/// LU factorisation with partial pivoting of a 6 x 6 matrix in place, as Eigen's PartialPivLU
-/// (P A = L U, L unit lower, the largest pivot of each column, first on ties; perm holds the
-/// original row of each row); returns det A. Written out: Eigen's takes a run-time-strided path
-/// at this size, 1.6 k instructions a tick.
-double lu6(Mat6& A, std::array<int, 6>& perm) {
-  double det = 1;
-  for (int i = 0; i < 6; ++i) perm[static_cast<size_t>(i)] = i;
-  for (int k = 0; k < 6; ++k) {
-    int p = k;
-    double best = std::abs(A(k, k));
-    for (int i = k + 1; i < 6; ++i)
-      if (std::abs(A(i, k)) > best) best = std::abs(A(i, k)), p = i;
-    if (p != k) {
-      A.row(k).swap(A.row(p));
-      std::swap(perm[static_cast<size_t>(k)], perm[static_cast<size_t>(p)]);
-      det = -det;
-    }
-    const double pivot = A(k, k);
-    det *= pivot;
-    if (pivot == 0) continue;  // singular: det is 0, and the caller takes the damped path
-    for (int i = k + 1; i < 6; ++i) A(i, k) /= pivot;
-    for (int j = k + 1; j < 6; ++j)
-      for (int i = k + 1; i < 6; ++i) A(i, j) -= A(i, k) * A(k, j);
-  }
-  return det;
-}
-
-/// x = A^-1 b from lu6()'s factors.
-Vec6 lu6_solve(const Mat6& LU, const std::array<int, 6>& perm, const Vec6& b) {
-  Vec6 x;
-  for (int i = 0; i < 6; ++i) x[i] = b[perm[static_cast<size_t>(i)]];
-  for (int j = 0; j < 6; ++j)  // L y = P b, column by column
-    for (int i = j + 1; i < 6; ++i) x[i] -= LU(i, j) * x[j];
-  for (int j = 5; j >= 0; --j) {  // U x = y
-    x[j] /= LU(j, j);
-    for (int i = 0; i < j; ++i) x[i] -= LU(i, j) * x[j];
-  }
-  return x;
-}
 
 }  // namespace
 

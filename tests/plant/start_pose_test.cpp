@@ -117,7 +117,10 @@ std::string elbow_range(const VecN& q) {
 TEST(StartPose, TheMemoAnswersOnlyTheVerySameRequest) {
   const RobotModel m(ur5());
   const VecN zero = VecN::Zero(6);
-  const Eigen::Vector3d p(0.35, -0.05, 0.25);  // no other test asks for this pose
+  // No other test asks for this pose, nor an earlier round of this one (--gtest_repeat): the
+  // memo lives as long as the process.
+  static int round = 0;
+  const Eigen::Vector3d p(0.35, -0.05, 0.25 + 1e-3 * round++);
   RobotData d1(m);
   const PoseSolution s = solve_start_pose(m, d1, p, table_frame(), zero);
   ASSERT_TRUE(s.ok());
@@ -142,6 +145,20 @@ TEST(StartPose, TheMemoAnswersOnlyTheVerySameRequest) {
   EXPECT_TRUE(d4.fk_valid);
   ASSERT_TRUE(sl.ok());
   EXPECT_GT((sl.q - s.q).norm(), 1e-3);
+  // Only the orientation differs (a tilt of 0.1 rad): solved again, and it reaches the new one.
+  const Eigen::Matrix3d R_tilt =
+      table_frame() * Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  RobotData d6(m);
+  const PoseSolution st = solve_start_pose(m, d6, p, R_tilt, zero);
+  EXPECT_TRUE(d6.fk_valid);
+  ASSERT_TRUE(st.ok());
+  EXPECT_LT(st.orientation_error_rad, 1e-9);
+  // Only the preferred pose `near` differs: solved again.
+  PoseSolveOptions near;
+  near.near = s.q;
+  RobotData d7(m);
+  (void)solve_start_pose(m, d7, p, table_frame(), zero, near);
+  EXPECT_TRUE(d7.fk_valid);
   // Only the seed differs (by less than any branch change): solved again.
   RobotData d5(m);
   VecN seed = zero;

@@ -37,6 +37,47 @@ std::string input_error(const std::string& text, const std::vector<std::string>&
   return "";
 }
 
+// The force-tick analysis (V', e', e'') takes f(y) under the torque just applied from the
+// integrator's first stage: it must be the plant's right-hand side under that torque, not under
+// the torque of the tick before, and nullptr where the shortcut does not apply.
+TEST(Simulate, TheDerivativeUnderTheNewTorqueIsTheRightHandSide) {
+  for (const char* file : {"paper-fig4-sign.toml", "paper-fig4-compliant.toml"}) {
+    const Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/" + file);
+    SampledPlant sp(c);
+    const RobotModel nominal(nominal_description(c));
+    HybridController ctl(nominal, sp.params());
+    Plant& plant = sp.plant();
+    Eigen::VectorXd f(plant.state_size()), f_old(plant.state_size());
+    bool sat = false;
+    long given = 0;
+    for (long k = 0; k < 200; ++k) {
+      const ControllerInput& in = sp.measure(k, sat);
+      if (k == 0) ctl.reset(in);
+      const VecN tau_old = plant.held_torque();
+      ctl.step(in);
+      sp.apply(ctl);
+      const double* d = sp.derivative_under_new_torque();
+      if (d) {
+        ++given;
+        const Eigen::Map<const Eigen::VectorXd> dv(d, plant.state_size());
+        ASSERT_EQ(plant.rhs(sp.y(), f.data()), 0);
+        EXPECT_LE((dv - f).norm(), 1e-9 * (1 + f.norm())) << file << " tick " << k;
+        const VecN tau_new = plant.held_torque();
+        plant.set_torque(tau_old);
+        ASSERT_EQ(plant.rhs(sp.y(), f_old.data()), 0);
+        plant.set_torque(tau_new);
+        if ((tau_new - tau_old).norm() > 1e-3) {  // the old torque's derivative is another one
+          EXPECT_GT((dv - f_old).norm(), 1e3 * (dv - f).norm() + 1e-12) << file << " tick " << k;
+        }
+      }
+      sp.advance(k);
+    }
+    // The rigid sensor with its digital filter takes the shortcut after the first tick; the
+    // compliant sensor's state depends on the torque through the arm, so it never does.
+    EXPECT_EQ(given, std::string(file) == "paper-fig4-sign.toml" ? 199 : 0) << file;
+  }
+}
+
 TEST(Simulate, EquilibriumStartIsAnEquilibrium) {
   // No step, exact model, no friction: the loop must not move. The cont law is used because the
   // sign law never rests (it switches at every force tick by design).
