@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "vsfc/dynamics/cholesky.hpp"
+#include "vsfc/dynamics/fixed_size.hpp"
 
 namespace vsfc {
 
@@ -211,7 +212,7 @@ void joint_torques(const RobotModel& model, RobotData& data, const JointIn& qd, 
 }
 
 // D_ij = S_j . (I^c_i S_i), j <= i, mirrored, from the composite inertias; N > 0 fixes the size
-// at compile time for the common arms (as the Cholesky loops of cholesky.hpp).
+// at compile time (with_fixed_size).
 template <int N>
 void joint_space_inertia(const RobotModel& model, RobotData& data, const DynamicsOptions& opt) {
   const int n = N > 0 ? N : model.dof();
@@ -299,16 +300,7 @@ const MatN& crba(const RobotModel& model, RobotData& data, const JointIn& q,
                  const DynamicsOptions& opt) {
   forward_kinematics(model, data, q);
   composite_inertias(model, data);
-  switch (model.dof()) {
-    case 6:
-      joint_space_inertia<6>(model, data, opt);
-      break;
-    case 7:
-      joint_space_inertia<7>(model, data, opt);
-      break;
-    default:
-      joint_space_inertia<0>(model, data, opt);
-  }
+  with_fixed_size(model.dof(), [&](auto N) { joint_space_inertia<N()>(model, data, opt); });
   return data.D;
 }
 

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstring>
 #include <deque>
 #include <mutex>
 #include <string>
@@ -301,29 +300,29 @@ namespace {
 std::string pose_key(const RobotModel& model, const Eigen::Vector3d& p, const Eigen::Matrix3d& R,
                      const VecN& seed, const PoseSolveOptions& opts) {
   std::string k;
-  auto put = [&k](const double* v, size_t n) {
-    k.append(reinterpret_cast<const char*>(v), n * sizeof(double));
+  auto put = [&k](const auto* v, size_t count) {
+    k.append(reinterpret_cast<const char*>(v), count * sizeof(*v));
   };
-  const int n = model.dof();
-  k.append(reinterpret_cast<const char*>(&n), sizeof n);
+  const int n = model.dof(), ns = static_cast<int>(seed.size());
+  const int nn = static_cast<int>(opts.near.size());
+  put(&n, 1);
   for (int i = 0; i < n; ++i) {
     const RobotModel::Body& b = model.body(i);
+    const JointSpec& j = model.description().joints[static_cast<size_t>(i)];
     put(b.R_parent.data(), 9);
     put(b.p_parent.data(), 3);
-    const JointSpec& j = model.description().joints[static_cast<size_t>(i)];
     put(&j.q_min_rad, 1);
     put(&j.q_max_rad, 1);
   }
   put(model.tool_in_last_body().matrix().data(), 16);
   put(p.data(), 3);
   put(R.data(), 9);
-  const int ns = static_cast<int>(seed.size()), nn = static_cast<int>(opts.near.size());
-  k.append(reinterpret_cast<const char*>(&ns), sizeof ns);
+  put(&ns, 1);
   put(seed.data(), static_cast<size_t>(ns));
-  k.append(reinterpret_cast<const char*>(&nn), sizeof nn);
+  put(&nn, 1);
   put(opts.near.data(), static_cast<size_t>(nn));
-  k.append(reinterpret_cast<const char*>(&opts.random_starts), sizeof opts.random_starts);
-  k.append(reinterpret_cast<const char*>(&opts.seed), sizeof opts.seed);
+  put(&opts.random_starts, 1);
+  put(&opts.seed, 1);
   return k;
 }
 

@@ -435,11 +435,7 @@ void SampledPlant::advance_rk(double tk1) {
   ExplicitRk& rk = *m.rk;
   // The new torque moves only q'' (by D^-1 dtau) where nothing else depends on it: the first
   // stage from the last one without a right-hand side.
-  if (const double* k_end = rk.end_derivative(); k_end && !m.plant.servo()) {
-    m.dtau = m.plant.held_torque() - m.tau_integrated;
-    if (m.plant.derivative_after_torque_change(rk.y(), k_end, m.dtau, m.k1.data()))
-      rk.provide_first_stage(m.k1.data());
-  }
+  if (const double* k1 = derivative_under_new_torque()) rk.provide_first_stage(k1);
   m.tau_integrated = m.plant.held_torque();
   long events = 0;
   ++m.counters.reinits;

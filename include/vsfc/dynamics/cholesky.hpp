@@ -5,8 +5,8 @@
 // on column-major arrays; N > 0 makes the size a compile-time constant so that the short loops
 // unroll (forward_dynamics uses 6 and 7). No allocation.
 #include <cmath>
-#include <type_traits>
 
+#include "vsfc/dynamics/fixed_size.hpp"
 #include "vsfc/model/robot_model.hpp"
 
 namespace vsfc {
@@ -54,52 +54,41 @@ void cholesky_backward_raw(const double* L, double* x, int n_run) {
   }
 }
 
-namespace detail {
-
-/// F<N>(n) with N = n for the common arms (6, 7 joints; a 6 x 6 task-space matrix), so that the
-/// loops unroll; N = 0 (run-time size) otherwise. Fixed: M's compile-time size.
-template <class M, class F>
-auto by_size(int n, F&& f) {
-  constexpr int kFixed = M::RowsAtCompileTime;
-  if constexpr (kFixed > 0) {
-    return f(std::integral_constant<int, kFixed>{});
-  } else {
-    if (n == 6) return f(std::integral_constant<int, 6>{});
-    if (n == 7) return f(std::integral_constant<int, 7>{});
-    return f(std::integral_constant<int, 0>{});
-  }
-}
-
-}  // namespace detail
-
 /// L (n x n, lower triangle used) = the Cholesky factor of D: D = L L^T. False if D is not
 /// positive definite (L is then partial). M: MatN or a fixed-size square matrix.
 template <class M>
 bool cholesky(const M& D, M& L) {
   L.resize(D.rows(), D.cols());
   const int n = static_cast<int>(D.rows());
-  return detail::by_size<M>(n, [&](auto N) { return cholesky_raw<N()>(D.data(), L.data(), n); });
+  return with_fixed_size<kFixedRows<M>>(
+      n, [&](auto N) { return cholesky_raw<N()>(D.data(), L.data(), n); });
 }
 
-/// Solves L y = b in place (x holds b on entry, y on return), column by column (x's columns
+/// Solves L y = b (kForward) or L^T x = y (else) in place, column by column (x's columns
 /// contiguous: a vector or a column-major matrix).
+template <bool kForward, class M, class X>
+void cholesky_substitute_in_place(const M& L, X& x) {
+  const int n = static_cast<int>(L.rows());
+  with_fixed_size<kFixedRows<M>>(n, [&](auto N) {
+    for (int c = 0; c < x.cols(); ++c) {
+      if constexpr (kForward)
+        cholesky_forward_raw<N()>(L.data(), &x(0, c), n);
+      else
+        cholesky_backward_raw<N()>(L.data(), &x(0, c), n);
+    }
+  });
+}
+
+/// Solves L y = b in place (x holds b on entry, y on return).
 template <class M, class X>
 void cholesky_forward_in_place(const M& L, X& x) {
-  const int n = static_cast<int>(L.rows());
-  detail::by_size<M>(n, [&](auto N) {
-    for (int c = 0; c < x.cols(); ++c) cholesky_forward_raw<N()>(L.data(), &x(0, c), n);
-    return 0;
-  });
+  cholesky_substitute_in_place<true>(L, x);
 }
 
-/// Solves L^T x = y in place (x holds y on entry), column by column.
+/// Solves L^T x = y in place (x holds y on entry).
 template <class M, class X>
 void cholesky_backward_in_place(const M& L, X& x) {
-  const int n = static_cast<int>(L.rows());
-  detail::by_size<M>(n, [&](auto N) {
-    for (int c = 0; c < x.cols(); ++c) cholesky_backward_raw<N()>(L.data(), &x(0, c), n);
-    return 0;
-  });
+  cholesky_substitute_in_place<false>(L, x);
 }
 
 /// Solves L L^T x = b in place (x holds b on entry), for a column (or each column of) x.
