@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "vsfc/dynamics/cholesky.hpp"
+#include "vsfc/dynamics/fixed_size.hpp"
 #include "vsfc/dynamics/lu6.hpp"
 #include "vsfc/util/errors.hpp"
 
@@ -382,15 +383,27 @@ namespace vsfc {
 
 namespace {
 
-/// A A^T for a 6 x n A, as n fixed-size outer products of its columns: Eigen's product over a
-/// run-time inner size takes its general path, several times slower at n = 7.
+/// A A^T for a 6 x n A: its lower triangle as sums over A's columns in order, mirrored (the
+/// same sums, in the same order, as n outer products of the columns, at 21 of their 36 entries).
+/// Eigen's product over a run-time inner size takes its general path, several times slower.
 Mat6 row_gram(const Mat6N& A) {
-  Mat6 G = Mat6::Zero();
-  for (int k = 0; k < A.cols(); ++k) {
-    const Vec6 c = A.col(k);
-    G.noalias() += c * c.transpose();
-  }
-  return G;
+  const int n = static_cast<int>(A.cols());
+  return with_fixed_size(n, [&](auto N) {
+    const int m = N() > 0 ? N() : n;
+    const double* a = A.data();  // column-major, leading dimension 6
+    Mat6 G;
+#pragma GCC unroll 6
+    for (int j = 0; j < 6; ++j) {
+#pragma GCC unroll 6
+      for (int i = j; i < 6; ++i) {
+        double s = 0;
+#pragma GCC unroll 8
+        for (int k = 0; k < m; ++k) s += a[i + 6 * k] * a[j + 6 * k];
+        G(i, j) = G(j, i) = s;
+      }
+    }
+    return G;
+  });
 }
 
 }  // namespace

@@ -566,7 +566,7 @@ void CaseProblem::evaluate(const std::vector<double>& x, Evaluation& e) {
   const bool want_cert = cfg_.require_verified && cert_applies_;
   std::future<Certificate> cert;
   if (want_cert && jobs_ > 1)
-    cert = std::async(std::launch::async, [this, &x] { return certify(tuned(x)); });
+    cert = std::async(std::launch::async, [this, &x] { return certify(tuned(x), jobs_); });
   evaluate_scenarios(scenarios_, x, detail_, &e.J);
   e.g.clear();
   double worst_ts = 0, worst_ov = 0, worst_rp = 0, min_margin = kInf;
@@ -588,7 +588,7 @@ void CaseProblem::evaluate(const std::vector<double>& x, Evaluation& e) {
   double cert_violation = std::nan("");
   if (want_cert) {
     try {
-      cert_violation = certificate_violation(cert.valid() ? cert.get() : certify(tuned(x)));
+      cert_violation = certificate_violation(cert.valid() ? cert.get() : certify(tuned(x), jobs_));
       e.g.push_back(std::isnan(cert_violation) ? 1.0 : cert_violation);
     } catch (const std::exception&) {
       e.g.push_back(1.0);

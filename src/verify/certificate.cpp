@@ -518,9 +518,10 @@ std::vector<StepInput> step_inputs(const Case& c, double f_initial_N) {
 }
 
 /// The loop analysed at each point of an n x n grid over the [verify] box's K_e x D_e. The grid
-/// points are independent: split over the cores (the result does not depend on how many).
+/// points are independent: split over `jobs` threads, 0 for all cores (the result does not depend
+/// on how many).
 std::vector<PointResult> run_grid(const Loop& L, const std::vector<StepInput>& steps,
-                                  double t_window, const VerifyConfig& v, int n) {
+                                  double t_window, const VerifyConfig& v, int n, int jobs) {
   std::vector<PointResult> res(static_cast<size_t>(n * n));
   std::atomic<int> next{0};
   auto work = [&] {
@@ -534,8 +535,8 @@ std::vector<PointResult> run_grid(const Loop& L, const std::vector<StepInput>& s
     }
   };
   std::vector<std::thread> pool;
-  const unsigned nt = std::max(1u, std::thread::hardware_concurrency());
-  for (unsigned t = 1; t < nt; ++t) pool.emplace_back(work);
+  const int nt = jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  for (int t = 1; t < nt; ++t) pool.emplace_back(work);
   work();
   for (auto& t : pool) t.join();
   return res;
@@ -629,7 +630,7 @@ std::vector<CertStepBounds> step_bounds(const std::vector<PointResult>& fine, si
 
 }  // namespace
 
-Certificate certify(const Case& c0) {
+Certificate certify(const Case& c0, int jobs) {
   Certificate cert;
   Case c = c0;
   c.simulate.duration_s = spec_duration_s(c0);
@@ -656,7 +657,7 @@ Certificate certify(const Case& c0) {
   const double t_window = c.simulate.duration_s - c.spec.window_s - p.T_P();
   const VerifyConfig& v = c.verify;
   cert.grid = 33;
-  const std::vector<PointResult> fine = run_grid(L, steps, t_window, v, cert.grid);
+  const std::vector<PointResult> fine = run_grid(L, steps, t_window, v, cert.grid, jobs);
   // The 17 x 17 grid is every other point of the 33 x 33 one, to the bit: K_e = lo + d i / 32
   // with i = 2 j equals lo + d j / 16 (scaling by powers of two is exact).
   static_assert(33 == 2 * (17 - 1) + 1);

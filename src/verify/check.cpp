@@ -163,7 +163,7 @@ CheckResult check_expectations(const Case& c, const CheckOptions& o) {
   check_runnable(c);
   check_simulation(c, row);
   if (e.certified) {
-    const Certificate cert = certify(c);
+    const Certificate cert = certify(c, o.jobs);
     row("expect.certified", "certified ==", *e.certified ? "true" : "false",
         cert.applies ? (cert.certified ? "true" : "false") : "not applicable",
         cert.certified == *e.certified);

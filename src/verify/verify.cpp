@@ -1057,7 +1057,7 @@ class SampleLoop {
     const bool complete = next_write_ == count_;
     if (complete && rep_.worst) rep_.worst_command = rep_.replay(rep_.worst->values);
     if (complete && o_.search_evals > 0 && rep_.worst)
-      search_worst_case(c_, rep_.worst->values, o_.search_evals, rep_, o_.stop);
+      search_worst_case(c_, rep_.worst->values, o_.search_evals, rep_, o_.stop, &cert_);
     if (complete && !rep_.search_interrupted) {
       if (out_) out_->commit();
       return;  // the partial file's temporary goes with `partial_`
@@ -1191,7 +1191,7 @@ SweepReport run_sweep(const Case& c, const SweepOptions& o) {
   const long N = checked_sample_count(c, o, box);
   SweepReport rep = empty_report(c, o, box, N);
   // The certificate is computed once; every sample is checked against it when it applies.
-  const Certificate cert = certify(c);
+  const Certificate cert = certify(c, o.jobs);
   if (o.certify) rep.certificate = cert;
   SampleLoop loop(c, o, box, N, cert, rep);
   const std::string preamble = csv_preamble(rep, N, box, o.shard_k, o.shard_n);
@@ -1429,14 +1429,15 @@ std::string nlopt_result_words(int code) {
 }
 
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
-                       SweepReport& rep, const std::function<bool()>& stop) {
+                       SweepReport& rep, const std::function<bool()>& stop,
+                       const Certificate* given) {
   const VerifyBox box = verify_box(c);
   const unsigned d = static_cast<unsigned>(box.dims());
   SearchState s;
   s.base = &c;
   s.box = &box;
-  const Certificate cert = certify(c);
-  s.cert = &cert;
+  const Certificate cert = given ? Certificate{} : certify(c);
+  s.cert = given ? given : &cert;
   s.stop = &stop;
   std::vector<double> lo(d, 0.0), hi(d, 1.0), u(d);
   for (unsigned j = 0; j < d; ++j) {

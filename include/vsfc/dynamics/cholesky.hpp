@@ -17,14 +17,18 @@ template <int N = 0>
 bool cholesky_raw(const double* D, double* L, int n_run) {
   const int n = N > 0 ? N : n_run;
   for (int k = 0; k < n * n; ++k) L[k] = D[k];
+#pragma GCC unroll 8
   for (int j = 0; j < n; ++j) {
     double d = L[j + n * j];
+#pragma GCC unroll 8
     for (int k = 0; k < j; ++k) d -= L[j + n * k] * L[j + n * k];
     if (!(d > 0)) return false;
     d = std::sqrt(d);
     L[j + n * j] = d;
+#pragma GCC unroll 8
     for (int i = j + 1; i < n; ++i) {
       double v = L[i + n * j];
+#pragma GCC unroll 8
       for (int k = 0; k < j; ++k) v -= L[i + n * k] * L[j + n * k];
       L[i + n * j] = v / d;
     }
@@ -36,8 +40,10 @@ bool cholesky_raw(const double* D, double* L, int n_run) {
 template <int N = 0>
 void cholesky_forward_raw(const double* L, double* x, int n_run) {
   const int n = N > 0 ? N : n_run;
+#pragma GCC unroll 8
   for (int i = 0; i < n; ++i) {
     double v = x[i];
+#pragma GCC unroll 8
     for (int k = 0; k < i; ++k) v -= L[i + n * k] * x[k];
     x[i] = v / L[i + n * i];
   }
@@ -47,8 +53,10 @@ void cholesky_forward_raw(const double* L, double* x, int n_run) {
 template <int N = 0>
 void cholesky_backward_raw(const double* L, double* x, int n_run) {
   const int n = N > 0 ? N : n_run;
+#pragma GCC unroll 8
   for (int i = n - 1; i >= 0; --i) {
     double v = x[i];
+#pragma GCC unroll 8
     for (int k = i + 1; k < n; ++k) v -= L[k + n * i] * x[k];
     x[i] = v / L[i + n * i];
   }

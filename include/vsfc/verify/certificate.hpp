@@ -81,8 +81,9 @@ struct Certificate {
 double spec_duration_s(const Case& c);
 
 /// The certificate of the case's sampled loop over its [verify] box. Never throws for a case it
-/// does not cover: `applies` is false and `not_applicable` says why.
-Certificate certify(const Case& c);
+/// does not cover: `applies` is false and `not_applicable` says why. `jobs`: threads for the
+/// grid (0: all cores); the certificate does not depend on it.
+Certificate certify(const Case& c, int jobs = 0);
 
 /// The band |h| < J of the reduced loop at the case's own environment (N), when the certificate
 /// applies to the case; NaN otherwise.
