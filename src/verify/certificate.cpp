@@ -535,7 +535,8 @@ std::vector<PointResult> run_grid(const Loop& L, const std::vector<StepInput>& s
     }
   };
   std::vector<std::thread> pool;
-  const int nt = jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int nt =
+      jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   for (int t = 1; t < nt; ++t) pool.emplace_back(work);
   work();
   for (auto& t : pool) t.join();
