@@ -78,6 +78,39 @@ TEST(Simulate, TheDerivativeUnderTheNewTorqueIsTheRightHandSide) {
   }
 }
 
+// Moving the surface (the runner's "contact lost" fault) changes f(y) at the same state: the
+// derivative the explicit method kept from the end of its last step no longer holds, and what the
+// force-tick analysis takes must be the right-hand side with the surface where it is now.
+TEST(Simulate, AMovedSurfaceRenewsTheDerivativeAtTheStepStart) {
+  const Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml");
+  // 2e-5 m at K_e 5e4 N/m: 1 N less, still in contact; 0.02 m: contact lost.
+  for (const double d_m : {2e-5, 0.02}) {
+    SampledPlant sp(c);
+    const RobotModel nominal(nominal_description(c));
+    HybridController ctl(nominal, sp.params());
+    Plant& plant = sp.plant();
+    Eigen::VectorXd f(plant.state_size());
+    bool sat = false;
+    for (long k = 0; k < 400; ++k) {
+      const ControllerInput& in = sp.measure(k, sat);
+      if (k == 0) ctl.reset(in);
+      if (k == 300) {
+        ASSERT_TRUE(plant.in_contact());
+        sp.move_surface(d_m);
+        EXPECT_EQ(plant.in_contact(), d_m < 1e-3) << d_m;
+      }
+      ctl.step(in);
+      sp.apply(ctl);
+      if (const double* d = sp.derivative_under_new_torque()) {
+        const Eigen::Map<const Eigen::VectorXd> dv(d, plant.state_size());
+        ASSERT_EQ(plant.rhs(sp.y(), f.data()), 0);
+        ASSERT_LE((dv - f).norm(), 1e-9 * (1 + f.norm())) << "d = " << d_m << " m, tick " << k;
+      }
+      sp.advance(k);
+    }
+  }
+}
+
 TEST(Simulate, EquilibriumStartIsAnEquilibrium) {
   // No step, exact model, no friction: the loop must not move. The cont law is used because the
   // sign law never rests (it switches at every force tick by design).
