@@ -30,6 +30,8 @@ target_link_libraries(test_sim PRIVATE nlohmann_json::nlohmann_json fmt::fmt Thr
 vsfc_test(test_verify verify/verify_test.cpp verify/oracle_test.cpp
   verify/certificate_test.cpp verify/report_test.cpp)
 target_link_libraries(test_verify PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+# certificate_test checks internals of src/verify/ (certificate_detail.hpp).
+target_include_directories(test_verify PRIVATE ${PROJECT_SOURCE_DIR}/src)
 vsfc_test_target(test_cli cli/cli_test.cpp cli/run_cli_test.cpp)
 # Some CLI tests run a loopback robot in real time: run them alone.
 gtest_discover_tests(test_cli DISCOVERY_TIMEOUT 60 PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)

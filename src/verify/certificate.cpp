@@ -9,7 +9,9 @@
 #include <memory>
 #include <thread>
 #include <unsupported/Eigen/MatrixFunctions>
+#include <utility>
 
+#include "certificate_detail.hpp"
 #include "vsfc/control/controller.hpp"
 #include "vsfc/plant/plant.hpp"
 #include "vsfc/util/errors.hpp"
@@ -113,12 +115,16 @@ double spectral_radius(const Matrix3d& F) {
   return F.eigenvalues().cwiseAbs().maxCoeff();
 }
 
-/// sum_{n >= 0} |c F^n v| with a rigorous tail, for each row c of `cs` (into `out`): once
-/// ||F^N||_F = p < 1, the rest is at most ||c|| p / (1 - p) sum_{i < N} ||F^i v||. The states mix
-/// units (N, m, m/s), so ||c|| can be 1e5 times the terms: iterate until that tail is below 1e-12
-/// of the sum. Infinite if F is not contracting in time. The rows share the iterates F^n v, their
-/// norms and the tail's ||F^N||: one pass for all, each sum stopped at its own term (the same
-/// terms in the same order as a pass of its own).
+/// F + q alpha / beta: the equivalent-control dynamics.
+Matrix3d equivalent_map(const PointModel& m) {
+  return m.F + m.q * m.alpha / m.beta;
+}
+
+}  // namespace
+
+namespace detail {
+
+// l1 and transient: see certificate_detail.hpp, where tests reach them.
 void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
         std::vector<double>& out) {
   const size_t nc = cs.size(), np = (nc + 1) / 2;
@@ -161,55 +167,8 @@ void l1(const std::vector<Row3>& cs, const Matrix3d& F, const Vector3d& v,
   }
 }
 
-/// Everything proven at one environment.
-struct PointResult {
-  double Ke = 0, De = 0;
-  bool stable = false;  ///< F and F + q alpha / beta are Schur
-  double r = -kInf;     ///< guaranteed decrease of |h| per force period outside the band, N
-  double J = kInf;      ///< band: |h| < J is invariant, N
-  double Finf = kInf;   ///< ultimate bound on |f - f_d| at the position ticks, N
-  std::vector<CertStepBounds> steps;
-  double window_error = kInf;  ///< |f - f_d| bound over the steady window (last step), N
-};
-
-struct StepInput {
-  double t_step, t_next, S, target, from, band;
-};
-
-PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t_window, double Ke,
-                    double De) {
-  PointResult R;
-  R.Ke = Ke, R.De = De;
-  R.steps.resize(steps.size());
-  const PointModel m = build(L, Ke, De);
-  const Matrix3d Ft = m.F + m.q * m.alpha / m.beta;
-  if (!(m.beta > 0) || !(spectral_radius(m.F) < 1) || !(spectral_radius(Ft) < 1)) return R;
-  R.stable = true;
-  // alpha and the unit rows over (F, q): the reaching rate, the band and eta's bounds.
-  std::vector<double> sums;
-  l1({m.alpha, Row3::Unit(0), Row3::Unit(1), Row3::Unit(2)}, m.F, m.q, sums);
-  const double A1 = sums[0];
-  R.r = L.u0 * (m.beta - A1);
-  R.J = L.u0 * (m.beta + A1);
-  Vector3d eta;  // componentwise bounds of eta under |z| <= u0 from eta_0 = 0
-  for (int i = 0; i < 3; ++i) eta[i] = L.u0 * sums[static_cast<size_t>(i) + 1];
-  const size_t nj = m.c.size();
-  const Vector3d dq = (Ft - Matrix3d::Identity()) * m.q;
-  l1(m.c, Ft, dq, sums);
-  double Finf = 0;
-  std::vector<double> L_any(nj);  // |c_j| eta + |d_j| u0: the part not carried by h
-  for (size_t j = 0; j < nj; ++j) {
-    const double cq = m.c[j].dot(m.q) / m.beta;
-    const double v =
-        std::abs(m.c0[j] - cq) * R.J + R.J / m.beta * sums[j] + std::abs(m.d[j]) * L.u0;
-    Finf = std::max(Finf, v);
-    L_any[j] = m.c[j].cwiseAbs().dot(eta.transpose()) + std::abs(m.d[j]) * L.u0;
-  }
-  R.Finf = Finf;
-  if (steps.empty()) return R;  // the band and the ultimate bound only (reduced_band_N)
-  // Transient after reaching, tr(m) = max_j (J / beta) |c_j Ft^(m-1) q| + |c_j Ft^m| eta, m >= 1,
-  // exactly up to M, then bounded through sup_n ||Ft^n|| <= K0 (the largest of the first M).
-  const long M = 20000;
+Transient transient(const std::vector<Row3>& c, const Matrix3d& Ft, const Vector3d& q,
+                    const Vector3d& eta, double Jb, long M) {
   // Grown as needed (most points stop within a few hundred terms): a 20001-entry vector per
   // point was zeroed for nothing.
   std::vector<double> tr(1, 0.0);
@@ -217,7 +176,8 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   double K0 = 1, cmax = 0;
   Matrix3d Pm = Matrix3d::Identity();  // Ft^(m-1)
   double pM1 = 1, norm_Pm = Pm.norm();
-  for (size_t j = 0; j < nj; ++j) cmax = std::max(cmax, m.c[j].norm());
+  const size_t nj = c.size();
+  for (size_t j = 0; j < nj; ++j) cmax = std::max(cmax, c[j].norm());
   long Mused = M;
   // The rows c_j Ft^m of all ticks spelt out: entry i of c_j P is (c_j0 P_0i + c_j1 P_1i) +
   // c_j2 P_2i, the order of the product c_j * P. c_j Ft^(m-1) q is the previous m's row times q,
@@ -228,11 +188,11 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
   std::vector<Pair> C0(np, Pair::Zero()), C1(np, Pair::Zero()), C2(np, Pair::Zero()),
       cPmq(np, Pair::Zero());
   for (size_t j = 0; j < nj; ++j) {
-    C0[j / 2][j % 2] = m.c[j][0], C1[j / 2][j % 2] = m.c[j][1], C2[j / 2][j % 2] = m.c[j][2];
-    cPmq[j / 2][j % 2] = (m.c[j] * Pm * m.q).value();
+    C0[j / 2][j % 2] = c[j][0], C1[j / 2][j % 2] = c[j][1], C2[j / 2][j % 2] = c[j][2];
+    cPmq[j / 2][j % 2] = (c[j] * Pm * q).value();
   }
-  const double Jb = R.J / m.beta, e0 = eta[0], e1 = eta[1], e2 = eta[2];
-  const double q0 = m.q[0], q1 = m.q[1], q2 = m.q[2];
+  const double e0 = eta[0], e1 = eta[1], e2 = eta[2];
+  const double q0 = q[0], q1 = q[1], q2 = q[2];
   for (long k = 1; k <= M; ++k) {
     const Matrix3d Pn = Ft * Pm;  // Ft^m
     const double P00 = Pn(0, 0), P10 = Pn(1, 0), P20 = Pn(2, 0), P01 = Pn(0, 1), P11 = Pn(1, 1),
@@ -261,9 +221,68 @@ PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t
       break;
     }
   }
+  Transient out;
+  out.tr = std::move(tr), out.Mused = Mused, out.K0 = K0, out.pM1 = pM1;
   // sup_n ||Ft^n|| <= K0 needs ||Ft^M|| < 1 at the stop; otherwise the tail is not bounded.
-  const double tail =
-      Pm.norm() < 1 ? (R.J / m.beta * cmax * m.q.norm() + cmax * eta.norm()) * pM1 * K0 : kInf;
+  out.tail = Pm.norm() < 1 ? (Jb * cmax * q.norm() + cmax * eta.norm()) * pM1 * K0 : kInf;
+  return out;
+}
+
+}  // namespace detail
+
+namespace {
+
+/// Everything proven at one environment.
+struct PointResult {
+  double Ke = 0, De = 0;
+  bool stable = false;  ///< F and F + q alpha / beta are Schur
+  double r = -kInf;     ///< guaranteed decrease of |h| per force period outside the band, N
+  double J = kInf;      ///< band: |h| < J is invariant, N
+  double Finf = kInf;   ///< ultimate bound on |f - f_d| at the position ticks, N
+  std::vector<CertStepBounds> steps;
+  double window_error = kInf;  ///< |f - f_d| bound over the steady window (last step), N
+};
+
+struct StepInput {
+  double t_step, t_next, S, target, from, band;
+};
+
+PointResult analyse(const Loop& L, const std::vector<StepInput>& steps, double t_window, double Ke,
+                    double De) {
+  PointResult R;
+  R.Ke = Ke, R.De = De;
+  R.steps.resize(steps.size());
+  const PointModel m = build(L, Ke, De);
+  const Matrix3d Ft = equivalent_map(m);
+  if (!(m.beta > 0) || !(spectral_radius(m.F) < 1) || !(spectral_radius(Ft) < 1)) return R;
+  R.stable = true;
+  // alpha and the unit rows over (F, q): the reaching rate, the band and eta's bounds.
+  std::vector<double> sums;
+  detail::l1({m.alpha, Row3::Unit(0), Row3::Unit(1), Row3::Unit(2)}, m.F, m.q, sums);
+  const double A1 = sums[0];
+  R.r = L.u0 * (m.beta - A1);
+  R.J = L.u0 * (m.beta + A1);
+  Vector3d eta;  // componentwise bounds of eta under |z| <= u0 from eta_0 = 0
+  for (int i = 0; i < 3; ++i) eta[i] = L.u0 * sums[static_cast<size_t>(i) + 1];
+  const size_t nj = m.c.size();
+  const Vector3d dq = (Ft - Matrix3d::Identity()) * m.q;
+  detail::l1(m.c, Ft, dq, sums);
+  double Finf = 0;
+  std::vector<double> L_any(nj);  // |c_j| eta + |d_j| u0: the part not carried by h
+  for (size_t j = 0; j < nj; ++j) {
+    const double cq = m.c[j].dot(m.q) / m.beta;
+    const double v =
+        std::abs(m.c0[j] - cq) * R.J + R.J / m.beta * sums[j] + std::abs(m.d[j]) * L.u0;
+    Finf = std::max(Finf, v);
+    L_any[j] = m.c[j].cwiseAbs().dot(eta.transpose()) + std::abs(m.d[j]) * L.u0;
+  }
+  R.Finf = Finf;
+  if (steps.empty()) return R;  // the band and the ultimate bound only (reduced_band_N)
+  // The transient after reaching (detail::transient): exact up to Mused, then `tail`.
+  const detail::Transient T = detail::transient(m.c, Ft, m.q, eta, R.J / m.beta, 20000);
+  const std::vector<double>& tr = T.tr;
+  const long Mused = T.Mused;
+  const double tail = T.tail;
   std::vector<double> suffix(tr.size() + 1, tail);
   for (long k = Mused; k >= 1; --k)
     suffix[static_cast<size_t>(k)] =
@@ -377,6 +396,23 @@ Loop loop_of(const Case& c, double& G_out, const RobotModel* nominal_in = nullpt
   G_out = L.G;
   return L;
 }
+
+}  // namespace
+
+namespace detail {
+
+ReducedModel reduced_model(const Case& c, double Ke, double De) {
+  double G = 0;
+  const PointModel m = build(loop_of(c, G), Ke, De);
+  ReducedModel r;
+  r.F = m.F, r.Ft = equivalent_map(m), r.q = m.q, r.alpha = m.alpha, r.beta = m.beta;
+  r.u0 = controller_params(c).u0[2], r.c = m.c;
+  return r;
+}
+
+}  // namespace detail
+
+namespace {
 
 std::vector<std::string> assumptions_broken(const Case& c) {
   std::vector<std::string> out;
