@@ -405,7 +405,7 @@ CaseProblem::CaseProblem(const Case& base, int jobs) : base_(base), cfg_(base.op
   const double t_step = step_start(nominal);
   nominal.simulate.duration_s = spec_duration_s(nominal);
   horizon_s_ = nominal.simulate.duration_s - t_step;
-  cert_applies_ = certify(base).applies;
+  cert_applies_ = certificate_not_applicable(base).empty();
   if (!(horizon_s_ > 0))
     throw InputError(fmt::format("{}: optimize.duration_s = {} s ends before the step at {} s",
                                  file, nominal.simulate.duration_s, t_step));
@@ -626,7 +626,7 @@ CaseProblem::Check CaseProblem::check_points(const std::vector<double>& x,
   // A re-check point is judged as a verify sample: the spec, condition 4, and no contradiction of
   // the certificate (where it applies).
   std::vector<Detail> detail;
-  const Certificate cert = certify(tuned(x));
+  const Certificate cert = certify(tuned(x), jobs_);
   if (!evaluate_scenarios(cases, x, detail, nullptr, &cert, true)) {
     out.interrupted = true;  // some points were not run: no verdict
     return out;

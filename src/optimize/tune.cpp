@@ -150,7 +150,8 @@ CaseProblem::Check recheck(const CaseProblem& problem, const std::vector<double>
     const std::vector<double> from =
         chk.violators.empty() ? chk.worst_values : chk.violators.front().second;
     if (!from.empty()) {
-      search_worst_case(t, from, static_cast<int>(oc.search_evals), rep, stop);
+      search_worst_case(t, from, static_cast<int>(oc.search_evals), rep, stop, nullptr,
+                        problem.jobs());
       chk.interrupted = chk.interrupted || rep.search_interrupted;
       ++chk.points;
       if (rep.search_failed && rep.search_best) {
@@ -366,7 +367,7 @@ std::string chosen_text(const Case& c, const TuningOutcome& pick) {
   if (!at_bound.empty())
     out += fmt::format("  variables at a bound: {}\n", fmt::join(at_bound, "; "));
   if (problem.certificate_applies()) {
-    const Certificate cert = certify(pick.tuned);
+    const Certificate cert = certify(pick.tuned, problem.jobs());
     out += fmt::format("  sampled-loop certificate of the tuned case: {}\n", cert.summary());
   }
   return out;
@@ -381,7 +382,7 @@ std::string tuned_case_text(const Case& c, const TuningRun& run, const TuningOut
   const double claim = *pick.claim_s;
   Case tuned = pick.tuned;
   tuned.expect = ExpectConfig{};
-  if (const Certificate cert = certify(tuned); cert.applies)
+  if (const Certificate cert = certify(tuned, pick.problem->jobs()); cert.applies)
     tuned.expect.certified = cert.certified;
   tuned.expect.holdout_samples = 100;
   tuned.expect.holdout_seed = oc.holdout_seed + 1000;

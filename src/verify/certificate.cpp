@@ -667,6 +667,12 @@ std::vector<CertStepBounds> step_bounds(const std::vector<PointResult>& fine, si
 
 }  // namespace
 
+std::vector<std::string> certificate_not_applicable(const Case& c0) {
+  Case c = c0;
+  c.simulate.duration_s = spec_duration_s(c0);
+  return assumptions_broken(c);
+}
+
 Certificate certify(const Case& c0, int jobs) {
   Certificate cert;
   Case c = c0;

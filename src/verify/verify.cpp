@@ -1430,13 +1430,13 @@ std::string nlopt_result_words(int code) {
 
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
                        SweepReport& rep, const std::function<bool()>& stop,
-                       const Certificate* given) {
+                       const Certificate* given, int jobs) {
   const VerifyBox box = verify_box(c);
   const unsigned d = static_cast<unsigned>(box.dims());
   SearchState s;
   s.base = &c;
   s.box = &box;
-  const Certificate cert = given ? Certificate{} : certify(c);
+  const Certificate cert = given ? Certificate{} : certify(c, jobs);
   s.cert = given ? given : &cert;
   s.stop = &stop;
   std::vector<double> lo(d, 0.0), hi(d, 1.0), u(d);

@@ -335,9 +335,8 @@ TEST(Cli, OptimizeSameSeedSameHistoryAndTheTunedCaseRuns) {
   EXPECT_NE(a.out.find("NLopt: round 0 CRS2-LM"), std::string::npos) << a.out;
   if (a.status == 0) {
     // The tuned case runs as is.
-    const Result s =
-        run("simulate " + base + ".toml --no-plot --set simulate.duration_s=2.5 -o " + base +
-            "-sim.csv");
+    const Result s = run("simulate " + base + ".toml --no-plot --set simulate.duration_s=2.5 -o " +
+                         base + "-sim.csv");
     EXPECT_EQ(s.status, 0) << s.out;
   }
   for (const char* suffix : {"-a.csv", "-b.csv", ".toml", "-sim.csv"})

@@ -586,18 +586,22 @@ TEST_F(ControllerTest, RefusesArmWithFewerThanSixJointsNamingRobotAndWhy) {
 
 /// A 7-joint arm with the iiwa's standard DH layout (offsets 0.36, 0.42, 0.4, 0.126 m) and
 /// made-up, distinct link masses: enough for the identities below, which hold for any arm.
-RobotDescription seven_joint_arm() {
+/// With n > 7, joints 8..n follow as short links (0.05 m) twisted by -+90 deg in turn: the
+/// run-time-size paths of the redundant controller (8 to 12 joints).
+RobotDescription seven_joint_arm(int n = 7) {
   RobotDescription d;
-  d.name = "dh7";
+  d.name = "dh" + std::to_string(n);
   const double h = 1.5707963267948966;
   const double dd[7] = {0.36, 0, 0.42, 0, 0.4, 0, 0.126};
   const double al[7] = {-h, h, h, -h, -h, h, 0};
-  for (int i = 0; i < 7; ++i) {
+  for (int i = 0; i < n; ++i) {
     JointSpec j;
     j.name = "j";
     j.name += std::to_string(i + 1);
-    set_dh_kinematics(j, DhRow{dd[i], 0.0, al[i], 0.0}, DhConvention::kStandard);
-    j.link.mass_kg = 4.0 - 0.4 * i;
+    const DhRow row =
+        i < 7 ? DhRow{dd[i], 0.0, al[i], 0.0} : DhRow{0.05, 0.0, i % 2 == 0 ? -h : h, 0.0};
+    set_dh_kinematics(j, row, DhConvention::kStandard);
+    j.link.mass_kg = i < 7 ? 4.0 - 0.4 * i : 0.5;
     j.link.com_m = Vec3(0.01 * i, -0.02, 0.03);
     j.link.inertia_kg_m2 = Eigen::Vector3d(0.02, 0.03, 0.015).asDiagonal();
     j.rotor_inertia_kg_m2 = 1e-4;
@@ -607,9 +611,10 @@ RobotDescription seven_joint_arm() {
   return d;
 }
 
-VecN seven_pose() {
-  VecN q(7);
-  q << 0.1, 0.7, -0.2, -1.3, 0.3, 0.9, 0.4;
+VecN seven_pose(int n = 7) {
+  VecN q(n);
+  const double q7[7] = {0.1, 0.7, -0.2, -1.3, 0.3, 0.9, 0.4};
+  for (int i = 0; i < n; ++i) q[i] = i < 7 ? q7[i] : 0.2 * (i % 3) - 0.25;
   return q;
 }
 
@@ -626,52 +631,57 @@ VecN joint_acceleration(const RobotModel& m, RobotData& d, const VecN& q, const 
 TEST_F(ControllerTest, SevenJointsTaskAccelerationIsThePdLawAndPostureDoesNotDisturbIt) {
   // The position loop of a 7-joint arm gives J q'' + J' q' = a* (the resolved acceleration), as
   // with 6 joints, whatever the posture target: the posture task lives in J's null space.
-  // Tolerance 1e-9: two 7x7 / 6x6 solves on O(10) numbers.
-  const RobotModel m(seven_joint_arm());
-  RobotData d(m);
-  ControllerParams p = paper_params();
-  p.force_axis = {false, false, false};
-  p.force_feedforward = false;
-  p.Kp << 100, 400, 900, 300, 500, 700;
-  p.Kv << 10, 20, 30, 40, 50, 60;
-  p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
-  const VecN q0 = seven_pose();
-  VecN q = q0, qd(7);
-  q[1] += 0.01, q[3] -= 0.02, q[6] += 0.03;
-  qd << 0.05, -0.1, 0.02, 0.07, -0.03, 0.04, 0.2;
-  ControllerInput in = at_rest(q);
-  in.qd = qd;
-  forward_kinematics(m, d, q0);
-  const Vec3 p0 = d.T_tool.translation();
-  const Eigen::Matrix3d R0 = d.T_tool.linear();
-  // a* from the definition, independently of the controller's code.
-  const Mat6N J = jacobian(m, d, q);
-  const Vec6 v = J * qd;
-  const Eigen::Matrix3d RKt = p.R_K.transpose();
-  const Vec3 X = RKt * (d.T_tool.translation() - p0), Xd = RKt * v.head<3>();
-  const Vec3 eR = RKt * rotation_vector(R0 * d.T_tool.linear().transpose());
-  const Vec3 wK = RKt * v.tail<3>();
-  Vec6 want;
-  want.head<3>() = p.R_K * (-p.Kv.head<3>().cwiseProduct(Xd) - p.Kp.head<3>().cwiseProduct(X));
-  want.tail<3>() = p.R_K * (-p.Kv.tail<3>().cwiseProduct(wK) + p.Kp.tail<3>().cwiseProduct(eR));
-  const Vec6 jdqd = jdot_qdot(m, d, q, qd);
-  std::vector<VecN> qdds;
-  for (double shift : {0.0, 0.3, -0.5}) {
-    ControllerParams pp = p;
-    pp.posture = q0;
-    pp.posture[2] += shift;  // a posture the task cannot reach: the elbow is pulled aside
-    HybridController c(m, pp);
-    c.reset(at_rest(q0));
-    const VecN tau = c.step(in);
-    const VecN qdd = joint_acceleration(m, d, q, qd, tau);
-    const Vec6 got = jacobian(m, d, q) * qdd + jdqd;
-    EXPECT_NEAR((got - want).norm(), 0.0, 1e-9 * want.norm()) << "shift " << shift;
-    EXPECT_FALSE(c.snapshot().dls);
-    EXPECT_NEAR(c.snapshot().posture_error, std::max(0.03, std::abs(shift)), 1e-15);
-    qdds.push_back(qdd);
+  // Tolerance 1e-9: two n x n / 6x6 solves on O(10) numbers. 8 and 12 joints take the run-time
+  // sizes of the Cholesky loops and of J J^T, W W^T (7 has compile-time ones).
+  for (const int n : {7, 8, 12}) {
+    SCOPED_TRACE(std::to_string(n) + " joints");
+    const RobotModel m(seven_joint_arm(n));
+    RobotData d(m);
+    ControllerParams p = paper_params();
+    p.force_axis = {false, false, false};
+    p.force_feedforward = false;
+    p.Kp << 100, 400, 900, 300, 500, 700;
+    p.Kv << 10, 20, 30, 40, 50, 60;
+    p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
+    const VecN q0 = seven_pose(n);
+    VecN q = q0, qd(n);
+    q[1] += 0.01, q[3] -= 0.02, q[6] += 0.03;
+    const double qd7[7] = {0.05, -0.1, 0.02, 0.07, -0.03, 0.04, 0.2};
+    for (int i = 0; i < n; ++i) qd[i] = i < 7 ? qd7[i] : 0.03 * (i - 8);
+    ControllerInput in = at_rest(q);
+    in.qd = qd;
+    forward_kinematics(m, d, q0);
+    const Vec3 p0 = d.T_tool.translation();
+    const Eigen::Matrix3d R0 = d.T_tool.linear();
+    // a* from the definition, independently of the controller's code.
+    const Mat6N J = jacobian(m, d, q);
+    const Vec6 v = J * qd;
+    const Eigen::Matrix3d RKt = p.R_K.transpose();
+    const Vec3 X = RKt * (d.T_tool.translation() - p0), Xd = RKt * v.head<3>();
+    const Vec3 eR = RKt * rotation_vector(R0 * d.T_tool.linear().transpose());
+    const Vec3 wK = RKt * v.tail<3>();
+    Vec6 want;
+    want.head<3>() = p.R_K * (-p.Kv.head<3>().cwiseProduct(Xd) - p.Kp.head<3>().cwiseProduct(X));
+    want.tail<3>() = p.R_K * (-p.Kv.tail<3>().cwiseProduct(wK) + p.Kp.tail<3>().cwiseProduct(eR));
+    const Vec6 jdqd = jdot_qdot(m, d, q, qd);
+    std::vector<VecN> qdds;
+    for (double shift : {0.0, 0.3, -0.5}) {
+      ControllerParams pp = p;
+      pp.posture = q0;
+      pp.posture[2] += shift;  // a posture the task cannot reach: the elbow is pulled aside
+      HybridController c(m, pp);
+      c.reset(at_rest(q0));
+      const VecN tau = c.step(in);
+      const VecN qdd = joint_acceleration(m, d, q, qd, tau);
+      const Vec6 got = jacobian(m, d, q) * qdd + jdqd;
+      EXPECT_NEAR((got - want).norm(), 0.0, 1e-9 * want.norm()) << "shift " << shift;
+      EXPECT_FALSE(c.snapshot().dls);
+      EXPECT_NEAR(c.snapshot().posture_error, std::max(0.03, std::abs(shift)), 1e-15);
+      qdds.push_back(qdd);
+    }
+    // ... while the joint accelerations differ: the posture task does act, in the null space.
+    EXPECT_GT((qdds[1] - qdds[0]).norm(), 1e-2);
   }
-  // ... while the joint accelerations differ: the posture task does act, in the null space.
-  EXPECT_GT((qdds[1] - qdds[0]).norm(), 1e-2);
 }
 
 TEST_F(ControllerTest, SevenJointsNullSpaceTorqueExertsNoTaskAccelerationDynamically) {

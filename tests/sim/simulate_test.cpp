@@ -80,7 +80,9 @@ TEST(Simulate, TheDerivativeUnderTheNewTorqueIsTheRightHandSide) {
 
 // Moving the surface (the runner's "contact lost" fault) changes f(y) at the same state: the
 // derivative the explicit method kept from the end of its last step no longer holds, and what the
-// force-tick analysis takes must be the right-hand side with the surface where it is now.
+// force-tick analysis takes must be the right-hand side with the surface where it is now. The
+// small move keeps contact and is the one that needs the explicit renewal (touch()); the large
+// one also changes the contact mode, which renews it by itself, and is checked to stay right.
 TEST(Simulate, AMovedSurfaceRenewsTheDerivativeAtTheStepStart) {
   const Case c = load_case(std::string(VSFC_SOURCE_DIR) + "/cases/paper-fig4-sign.toml");
   // 2e-5 m at K_e 5e4 N/m: 1 N less, still in contact; 0.02 m: contact lost.
@@ -91,6 +93,7 @@ TEST(Simulate, AMovedSurfaceRenewsTheDerivativeAtTheStepStart) {
     Plant& plant = sp.plant();
     Eigen::VectorXd f(plant.state_size());
     bool sat = false;
+    long checked_after_move = 0;
     for (long k = 0; k < 400; ++k) {
       const ControllerInput& in = sp.measure(k, sat);
       if (k == 0) ctl.reset(in);
@@ -105,9 +108,12 @@ TEST(Simulate, AMovedSurfaceRenewsTheDerivativeAtTheStepStart) {
         const Eigen::Map<const Eigen::VectorXd> dv(d, plant.state_size());
         ASSERT_EQ(plant.rhs(sp.y(), f.data()), 0);
         ASSERT_LE((dv - f).norm(), 1e-9 * (1 + f.norm())) << "d = " << d_m << " m, tick " << k;
+        if (k >= 300) ++checked_after_move;
       }
       sp.advance(k);
     }
+    // The rigid sensor takes the shortcut at every tick: the move's own and the 99 after it.
+    EXPECT_GE(checked_after_move, 99) << "d = " << d_m << " m";
   }
 }
 

@@ -438,5 +438,66 @@ TEST(Certificate, DoesNotDependOnTheNumberOfJobs) {
   }
 }
 
+// The optimizer asks whether the certificate applies without computing it.
+TEST(Certificate, NotApplicableWithoutComputingSaysWhatCertifySays) {
+  for (const char* file :
+       {"paper-fig4-sign.toml", "paper-fig4-compliant.toml", "paper-fig5-cont.toml"}) {
+    const Case c = load_case(path(file));
+    EXPECT_EQ(certificate_not_applicable(c), certify(c).not_applicable) << file;
+  }
+  EXPECT_TRUE(certificate_not_applicable(load_case(path("paper-fig4-sign.toml"))).empty());
+  EXPECT_FALSE(certificate_not_applicable(load_case(path("paper-fig4-compliant.toml"))).empty());
+}
+
+// How analyse() wires the pieces, without golden numbers: the band statement's bound is, at the
+// grid point where it is worst, J = u0 (beta + sum |alpha F^n q|) from the reduced model there.
+TEST(Certificate, TheBandIsTheReducedModelsJAtItsWorstPoint) {
+  const Case c = load_case(path("paper-fig4-sign.toml"));
+  const Certificate cert = certify(c);
+  ASSERT_TRUE(cert.applies);
+  const CertStatement* band = nullptr;
+  for (const auto& st : cert.statements)
+    if (st.name == "band") band = &st;
+  ASSERT_NE(band, nullptr);
+  const detail::ReducedModel m = detail::reduced_model(c, band->at_Ke, band->at_De);
+  std::vector<double> sums;
+  detail::l1({m.alpha}, m.F, m.q, sums);
+  const double J = m.u0 * (m.beta + sums[0]);
+  EXPECT_EQ(bits(band->bound), bits(J)) << band->bound << " vs " << J;
+  EXPECT_EQ(bits(cert.band_h_N), bits(J));
+}
+
+// Pinned to the bit (hexadecimal literals, printed with %a): the Fig. 4 certificate's statements
+// and step bounds. The tests above say what is right; this one says that nothing moved, so that a
+// change in how analyse() uses the transient (its J / beta, its rows) cannot pass unseen. A
+// deliberate change of the certificate's arithmetic updates these with its reason.
+TEST(Certificate, TheFig4CertificateIsPinnedToTheBit) {
+  const Certificate cert = certify(load_case(path("paper-fig4-sign.toml")));
+  ASSERT_TRUE(cert.certified);
+  const std::vector<std::pair<std::string, double>> pins = {
+      {"reaching", 0x1.07189a1d9bcc2p-8},     {"band", 0x1.0d99fb8a4adbap-5},
+      {"force_error", 0x1.4aae401de806fp-5},  {"reaching_time", 0x1.032617c1bda51p+2},
+      {"settling", 0x1.10df8d7a229a4p+2},     {"overshoot", 0x1.973106a201255p+1},
+      {"contact", 0x1.73c8c4ebc7a54p+1},      {"steady_error", 0x1.50d2f09790ba1p-5},
+      {"steady_ripple", 0x1.50d2f09790ba1p-4}};
+  for (const auto& [name, value] : pins) {
+    bool found = false;
+    for (const auto& st : cert.statements)
+      if (st.name == name) {
+        found = true;
+        EXPECT_EQ(bits(st.bound), bits(value)) << name << ": " << st.bound << " vs " << value;
+      }
+    EXPECT_TRUE(found) << name;
+  }
+  ASSERT_EQ(cert.steps.size(), 1u);
+  const CertStepBounds& b = cert.steps[0];
+  EXPECT_EQ(bits(b.reaching_s), bits(0x1.032617c1bda51p+2));
+  EXPECT_EQ(bits(b.steady_from_s), bits(0x1.0941205bc01a3p+2));
+  EXPECT_EQ(bits(b.steady_bound_N), bits(0x1.9b19af6b1cf94p-5));
+  EXPECT_EQ(bits(b.settling_s), bits(0x1.10df8d7a229a4p+2));
+  EXPECT_EQ(bits(b.overshoot_pct), bits(0x1.973106a201255p+1));
+  EXPECT_EQ(bits(b.min_force_N), bits(0x1.73c8c4ebc7a54p+1));
+}
+
 }  // namespace
 }  // namespace vsfc

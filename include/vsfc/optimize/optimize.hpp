@@ -163,6 +163,7 @@ class CaseProblem : public RobustProblem {
                      const std::vector<std::vector<double>>& values) const;
   /// Whether the certificate applies to the base case (then it is a constraint).
   bool certificate_applies() const { return cert_applies_; }
+  int jobs() const { return jobs_; }  ///< threads of the scenarios and certificates
   /// Polled by check() between points (an interrupted check has no verdict).
   void set_stop(std::function<bool()> stop) { stop_ = std::move(stop); }
 

@@ -85,6 +85,9 @@ double spec_duration_s(const Case& c);
 /// grid (0: all cores); the certificate does not depend on it.
 Certificate certify(const Case& c, int jobs = 0);
 
+/// What certify(c) would list in `not_applicable` (empty: it applies), without computing it.
+std::vector<std::string> certificate_not_applicable(const Case& c);
+
 /// The band |h| < J of the reduced loop at the case's own environment (N), when the certificate
 /// applies to the case; NaN otherwise.
 double reduced_band_N(const Case& c);

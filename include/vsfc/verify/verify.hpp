@@ -217,10 +217,11 @@ bool write_sweep_map(const std::string& prefix, const std::string& csv);
 SweepReport run_sweep(const Case& c, const SweepOptions& o);
 /// NLopt's search of the box for the largest violation (DIRECT-L, then a Sbplx polish) starting
 /// from the worst sample's parameters, `evals` simulations in all. Fills search_* of the report.
-/// `cert`: the case's certificate when the caller has it (the sweep's), else computed here.
+/// `cert`: the case's certificate when the caller has it (the sweep's), else computed here with
+/// `jobs` threads (0: all cores).
 void search_worst_case(const Case& c, const std::vector<double>& start_values, int evals,
                        SweepReport& rep, const std::function<bool()>& stop = {},
-                       const Certificate* cert = nullptr);
+                       const Certificate* cert = nullptr, int jobs = 0);
 
 /// The configuration hash of a sweep: the fully resolved case (defaults filled in, --set applied,
 /// its file name left out) with the method, seed, sample count and --certify. Shards and resume
