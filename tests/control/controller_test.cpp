@@ -45,6 +45,16 @@ ControllerParams paper_params() {
   return p;
 }
 
+/// Position control on every task axis (no force axis, no feed-forward) in a tilted task frame:
+/// the tests set distinct gains per axis, to catch axis and transpose mix-ups.
+ControllerParams position_only_params() {
+  ControllerParams p = paper_params();
+  p.force_axis = {false, false, false};
+  p.force_feedforward = false;
+  p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
+  return p;
+}
+
 /// PUMA 560 "nominal" pose qn (the cases' q_guess): away from the wrist and elbow singularities.
 VecN qn() {
   return puma_pose("qn");
@@ -352,12 +362,9 @@ TEST_F(ControllerTest, ResolvedAccelerationIsPdLawInTaskFrame) {
   // J q'' + J' q' = (-R_K diag(Kv) R_K^T v, 0). q'' is recovered from the torque through the
   // nominal model: q'' = D^-1 (tau - rnea(q, q', 0)). Distinct gains per axis and a tilted task
   // frame catch axis and transpose mix-ups. Tolerance: IK leaves 1e-10 m / rad, times Kp.
-  ControllerParams p = paper_params();
-  p.force_axis = {false, false, false};
-  p.force_feedforward = false;
+  ControllerParams p = position_only_params();
   p.Kp << 100, 400, 900, 400, 400, 400;
   p.Kv << 10, 20, 30, 40, 40, 40;
-  p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
   HybridController c(model_, p);
   RobotData d(model_);
   DynamicsOptions nominal;
@@ -637,12 +644,9 @@ TEST_F(ControllerTest, SevenJointsTaskAccelerationIsThePdLawAndPostureDoesNotDis
     SCOPED_TRACE(std::to_string(n) + " joints");
     const RobotModel m(seven_joint_arm(n));
     RobotData d(m);
-    ControllerParams p = paper_params();
-    p.force_axis = {false, false, false};
-    p.force_feedforward = false;
+    ControllerParams p = position_only_params();
     p.Kp << 100, 400, 900, 300, 500, 700;
     p.Kv << 10, 20, 30, 40, 50, 60;
-    p.R_K = task_frame_from_normal(Vec3(0.2, 0.3, 1.0));
     const VecN q0 = seven_pose(n);
     VecN q = q0, qd(n);
     q[1] += 0.01, q[3] -= 0.02, q[6] += 0.03;
