@@ -667,16 +667,24 @@ std::vector<CertStepBounds> step_bounds(const std::vector<PointResult>& fine, si
 
 }  // namespace
 
-std::vector<std::string> certificate_not_applicable(const Case& c0) {
+namespace {
+
+/// The case as the certificate reads it: simulated for as long as its spec needs.
+Case certified_case(const Case& c0) {
   Case c = c0;
   c.simulate.duration_s = spec_duration_s(c0);
-  return assumptions_broken(c);
+  return c;
+}
+
+}  // namespace
+
+std::vector<std::string> certificate_not_applicable(const Case& c) {
+  return assumptions_broken(certified_case(c));
 }
 
 Certificate certify(const Case& c0, int jobs) {
   Certificate cert;
-  Case c = c0;
-  c.simulate.duration_s = spec_duration_s(c0);
+  const Case c = certified_case(c0);
   cert.not_applicable = assumptions_broken(c);
   const ControllerParams p = controller_params(c);
   cert.w_bound_N = p.u0[2];
