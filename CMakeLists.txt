@@ -61,7 +61,7 @@ vsfc_add_module(NAME model
   DEPS util
   PRIVATE_LIBS urdfdom::urdfdom_model vsfc::tinyxml)
 vsfc_add_module(NAME dynamics
-  SOURCES src/dynamics/kinematics.cpp src/dynamics/dynamics.cpp
+  SOURCES src/dynamics/kinematics.cpp src/dynamics/dynamics.cpp src/dynamics/sincos.cpp
   DEPS model util)
 vsfc_add_module(NAME plant
   SOURCES src/plant/plant.cpp src/plant/sensor_chain.cpp src/plant/start_pose.cpp

@@ -18,7 +18,8 @@ endfunction()
 vsfc_test(test_dynamics
   dynamics/published_test.cpp
   dynamics/identities_test.cpp
-  dynamics/planar_test.cpp)
+  dynamics/planar_test.cpp
+  dynamics/sincos_test.cpp)
 vsfc_test(test_kdl dynamics/kdl_test.cpp)
 target_include_directories(test_kdl SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(test_kdl PRIVATE ${orocos_kdl_LIBRARIES})

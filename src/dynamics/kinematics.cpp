@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "vsfc/dynamics/sincos.hpp"
+
 namespace vsfc {
 
 namespace {
@@ -77,6 +79,9 @@ void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn&
   // Frame i from frame i - 1 (W for i = 0): R_i = R_{i-1} R_parent Rz(q_i),
   // p_i = p_{i-1} + R_{i-1} p_parent. Products with the exact zeros and ones of R_parent,
   // p_parent and com_m (RobotModel::Body) are left out.
+  // The joints' sin and cos first: independent of each other, they overlap in the pipeline.
+  double sq[kMaxDof], cq[kMaxDof];
+  sincos_rad(q.data(), sq, cq, n);
   for (int i = 0; i < n; ++i) {
     const RobotModel::Body& b = model.body(i);
     double Rpre[9];  // R_{i-1} R_parent, column-major
@@ -111,7 +116,7 @@ void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn&
       for (int k = 0; k < 3; ++k) pi[k] = pp[k] + d[k];
     }
     // Right-multiplication by Rz(q) mixes the first two columns only.
-    const double c = std::cos(q[i]), s = std::sin(q[i]);
+    const double c = cq[i], s = sq[i];
     double* ri = data.R[i].data();
     for (int r = 0; r < 3; ++r) {
       ri[r] = c * Rpre[r] + s * Rpre[3 + r];
