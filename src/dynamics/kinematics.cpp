@@ -135,6 +135,7 @@ void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn&
   data.fk_q = q;
   data.fk_valid = true;
   data.iw_valid = false;
+  data.j_base_valid = false;
 }
 
 Eigen::Vector3d rotation_vector(const Eigen::Matrix3d& R_err) {
@@ -151,6 +152,7 @@ Eigen::Isometry3d link_frame(const RobotModel& model, const RobotData& data, int
 
 const Mat6N& jacobian(const RobotModel& model, RobotData& data, const JointIn& q, Frame frame) {
   forward_kinematics(model, data, q);
+  if (frame == Frame::kBase && data.j_base_valid) return data.J;
   const Eigen::Vector3d pt = data.T_tool.translation();
   for (int i = 0; i < model.dof(); ++i) {
     const Eigen::Vector3d z = data.R[i].col(2);
@@ -164,6 +166,7 @@ const Mat6N& jacobian(const RobotModel& model, RobotData& data, const JointIn& q
       data.J.block<3, 1>(3, i) = Rt * data.J.block<3, 1>(3, i);
     }
   }
+  data.j_base_valid = frame == Frame::kBase;
   return data.J;
 }
 

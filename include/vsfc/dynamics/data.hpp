@@ -39,6 +39,9 @@ struct RobotData {
   /// forward_kinematics() clears iw_valid whenever it recomputes the frames.
   std::array<Eigen::Matrix3d, kMaxDof> Iw;
   bool iw_valid = false;
+  /// J holds the base-frame Jacobian of the frames above (jacobian() with Frame::kBase then
+  /// returns it as is); cleared when the frames are recomputed or J is taken in tool axes.
+  bool j_base_valid = false;
 
   // Recursive Newton-Euler scratch (W frame).
   std::array<Eigen::Vector3d, kMaxDof> w, dw, a, f, m;
