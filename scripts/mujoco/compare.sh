@@ -2,7 +2,8 @@
 # vsfc against the same loop on MuJoCo 2.2 (issue 14's speed target): the rigid-sensor paper
 # case, tests/bench/cases/rigid-paper.toml. Reports the contact-force agreement, the MuJoCo RK4
 # convergence (dt = T_P against T_P/2 and T_P/4), the median of 5 whole-process wall times of
-# each program, callgrind instruction counts (Ir) of each whole process, and the ratios.
+# each program, the warm loops side by side (side_by_side.py), callgrind instruction counts (Ir)
+# of each whole process, and the ratios.
 # Usage: scripts/mujoco/compare.sh [RUNS]   (RUNS: timed runs of each, default 5)
 # Env: VSFC (default build/vsfc, built in Release if missing), OUT (work directory, default a
 # fresh mktemp -d), NO_CALLGRIND=1 to skip the instruction counts.
@@ -87,17 +88,19 @@ echo "  dt = T_P   vs T_P/2: $(maxdiff "$OUT/mujoco_dt1.csv" "$OUT/mujoco_dt2.cs
 echo "  dt = T_P/2 vs T_P/4: $(maxdiff "$OUT/mujoco_dt2.csv" "$OUT/mujoco_dt4.csv")"
 echo "  dt = T_P   vs T_P/4: $(maxdiff "$OUT/mujoco_dt1.csv" "$OUT/mujoco_dt4.csv")"
 
-# 5. Wall times of whole processes, alternating the two programs
+# 5. Wall times of whole processes, alternating the two programs, both on the same CPU
 now() { date +%s.%N; }
+PIN=()
+command -v taskset >/dev/null && PIN=(taskset -c "$(python3 -c 'import os; print(min(os.sched_getaffinity(0)))')")
 : >"$OUT/wall_vsfc"
 : >"$OUT/wall_mujoco"
 : >"$OUT/loop_mujoco"
 : >"$OUT/inproc_vsfc"
 for ((i = 0; i < RUNS; ++i)); do
   t0=$(now)
-  "$VSFC" simulate "$CASE" --no-plot -o "$OUT/x_vsfc.csv" >"$OUT/x_vsfc.txt"
+  "${PIN[@]}" "$VSFC" simulate "$CASE" --no-plot -o "$OUT/x_vsfc.csv" >"$OUT/x_vsfc.txt"
   t1=$(now)
-  "$OUT/loop" "$XML" --q "${Q[@]}" --out "$OUT/x_mujoco.csv" 2>"$OUT/x_mujoco.txt"
+  "${PIN[@]}" "$OUT/loop" "$XML" --q "${Q[@]}" --out "$OUT/x_mujoco.csv" 2>"$OUT/x_mujoco.txt"
   t2=$(now)
   echo "$t1 - $t0" | bc -l >>"$OUT/wall_vsfc"
   echo "$t2 - $t1" | bc -l >>"$OUT/wall_mujoco"
@@ -112,28 +115,16 @@ echo "  vsfc   whole process $WV   (its own 'speed' line, simulate only: $(media
 echo "  MuJoCo whole process $WM   (5-s loop alone: $(median "$OUT/loop_mujoco"))"
 echo "  ratio vsfc / MuJoCo  $(echo "$WV / $WM" | bc -l | xargs printf '%.2f')"
 
-# 6. The loops alone, warm, as vsfc's benchmark measures simulate(): the 5-s loop repeated in one
-# process (MuJoCo: --repeat 21; vsfc: bench_simulate's rigid_paper, 5 repetitions of its own
-# iteration count), medians, alternating the two programs RUNS times.
-BENCH=${BENCH:-$ROOT/build/tests/bench/bench_simulate}
-if [ -x "$BENCH" ]; then
-  : >"$OUT/warm_vsfc"
-  : >"$OUT/warm_mujoco"
-  for ((i = 0; i < RUNS; ++i)); do
-    "$BENCH" --benchmark_filter='rigid_paper$' --benchmark_repetitions=5 \
-      --benchmark_report_aggregates_only=true --benchmark_format=csv 2>/dev/null |
-      awk -F, '/_median"?,/ {print $3 / 1e3}' >>"$OUT/warm_vsfc"  # real_time, ms -> s
-    "$OUT/loop" "$XML" --q "${Q[@]}" --repeat 21 2>&1 >/dev/null |
-      sed -n 's/^loop_median_s=//p' >>"$OUT/warm_mujoco"
-  done
-  VV=$(median "$OUT/warm_vsfc")
-  VM=$(median "$OUT/warm_mujoco")
-  echo "== the 5-s loop alone, warm (median of $RUNS medians, s)"
-  echo "  vsfc   $VV   (bench_simulate rigid_paper: simulate(), rows included, the start pose remembered)"
-  echo "  MuJoCo $VM   (loop --repeat 21)"
-  echo "  ratio vsfc / MuJoCo  $(echo "$VV / $VM" | bc -l | xargs printf '%.2f')"
+# 6. The loops alone, warm, side by side: both programs stay up and run one 5-s loop each in
+# turn, pinned to the same CPU (each CPU in turn); the median of the per-pair ratios
+# (side_by_side.py says why: one vCPU of this VM can run at half the other's speed).
+SERVE=${SERVE:-$ROOT/build/tests/bench/serve_simulate}
+if [ -x "$SERVE" ]; then
+  echo "== the 5-s loop alone, warm, side by side (RUNS x 10 pairs on each CPU)"
+  python3 scripts/mujoco/side_by_side.py "$SERVE" "$CASE" "$OUT/loop" "$XML" "${Q[@]}" \
+    --pairs $((RUNS * 10)) | sed 's/^/  /'
 else
-  echo "== warm loops skipped: no $BENCH (bash scripts/dev.sh bench builds it)"
+  echo "== warm loops skipped: no $SERVE (bash scripts/dev.sh bench builds it)"
 fi
 
 # 7. Instruction counts (Ir) of each whole process

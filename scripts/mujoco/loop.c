@@ -303,7 +303,7 @@ int main(int argc, char** argv) {
   const double t_main = now_s();
   const char *xml = NULL, *out = NULL;
   double q0[6];
-  int have_q = 0, substeps = 1, repeat = 1;
+  int have_q = 0, substeps = 1, repeat = 1, serve = 0;
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--q") && i + 6 < argc) {
       for (int j = 0; j < 6; ++j) q0[j] = strtod(argv[++i], NULL);
@@ -312,6 +312,8 @@ int main(int argc, char** argv) {
       substeps = atoi(argv[++i]);
     } else if (!strcmp(argv[i], "--repeat") && i + 1 < argc) {
       repeat = atoi(argv[++i]);
+    } else if (!strcmp(argv[i], "--serve")) {
+      serve = 1;  // one run per line on stdin, its wall time (s) on stdout; ends at end of input
     } else if (!strcmp(argv[i], "--out") && i + 1 < argc) {
       out = argv[++i];
     } else if (!xml && argv[i][0] != '-') {
@@ -322,7 +324,8 @@ int main(int argc, char** argv) {
     }
   }
   if (!xml || !have_q || substeps < 1 || repeat < 1) {
-    fprintf(stderr, "usage: %s MODEL.xml --q q1..q6 [--substeps N] [--repeat N] [--out FILE.csv]\n",
+    fprintf(stderr,
+            "usage: %s MODEL.xml --q q1..q6 [--substeps N] [--repeat N | --serve] [--out FILE.csv]\n",
             argv[0]);
     return 2;
   }
@@ -353,7 +356,9 @@ int main(int argc, char** argv) {
   long lost = 0;
   double* loop_times = malloc(sizeof(double) * (size_t)repeat);
   Controller C;
-  for (int rep = 0; rep < repeat; ++rep) {
+  char line[64];
+  for (int rep = 0; serve || rep < repeat; ++rep) {
+    if (serve && !fgets(line, sizeof line, stdin)) break;
     // Every repetition runs the same 5-s loop from the same start (warm caches after the first),
     // as vsfc's benchmark repeats simulate() in one process.
     mj_resetData(m, d);
@@ -396,8 +401,16 @@ int main(int argc, char** argv) {
       mj_RungeKutta(m, d, 4);
       for (int s = 1; s < substeps; ++s) mj_step(m, d);
     }
-    loop_times[rep] = now_s() - t0;
+    const double dt = now_s() - t0;
+    if (serve) {
+      printf("%.9f\n", dt);
+      fflush(stdout);
+      rep = -1;  // serve keeps no statistics
+      continue;
+    }
+    loop_times[rep] = dt;
   }
+  if (serve) return 0;
   // The first run's time (a process that runs the loop once) and the median of all.
   const double loop_s = loop_times[0];
   for (int i = 1; i < repeat; ++i)  // insertion sort of the repeats

@@ -11,3 +11,7 @@ vsfc_bench(bench_simulate simulate_bench.cpp)
 vsfc_bench(bench_verify verify_bench.cpp)
 vsfc_bench(bench_optimize optimize_bench.cpp)
 vsfc_bench(bench_run run_bench.cpp)
+# Not a Google Benchmark: one simulate() per input line, for scripts/mujoco/side_by_side.py.
+add_executable(serve_simulate serve_simulate.cpp)
+target_link_libraries(serve_simulate PRIVATE vsfc_core)
+target_compile_options(serve_simulate PRIVATE ${VSFC_WARNINGS})
