@@ -168,6 +168,12 @@ ControllerInput ideal_input(Plant& plant, const double* y) {
 TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, const VecN& qd,
                         const VecN& tau) {
   TrajectoryRow r{};
+  plant_row_into(r, t, plant, y, q, qd, tau);
+  return r;
+}
+
+void plant_row_into(TrajectoryRow& r, double t, Plant& plant, const double* y, const VecN& q,
+                    const VecN& qd, const VecN& tau) {
   r.t = t;
   r.q = q;
   r.qd = qd;
@@ -175,7 +181,6 @@ TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, 
   r.p_tool = plant.contact_point(y);
   r.f_true = plant.task_frame().transpose() * plant.contact_force(y);
   r.contact = plant.in_contact();
-  return r;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -596,7 +601,8 @@ SimulationResult simulate(const Case& c) {
                               ydot_buf);
     if (k % out_every == 0) {
       const ControllerSnapshot& s = controller.snapshot();
-      TrajectoryRow r = plant_row(tk, plant, y, in.q, in.qd, tau);
+      TrajectoryRow& r = result.rows.emplace_back();
+      plant_row_into(r, tk, plant, y, in.q, in.qd, tau);
       set_force_loop_columns(r, s);
       r.V = s.V;
       r.dV = s.dV;
@@ -610,7 +616,6 @@ SimulationResult simulate(const Case& c) {
       r.joint_limit = joints_outside_limits(plant.model().description(), r.q);
       r.posture_error = s.posture_error;
       r.saturated = sat;
-      result.rows.push_back(r);
     }
     if (k == K) break;
     sp.advance(k);

@@ -101,6 +101,10 @@ struct SimulationResult {
 /// force in the task frame R_K, contact flag) filled in; the caller adds the controller's.
 TrajectoryRow plant_row(double t, Plant& plant, const double* y, const VecN& q, const VecN& qd,
                         const VecN& tau);
+/// The same columns written into r, a value-initialised row (simulate() builds its rows in place:
+/// a row is 944 bytes).
+void plant_row_into(TrajectoryRow& r, double t, Plant& plant, const double* y, const VecN& q,
+                    const VecN& qd, const VecN& tau);
 
 /// Copies the force loop's signals (f_m, f, f_d, h, z, w, X_f) of a controller snapshot or of
 /// the continuous model's signals into a row.
