@@ -14,42 +14,47 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-// R I_com R^T of every body into data.Iw, once per set of frames. R I_com is formed first, then
-// only the upper triangle of (R I_com) R^T, mirrored: the result is exactly symmetric.
+// R I_com R^T of every body into data.Iw, once per set of frames. T = R I_com is formed first,
+// then only the upper triangle of T R^T, mirrored: the result is exactly symmetric. Rows 0 and 1
+// go two at a time (SSE2 lanes), row 2 alone; every entry is the same sum in the same order,
+// ((x0 y0 + x1 y1) + x2 y2), as the scalar loops it replaced.
 void world_inertias(const RobotModel& model, RobotData& data) {
   if (data.iw_valid) return;
+  using V2 = double __attribute__((vector_size(16)));
+  const auto pair = [](const double* p) {  // rows 0 and 1 of a column-major 3 x 3 column
+    V2 v;
+    __builtin_memcpy(&v, p, sizeof v);
+    return v;
+  };
   for (int i = 0; i < model.dof(); ++i) {
-    const Matrix3d& R = data.R[i];
+    const double* R = data.R[i].data();  // column-major: R(r, k) = R[r + 3 k]
     const Matrix3d& I = model.body(i).inertia_com;
-    // Row r of T = R I.
-    const auto row = [&](int r, double& t0, double& t1, double& t2) {
-      const double a = R(r, 0), b = R(r, 1), c = R(r, 2);
-      t0 = a * I(0, 0) + b * I(1, 0) + c * I(2, 0);
-      t1 = a * I(0, 1) + b * I(1, 1) + c * I(2, 1);
-      t2 = a * I(0, 2) + b * I(1, 2) + c * I(2, 2);
-    };
-    const auto dot_row = [&](double t0, double t1, double t2, int c) {
-      return t0 * R(c, 0) + t1 * R(c, 1) + t2 * R(c, 2);
-    };
-    double x0, x1, x2, y0, y1, y2, z0, z1, z2;
+    const V2 r0 = pair(R), r1 = pair(R + 3), r2 = pair(R + 6);  // rows 0-1 of R's columns
+    V2 t01[3];                                                  // rows 0-1 of T's columns
+    double t2[3];                                               // row 2 of T
     if (model.body(i).inertia_diagonal) {
       // The products with the exact zeros of I left out (changes no result).
-      const double i0 = I(0, 0), i1 = I(1, 1), i2 = I(2, 2);
-      x0 = R(0, 0) * i0, x1 = R(0, 1) * i1, x2 = R(0, 2) * i2;
-      y0 = R(1, 0) * i0, y1 = R(1, 1) * i1, y2 = R(1, 2) * i2;
-      z0 = R(2, 0) * i0, z1 = R(2, 1) * i1, z2 = R(2, 2) * i2;
+      const double d[3] = {I(0, 0), I(1, 1), I(2, 2)};
+      t01[0] = r0 * d[0], t01[1] = r1 * d[1], t01[2] = r2 * d[2];
+      for (int k = 0; k < 3; ++k) t2[k] = R[2 + 3 * k] * d[k];
     } else {
-      row(0, x0, x1, x2);
-      row(1, y0, y1, y2);
-      row(2, z0, z1, z2);
+      for (int k = 0; k < 3; ++k) {
+        t01[k] = (r0 * I(0, k) + r1 * I(1, k)) + r2 * I(2, k);
+        t2[k] = (R[2] * I(0, k) + R[5] * I(1, k)) + R[8] * I(2, k);
+      }
     }
+    // W(r, c) = T(r, .) . R(c, .); columns 1 and 2 of the upper triangle take rows 0-1 at once.
+    const V2 w1 = (t01[0] * R[1] + t01[1] * R[4]) + t01[2] * R[7];
+    const V2 w2 = (t01[0] * R[2] + t01[1] * R[5]) + t01[2] * R[8];
+    const double w00 = (t01[0][0] * R[0] + t01[1][0] * R[3]) + t01[2][0] * R[6];
+    const double w22 = (t2[0] * R[2] + t2[1] * R[5]) + t2[2] * R[8];
     Matrix3d& W = data.Iw[i];
-    W(0, 0) = dot_row(x0, x1, x2, 0);
-    W(0, 1) = W(1, 0) = dot_row(x0, x1, x2, 1);
-    W(0, 2) = W(2, 0) = dot_row(x0, x1, x2, 2);
-    W(1, 1) = dot_row(y0, y1, y2, 1);
-    W(1, 2) = W(2, 1) = dot_row(y0, y1, y2, 2);
-    W(2, 2) = dot_row(z0, z1, z2, 2);
+    W(0, 0) = w00;
+    W(0, 1) = W(1, 0) = w1[0];
+    W(1, 1) = w1[1];
+    W(0, 2) = W(2, 0) = w2[0];
+    W(1, 2) = W(2, 1) = w2[1];
+    W(2, 2) = w22;
   }
   data.iw_valid = true;
 }
