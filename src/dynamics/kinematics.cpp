@@ -41,6 +41,16 @@ inline void mul_masked(const Eigen::Matrix3d& A, const double* x, unsigned nz, d
   }
 }
 
+using V2 = double __attribute__((vector_size(16)));
+inline V2 load2(const double* p) {
+  V2 v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store2(double* p, V2 v) {
+  __builtin_memcpy(p, &v, sizeof v);
+}
+
 }  // namespace
 
 RobotData::RobotData(const RobotModel& model)
@@ -100,11 +110,12 @@ void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn&
         case Rotation::kAboutX: {
           const double c1 = b.R_parent(1, 1), s1 = b.R_parent(2, 1);
           const double c2 = b.R_parent(1, 2), s2 = b.R_parent(2, 2);
-          for (int r = 0; r < 3; ++r) {
-            Rpre[r] = rp[r];
-            Rpre[3 + r] = rp[3 + r] * c1 + rp[6 + r] * s1;
-            Rpre[6 + r] = rp[3 + r] * c2 + rp[6 + r] * s2;
-          }
+          for (int r = 0; r < 3; ++r) Rpre[r] = rp[r];
+          const V2 a1 = load2(rp + 3), a2 = load2(rp + 6);
+          store2(Rpre + 3, a1 * c1 + a2 * s1);
+          store2(Rpre + 6, a1 * c2 + a2 * s2);
+          Rpre[5] = rp[5] * c1 + rp[8] * s1;
+          Rpre[8] = rp[5] * c2 + rp[8] * s2;
           break;
         }
         default:
@@ -118,11 +129,13 @@ void forward_kinematics(const RobotModel& model, RobotData& data, const JointIn&
     // Right-multiplication by Rz(q) mixes the first two columns only.
     const double c = cq[i], s = sq[i];
     double* ri = data.R[i].data();
-    for (int r = 0; r < 3; ++r) {
-      ri[r] = c * Rpre[r] + s * Rpre[3 + r];
-      ri[3 + r] = -s * Rpre[r] + c * Rpre[3 + r];
-      ri[6 + r] = Rpre[6 + r];
-    }
+    // Rows 0 and 1 two at a time (SSE2 lanes), row 2 alone: the same products and sums.
+    const V2 x0 = load2(Rpre), x1 = load2(Rpre + 3);
+    store2(ri, x0 * c + x1 * s);
+    store2(ri + 3, x0 * -s + x1 * c);
+    ri[2] = c * Rpre[2] + s * Rpre[5];
+    ri[5] = -s * Rpre[2] + c * Rpre[5];
+    for (int r = 0; r < 3; ++r) ri[6 + r] = Rpre[6 + r];
     double d[3];
     mul_masked(data.R[i], b.com_m.data(), b.com_nonzero, d);
     double* ci = data.c[i].data();
