@@ -62,7 +62,11 @@ vsfc_add_module(NAME model
   PRIVATE_LIBS urdfdom::urdfdom_model vsfc::tinyxml)
 vsfc_add_module(NAME dynamics
   SOURCES src/dynamics/kinematics.cpp src/dynamics/dynamics.cpp src/dynamics/sincos.cpp
+    src/dynamics/sincos_lanes.cpp
   DEPS model util)
+# sincos_rad's reduction and compensated sums need every product rounded on its own: no FMA
+# contraction, whatever -march a build adds (GCC contracts by default under -std=gnu++20).
+set_source_files_properties(src/dynamics/sincos.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 vsfc_add_module(NAME plant
   SOURCES src/plant/plant.cpp src/plant/sensor_chain.cpp src/plant/start_pose.cpp
   DEPS dynamics util)

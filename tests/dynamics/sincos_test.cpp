@@ -1,7 +1,8 @@
 // vsfc::sincos_rad against long double sinl/cosl (64-bit significand: its own error, below
 // 2^-63 relative, is 2^-11 ulp of a double, so it serves as the exact value). The bound asserted
-// is 0.9 ulp: the method's analysis gives about 0.5 ulp for the final rounding plus up to 0.3 ulp
-// from the rounding of r^2 in cos (measured maximum 0.78 ulp on these points).
+// is 0.82 ulp: the method's analysis gives about 0.5 ulp for the final rounding plus up to 0.3 ulp
+// from the rounding of r^2 in cos; the largest measured is 0.787 ulp, next to (k + 1/2) pi/2
+// (an independent check against __float128 on every double within 3 ulp of those points agreed).
 #include "vsfc/dynamics/sincos.hpp"
 
 #include <gtest/gtest.h>
@@ -27,9 +28,10 @@ bool same_bits(double a, double b) {
   return std::memcmp(&a, &b, sizeof a) == 0;
 }
 
-// Joint angles as an arm meets them, wide sweeps, and the hard points of the reduction: near
-// multiples of pi/2 (where r is tiny and all its bits come from the reduction's tail), and tiny
-// arguments.
+// Joint angles as an arm meets them, wide sweeps, and the hard points of the reduction: the
+// doubles next to every multiple of pi/2 below the reduction limit (r is tiny there and all its
+// bits come from the reduction's tail), next to every (k + 1/2) pi/2 (|r| = pi/4, the largest
+// polynomial errors), next to the limit itself, and tiny arguments.
 std::vector<double> test_points() {
   std::vector<double> x;
   std::mt19937_64 gen(20261215);  // seeded: the same points every run
@@ -39,10 +41,23 @@ std::vector<double> test_points() {
   for (int k = -64; k <= 64; ++k)
     for (int j = -50; j <= 50; ++j) x.push_back(k * M_PI_2 + j * 1e-14 * (1 + std::abs(k)));
   for (int e = -60; e < 3; ++e) x.push_back(std::ldexp(1.0, e)), x.push_back(-std::ldexp(1.3, e));
+  const auto around = [&x](double c) {
+    double lo = c, hi = c;
+    x.push_back(c);
+    for (int j = 0; j < 2; ++j) {
+      lo = std::nextafter(lo, 0.0), hi = std::nextafter(hi, INFINITY);
+      x.push_back(lo), x.push_back(hi);
+    }
+  };
+  for (long k = 1; (k + 0.5) * M_PI_2 < kSincosReduceLimit; ++k) {
+    around(static_cast<double>(k) * M_PI_2);
+    around((static_cast<double>(k) + 0.5) * M_PI_2);
+  }
+  around(std::nextafter(kSincosReduceLimit, 0.0));
   return x;
 }
 
-TEST(Sincos, WithinOneUlpOfTheExactValues) {
+TEST(Sincos, WithinPoint82UlpOfTheExactValues) {
   double worst_s = 0, worst_c = 0;
   for (double x : test_points()) {
     double s, c;
@@ -51,15 +66,15 @@ TEST(Sincos, WithinOneUlpOfTheExactValues) {
     worst_s = std::max(worst_s, ulps(s, sinl(xl)));
     worst_c = std::max(worst_c, ulps(c, cosl(xl)));
   }
-  EXPECT_LT(worst_s, 0.9);
-  EXPECT_LT(worst_c, 0.9);
+  EXPECT_LT(worst_s, 0.82);
+  EXPECT_LT(worst_c, 0.82);
   RecordProperty("worst_sin_ulp", std::to_string(worst_s));
   RecordProperty("worst_cos_ulp", std::to_string(worst_c));
 }
 
 TEST(Sincos, MostlyEqualToTheCorrectlyRoundedValue) {
-  // A poor method could pass the 0.9 ulp bound and still miss the nearest double often; this one
-  // misses it on about 3 % of arguments.
+  // A poor method could pass the ulp bound and still miss the nearest double often; this one
+  // misses it on about 3 % of arguments (glibc on 0.1 %).
   long miss = 0, total = 0;
   for (double x : test_points()) {
     double s, c;
@@ -84,10 +99,15 @@ TEST(Sincos, OddAndEvenToTheBit) {
 
 TEST(Sincos, TheTwoLaneBatchEqualsTheScalarToTheBit) {
   std::vector<double> x = test_points();
-  // Mix in arguments that leave the fast path (zeros, tiny, huge, not finite) at odd and even
-  // positions, so that both lanes of a pair meet them.
-  const double special[] = {0.0, -0.0, 1e-300, -3e-9, 2e5, -1e12, INFINITY, NAN};
-  for (size_t k = 0; k < std::size(special); ++k) x[3 * k + (k % 2)] = special[k];
+  // Arguments that leave the fast path (zeros, tiny, huge, not finite) and its edges, each in
+  // both lanes of a pair, beside an ordinary angle.
+  const double special[] = {0.0,      -0.0, 1e-300, -3e-9, 0x1p-27,
+                            -0x1p-28, 2e5,  -1e12,  1e22,  -3e300,
+                            INFINITY, NAN,  1e5,    -1e5,  std::nextafter(1e5, 0.0)};
+  // Positions 16 k and 16 k + 3 are lanes 0 and 1 of a pair in batches of 6; in batches of 7
+  // the three positions fall on both lanes and on the odd last element.
+  for (size_t k = 0; k < std::size(special); ++k)
+    x[16 * k] = x[16 * k + 3] = x[16 * k + 9] = special[k];
   for (int n : {1, 6, 7}) {
     for (size_t i = 0; i + static_cast<size_t>(n) <= x.size(); i += static_cast<size_t>(n)) {
       double s[7], c[7];
@@ -117,7 +137,7 @@ TEST(Sincos, ZerosTinyHugeAndNotFinite) {
   EXPECT_EQ(s, 1e-10);  // sin x = x to the last bit below 2^-27
   EXPECT_EQ(c, 1.0);
   // Beyond the reduction's range the library's values are returned unchanged.
-  for (double x : {1e5, -3.7e5, 1e22}) {
+  for (double x : {1e5, -3.7e5, 1e22, -1.7e308}) {
     sincos_rad(x, s, c);
     EXPECT_EQ(s, std::sin(x));
     EXPECT_EQ(c, std::cos(x));

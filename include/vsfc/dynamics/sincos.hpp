@@ -1,164 +1,27 @@
 #pragma once
 // sin and cos of joint angles (rad) together, for forward kinematics. glibc's sincos takes about
 // 135 instructions a call on joint angles; the batch below about 67 an angle, two at a time. Its
-// results are within 1 ulp of the exact values (the tests measure the largest error against long
-// double and how often it misses the nearest double), and they do not depend on the machine: glibc
-// picks its FMA or SSE2 variant at run time, this code is plain IEEE double arithmetic (no FMA
-// contraction: the build has no -march).
+// results are within 0.8 ulp of the exact values (the tests measure the largest error against
+// long double and how often it misses the nearest double), and one build gives the same values
+// on every CPU: glibc picks its FMA or SSE2 variant at run time, while src/dynamics/sincos.cpp
+// is plain IEEE double arithmetic compiled with -ffp-contract=off (no FMA contraction, whatever
+// -march a build adds; -ffast-math would break it).
 //
 // Method: Cody-Waite reduction x = n pi/2 + r with pi/2 in three parts (r kept as a
 // double-double r + r_lo), then Taylor polynomials of sin and cos on |r| <= pi/4 (truncation
 // below 1e-19 relative there), then the quadrant n mod 4. |x| < 2^-27 gives (x, 1) exactly
 // rounded; |x| >= kSincosReduceLimit and non-finite x go to std::sin and std::cos.
-#include <cmath>
-#include <type_traits>
-
 namespace vsfc {
 
-/// Beyond this |x| (rad) the three-part reduction's products n P1, n P2 would no longer be exact.
+/// Up to this |x| (rad) the three-part pi/2 reduces x to within 0.8 ulp of the result (at 1e6 the
+/// error would reach 1.06 ulp); beyond it std::sin and std::cos are used.
 inline constexpr double kSincosReduceLimit = 1e5;
 
-namespace detail {
-
-// pi/2 = P1 + P2 + P3 (+ 1e-37): P1 and P2 have 31 and 32 significant bits, so n P1 and n P2
-// are exact for |n| < 2^21.
-inline constexpr double kPio2_1 = 0x1.921fb544p+0;
-inline constexpr double kPio2_2 = 0x1.0b4611a6p-34;
-inline constexpr double kPio2_3 = 0x1.3198a2e037073p-69;
-inline constexpr double kTwoOverPi = 0x1.45f306dc9c883p-1;
-inline constexpr double kRoundMagic = 0x1.8p52;  // x + 1.5 2^52 - 1.5 2^52 rounds x to an integer
-
-// (1/k!) with the Taylor series' signs: sin r = r + r^3 P(r^2), cos r = 1 - r^2/2 + r^4 Q(r^2).
-inline constexpr double kS[8] = {
-    -0x1.5555555555555p-3,  0x1.1111111111111p-7,  -0x1.a01a01a01a01ap-13, 0x1.71de3a556c734p-19,
-    -0x1.ae64567f544e4p-26, 0x1.6124613a86d09p-33, -0x1.ae7f3e733b81fp-41, 0x1.952c77030ad4ap-49};
-inline constexpr double kC[8] = {
-    0x1.5555555555555p-5,  -0x1.6c16c16c16c17p-10, 0x1.a01a01a01a01ap-16, -0x1.27e4fb7789f5cp-22,
-    0x1.1eed8eff8d898p-29, -0x1.93974a8c07c9dp-37, 0x1.ae7f3e733b81fp-45, -0x1.6827863b97d97p-53};
-
-using V2 = double __attribute__((vector_size(16)));
-using I2 = long long __attribute__((vector_size(16)));
-
-// The reduction and both polynomials for 2^-27 <= |x| < kSincosReduceLimit, on a double or on
-// two lanes at once (the same operations in the same order: the lanes equal the scalar results).
-// sin_r, cos_r: sin and cos of the reduced argument; t: x 2/pi + kRoundMagic, whose low bits
-// are the quadrant n.
-// The constants in both lanes, stored whole. Defined in sincos.cpp, out of the compiler's sight:
-// when it sees two equal lanes it loads one and broadcasts it at every use (twice the work).
-struct alignas(16) Lanes {
-  V2 two_over_pi, magic, pio2_1, pio2_2, pio2_3, one, half, s[8], c[8];
-};
-extern const Lanes kLanes;
-struct Scalars {
-  double two_over_pi, magic, pio2_1, pio2_2, pio2_3, one, half, s[8], c[8];
-};
-inline constexpr Scalars kScalars = {kTwoOverPi,
-                                     kRoundMagic,
-                                     kPio2_1,
-                                     kPio2_2,
-                                     kPio2_3,
-                                     1.0,
-                                     0.5,
-                                     {kS[0], kS[1], kS[2], kS[3], kS[4], kS[5], kS[6], kS[7]},
-                                     {kC[0], kC[1], kC[2], kC[3], kC[4], kC[5], kC[6], kC[7]}};
-
-template <class T>
-inline const auto& sincos_constants() {
-  if constexpr (std::is_same_v<T, double>)
-    return kScalars;
-  else
-    return kLanes;
-}
-
-template <class T>
-inline void sincos_kernel(T x, T& sin_r, T& cos_r, T& t) {
-  const auto& k = sincos_constants<T>();
-  t = x * k.two_over_pi + k.magic;
-  const T nd = t - k.magic;  // nearest integer to 2x/pi
-  // a is exact (Sterbenz); b exact; r0 + e = a - b exactly (TwoSum: |a| < |b| is possible when
-  // x lies within 1e-5 of a multiple of pi/2).
-  const T a = x - nd * k.pio2_1, b = nd * k.pio2_2;
-  const T r0 = a - b, bv = r0 - a;
-  const T e = (a - (r0 - bv)) + (-b - bv);
-  const T lo = e - nd * k.pio2_3;
-  const T r = r0 + lo, r_lo = lo - (r - r0);  // renormalised: |r_lo| <= ulp(r) / 2
-  const T z = r * r;
-  T p = z * k.s[7] + k.s[6], q = z * k.c[7] + k.c[6];
-  for (int j = 5; j >= 0; --j) {
-    p = z * p + k.s[j];
-    q = z * q + k.c[j];
-  }
-  // sin(r + r_lo) = sin r + r_lo cos r; cos(r + r_lo) = cos r - r_lo sin r, to first order.
-  sin_r = r + (r * z * p + r_lo * (k.one - k.half * z));
-  const T hz = k.half * z, w = k.one - hz;  // w's rounding error goes back in below
-  cos_r = w + (((k.one - w) - hz) + (z * z * q - r * r_lo));
-}
-
-inline bool sincos_fast_range(double x) {
-  return std::abs(x) >= 0x1p-27 && std::abs(x) < kSincosReduceLimit;
-}
-
-}  // namespace detail
-
 /// s = sin x, c = cos x (x in rad).
-inline void sincos_rad(double x, double& s, double& c) {
-  using namespace detail;
-  if (!sincos_fast_range(x)) {
-    if (std::abs(x) < 0x1p-27) {  // x^3 / 6 < ulp(x) / 2; keeps the sign of a zero
-      s = x;
-      c = 1.0;
-    } else {  // large or not finite
-      s = std::sin(x);
-      c = std::cos(x);
-    }
-    return;
-  }
-  double sin_r, cos_r, t;
-  sincos_kernel(x, sin_r, cos_r, t);
-  long long n;
-  __builtin_memcpy(&n, &t, sizeof n);
-  switch (n & 3) {
-    case 0:
-      s = sin_r, c = cos_r;
-      break;
-    case 1:
-      s = cos_r, c = -sin_r;
-      break;
-    case 2:
-      s = -sin_r, c = -cos_r;
-      break;
-    default:
-      s = -cos_r, c = sin_r;
-  }
-}
+void sincos_rad(double x, double& s, double& c);
 
 /// s[i] = sin x[i], c[i] = cos x[i] for i < n (x in rad), two at a time (SSE2): the same values
-/// as the scalar sincos_rad, in half its instructions.
-inline void sincos_rad(const double* x, double* s, double* c, int n) {
-  using namespace detail;
-  int i = 0;
-  for (; i + 1 < n; i += 2) {
-    if (!sincos_fast_range(x[i]) || !sincos_fast_range(x[i + 1])) {
-      sincos_rad(x[i], s[i], c[i]);
-      sincos_rad(x[i + 1], s[i + 1], c[i + 1]);
-      continue;
-    }
-    V2 xv;
-    __builtin_memcpy(&xv, x + i, sizeof xv);
-    V2 sin_r, cos_r, t;
-    sincos_kernel(xv, sin_r, cos_r, t);
-    // Quadrant n = the low bits of t: n odd swaps sin and cos; bit 1 of n negates sin, bit 1
-    // of n + 1 negates cos.
-    const I2 nb = reinterpret_cast<I2>(t);
-    const I2 swap = -(nb & 1);
-    const I2 si = reinterpret_cast<I2>(sin_r), ci = reinterpret_cast<I2>(cos_r);
-    const I2 s_mag = (ci & swap) | (si & ~swap), c_mag = (si & swap) | (ci & ~swap);
-    const V2 sv = reinterpret_cast<V2>(s_mag ^ ((nb & 2) << 62));
-    const V2 cv = reinterpret_cast<V2>(c_mag ^ (((nb + 1) & 2) << 62));
-    s[i] = sv[0], s[i + 1] = sv[1];
-    c[i] = cv[0], c[i + 1] = cv[1];
-  }
-  if (i < n) sincos_rad(x[i], s[i], c[i]);
-}
+/// as the scalar sincos_rad, in half its instructions. No allocation.
+void sincos_rad(const double* x, double* s, double* c, int n);
 
 }  // namespace vsfc
