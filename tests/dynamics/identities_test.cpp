@@ -238,5 +238,31 @@ INSTANTIATE_TEST_SUITE_P(Arms, Identities, ::testing::Values(0, 1, 2), [](const 
                                        : "puma560_base_tool");
 });
 
+// jacobian() keeps the base-axes J of the current frames (RobotData::j_base_valid): whatever
+// was asked before on the same RobotData (tool axes at the same q, another q, the same q again),
+// the answer must be bit for bit that of a fresh RobotData.
+TEST(JacobianCache, EveryAnswerEqualsAFreshComputation) {
+  const RobotModel model(puma_on_pedestal_with_tool());  // a tool rotation: tool axes differ
+  test::Rng rng(17);
+  RobotData data(model);
+  for (int trial = 0; trial < 50; ++trial) {
+    const VecN q = rng.vector(6, -2.5, 2.5), q2 = rng.vector(6, -2.5, 2.5);
+    const auto fresh = [&](const VecN& at, Frame f) {
+      RobotData d(model);
+      return Mat6N(jacobian(model, d, at, f));
+    };
+    const Mat6N base = fresh(q, Frame::kBase), tool = fresh(q, Frame::kTool);
+    ASSERT_GT((base - tool).norm(), 1e-3);  // the two frames do differ here
+    // base, base again, tool, base, another q, back: each against a fresh computation
+    EXPECT_EQ(jacobian(model, data, q, Frame::kBase), base);
+    EXPECT_EQ(jacobian(model, data, q, Frame::kBase), base);
+    EXPECT_EQ(jacobian(model, data, q, Frame::kTool), tool);
+    EXPECT_EQ(jacobian(model, data, q, Frame::kBase), base);
+    EXPECT_EQ(jacobian(model, data, q2, Frame::kBase), fresh(q2, Frame::kBase));
+    EXPECT_EQ(jacobian(model, data, q, Frame::kTool), tool);
+    EXPECT_EQ(jacobian(model, data, q, Frame::kTool), tool);
+  }
+}
+
 }  // namespace
 }  // namespace vsfc
