@@ -323,10 +323,15 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  if (serve && (repeat != 1 || out)) {
+    fprintf(stderr, "--serve takes neither --repeat nor --out\n");
+    return 2;
+  }
   if (!xml || !have_q || substeps < 1 || repeat < 1) {
-    fprintf(stderr,
-            "usage: %s MODEL.xml --q q1..q6 [--substeps N] [--repeat N | --serve] [--out FILE.csv]\n",
-            argv[0]);
+    fprintf(
+        stderr,
+        "usage: %s MODEL.xml --q q1..q6 [--substeps N] [--repeat N | --serve] [--out FILE.csv]\n",
+        argv[0]);
     return 2;
   }
   char err[1000] = "";
@@ -356,9 +361,13 @@ int main(int argc, char** argv) {
   long lost = 0;
   double* loop_times = malloc(sizeof(double) * (size_t)repeat);
   Controller C;
-  char line[64];
-  for (int rep = 0; serve || rep < repeat; ++rep) {
-    if (serve && !fgets(line, sizeof line, stdin)) break;
+  for (int rep = 0; serve || rep < repeat; rep += !serve) {  // serve: until end of input
+    if (serve) {  // one run per input line (of any length); end of input ends the program
+      int ch;
+      while ((ch = getchar()) != EOF && ch != '\n') {
+      }
+      if (ch == EOF) break;
+    }
     // Every repetition runs the same 5-s loop from the same start (warm caches after the first),
     // as vsfc's benchmark repeats simulate() in one process.
     mj_resetData(m, d);
@@ -402,13 +411,12 @@ int main(int argc, char** argv) {
       for (int s = 1; s < substeps; ++s) mj_step(m, d);
     }
     const double dt = now_s() - t0;
-    if (serve) {
+    if (serve) {  // no statistics kept: the driver pairs the times
       printf("%.9f\n", dt);
       fflush(stdout);
-      rep = -1;  // serve keeps no statistics
-      continue;
+    } else {
+      loop_times[rep] = dt;
     }
-    loop_times[rep] = dt;
   }
   if (serve) return 0;
   // The first run's time (a process that runs the loop once) and the median of all.

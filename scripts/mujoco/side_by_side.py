@@ -16,15 +16,31 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 
 
 def ask(proc):
-    proc.stdin.write("\n")
-    proc.stdin.flush()
-    line = proc.stdout.readline()
+    """One run of proc; its wall time (s). Exits with the program's own message if it died."""
+    try:
+        proc.stdin.write("\n")
+        proc.stdin.flush()
+        line = proc.stdout.readline()
+    except BrokenPipeError:
+        line = ""
     if not line:
-        sys.exit(f"{proc.args[0]} ended: {proc.stderr.read()}")
+        proc.wait()
+        proc.errors.seek(0)
+        sys.exit(f"{proc.args[0]} ended (exit {proc.returncode}): {proc.errors.read().strip()}")
     return float(line)
+
+
+def start(cmd):
+    # stderr to a file: a pipe nobody reads would block the program once it filled
+    errors = tempfile.TemporaryFile(mode="w+")
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=errors,
+                            text=True)
+    proc.errors = errors
+    return proc
 
 
 def main():
@@ -38,9 +54,10 @@ def main():
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--verbose", action="store_true")
     a = ap.parse_args()
-    opts = dict(stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    v = subprocess.Popen([a.vsfc, a.case], **opts)
-    m = subprocess.Popen([a.loop, a.xml, "--q", *a.q, "--serve"], **opts)
+    if a.pairs < 2 or a.warmup < 0:
+        ap.error("--pairs must be at least 2 and --warmup at least 0")
+    v = start([a.vsfc, a.case])
+    m = start([a.loop, a.xml, "--q", *a.q, "--serve"])
     cpus = sorted(os.sched_getaffinity(0))
     all_r = []
     for cpu in cpus:

@@ -22,12 +22,15 @@ int main(int argc, char** argv) {
       const auto t0 = std::chrono::steady_clock::now();
       const vsfc::SimulationResult r = vsfc::simulate(c);
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (r.rows.empty()) return 1;
+      if (r.rows.empty()) {
+        std::fprintf(stderr, "%s: simulate() returned no rows\n", argv[1]);
+        return 1;
+      }
       std::printf("%.9f\n", s);
       std::fflush(stdout);
     }
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "%s: %s\n", argv[1], e.what());
+    std::fprintf(stderr, "%s\n", e.what());
     return 1;
   }
   return 0;
