@@ -57,34 +57,40 @@ std::vector<double> test_points() {
   return x;
 }
 
-TEST(Sincos, WithinPoint82UlpOfTheExactValues) {
+// The largest errors and the misses of the nearest double over test_points(), against sinl and
+// cosl; computed once for the two tests below.
+struct Accuracy {
   double worst_s = 0, worst_c = 0;
-  for (double x : test_points()) {
-    double s, c;
-    sincos_rad(x, s, c);
-    const long double xl = x;
-    worst_s = std::max(worst_s, ulps(s, sinl(xl)));
-    worst_c = std::max(worst_c, ulps(c, cosl(xl)));
-  }
-  EXPECT_LT(worst_s, 0.82);
-  EXPECT_LT(worst_c, 0.82);
-  RecordProperty("worst_sin_ulp", std::to_string(worst_s));
-  RecordProperty("worst_cos_ulp", std::to_string(worst_c));
+  long miss = 0, total = 0;
+};
+const Accuracy& accuracy() {
+  static const Accuracy a = [] {
+    Accuracy r;
+    for (double x : test_points()) {
+      double s, c;
+      sincos_rad(x, s, c);
+      const long double xl = x, es = sinl(xl), ec = cosl(xl);
+      r.worst_s = std::max(r.worst_s, ulps(s, es));
+      r.worst_c = std::max(r.worst_c, ulps(c, ec));
+      r.miss += (s != static_cast<double>(es)) + (c != static_cast<double>(ec));
+      r.total += 2;
+    }
+    return r;
+  }();
+  return a;
+}
+
+TEST(Sincos, WithinPoint82UlpOfTheExactValues) {
+  EXPECT_LT(accuracy().worst_s, 0.82);
+  EXPECT_LT(accuracy().worst_c, 0.82);
+  RecordProperty("worst_sin_ulp", std::to_string(accuracy().worst_s));
+  RecordProperty("worst_cos_ulp", std::to_string(accuracy().worst_c));
 }
 
 TEST(Sincos, MostlyEqualToTheCorrectlyRoundedValue) {
   // A poor method could pass the ulp bound and still miss the nearest double often; this one
   // misses it on about 3 % of arguments (glibc on 0.1 %).
-  long miss = 0, total = 0;
-  for (double x : test_points()) {
-    double s, c;
-    sincos_rad(x, s, c);
-    const long double xl = x;
-    miss += s != static_cast<double>(sinl(xl));
-    miss += c != static_cast<double>(cosl(xl));
-    total += 2;
-  }
-  EXPECT_LT(static_cast<double>(miss) / static_cast<double>(total), 0.06);
+  EXPECT_LT(static_cast<double>(accuracy().miss) / static_cast<double>(accuracy().total), 0.06);
 }
 
 TEST(Sincos, OddAndEvenToTheBit) {
