@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "lanes.hpp"
 #include "vsfc/dynamics/cholesky.hpp"
 #include "vsfc/dynamics/fixed_size.hpp"
 
@@ -20,18 +21,14 @@ using Mat6 = Eigen::Matrix<double, 6, 6>;
 // ((x0 y0 + x1 y1) + x2 y2), as the scalar loops it replaced.
 void world_inertias(const RobotModel& model, RobotData& data) {
   if (data.iw_valid) return;
-  using V2 = double __attribute__((vector_size(16)));
-  const auto pair = [](const double* p) {  // rows 0 and 1 of a column-major 3 x 3 column
-    V2 v;
-    __builtin_memcpy(&v, p, sizeof v);
-    return v;
-  };
+  using lanes::V2;
   for (int i = 0; i < model.dof(); ++i) {
     const double* R = data.R[i].data();  // column-major: R(r, k) = R[r + 3 k]
     const Matrix3d& I = model.body(i).inertia_com;
-    const V2 r0 = pair(R), r1 = pair(R + 3), r2 = pair(R + 6);  // rows 0-1 of R's columns
-    V2 t01[3];                                                  // rows 0-1 of T's columns
-    double t2[3];                                               // row 2 of T
+    const V2 r0 = lanes::load2(R), r1 = lanes::load2(R + 3),
+             r2 = lanes::load2(R + 6);  // rows 0-1 of R's columns
+    V2 t01[3];                          // rows 0-1 of T's columns
+    double t2[3];                       // row 2 of T
     if (model.body(i).inertia_diagonal) {
       // The products with the exact zeros of I left out (changes no result).
       const double d[3] = {I(0, 0), I(1, 1), I(2, 2)};
@@ -232,7 +229,8 @@ void joint_space_inertia(const RobotModel& model, RobotData& data, const Dynamic
       vc[k][i] = v[k];
     }
   }
-  using V2 = double __attribute__((vector_size(16)));
+  using lanes::load2;
+  using lanes::V2;
   double* D = data.D.data();  // column-major, n x n
   for (int i = 0; i < n; ++i) {
     // Spatial force that accelerates the subtree of body i at unit q_i''.
@@ -244,15 +242,10 @@ void joint_space_inertia(const RobotModel& model, RobotData& data, const Dynamic
     const V2 l0 = {F_lin[0], F_lin[0]}, l1 = {F_lin[1], F_lin[1]}, l2 = {F_lin[2], F_lin[2]};
     int j = 0;
     for (; j + 1 <= i; j += 2) {
-      V2 z0, z1, z2, v0, v1, v2;
-      __builtin_memcpy(&z0, &zc[0][j], 16);
-      __builtin_memcpy(&z1, &zc[1][j], 16);
-      __builtin_memcpy(&z2, &zc[2][j], 16);
-      __builtin_memcpy(&v0, &vc[0][j], 16);
-      __builtin_memcpy(&v1, &vc[1][j], 16);
-      __builtin_memcpy(&v2, &vc[2][j], 16);
+      const V2 z0 = load2(&zc[0][j]), z1 = load2(&zc[1][j]), z2 = load2(&zc[2][j]);
+      const V2 v0 = load2(&vc[0][j]), v1 = load2(&vc[1][j]), v2 = load2(&vc[2][j]);
       const V2 d = ((z0 * a0 + z1 * a1) + z2 * a2) + ((v0 * l0 + v1 * l1) + v2 * l2);
-      __builtin_memcpy(&D[j + n * i], &d, 16);
+      lanes::store2(&D[j + n * i], d);
       D[i + n * j] = d[0];
       D[i + n * (j + 1)] = d[1];
     }

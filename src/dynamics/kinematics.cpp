@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "lanes.hpp"
 #include "vsfc/dynamics/sincos.hpp"
 
 namespace vsfc {
@@ -41,15 +42,9 @@ inline void mul_masked(const Eigen::Matrix3d& A, const double* x, unsigned nz, d
   }
 }
 
-using V2 = double __attribute__((vector_size(16)));
-inline V2 load2(const double* p) {
-  V2 v;
-  __builtin_memcpy(&v, p, sizeof v);
-  return v;
-}
-inline void store2(double* p, V2 v) {
-  __builtin_memcpy(p, &v, sizeof v);
-}
+using lanes::load2;
+using lanes::store2;
+using lanes::V2;
 
 }  // namespace
 

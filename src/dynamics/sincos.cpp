@@ -11,18 +11,19 @@ namespace vsfc {
 
 namespace detail {
 
-struct Scalars {
-  double two_over_pi, magic, pio2_1, pio2_2, pio2_3, one, half, s[8], c[8];
-};
-inline constexpr Scalars kScalars = {kTwoOverPi,
-                                     kRoundMagic,
-                                     kPio2_1,
-                                     kPio2_2,
-                                     kPio2_3,
-                                     1.0,
-                                     0.5,
-                                     {kS[0], kS[1], kS[2], kS[3], kS[4], kS[5], kS[6], kS[7]},
-                                     {kC[0], kC[1], kC[2], kC[3], kC[4], kC[5], kC[6], kC[7]}};
+using lanes::I2;
+using lanes::V2;
+
+inline constexpr SincosConstants<double> kScalars = {
+    kTwoOverPi,
+    kRoundMagic,
+    kPio2_1,
+    kPio2_2,
+    kPio2_3,
+    1.0,
+    0.5,
+    {kS[0], kS[1], kS[2], kS[3], kS[4], kS[5], kS[6], kS[7]},
+    {kC[0], kC[1], kC[2], kC[3], kC[4], kC[5], kC[6], kC[7]}};
 
 template <class T>
 inline const auto& sincos_constants() {
@@ -106,8 +107,7 @@ void sincos_rad(const double* x, double* s, double* c, int n) {
       sincos_rad(x[i + 1], s[i + 1], c[i + 1]);
       continue;
     }
-    V2 xv;
-    __builtin_memcpy(&xv, x + i, sizeof xv);
+    const V2 xv = lanes::load2(x + i);
     V2 sin_r, cos_r, t;
     sincos_kernel(xv, sin_r, cos_r, t);
     // Quadrant n = the low bits of t: n odd swaps sin and cos; bit 1 of n negates sin, bit 1

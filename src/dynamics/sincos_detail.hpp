@@ -1,5 +1,7 @@
 #pragma once
 // Internal to src/dynamics/sincos*.cpp: the constants of vsfc::sincos_rad.
+#include "lanes.hpp"
+
 namespace vsfc::detail {
 
 // pi/2 = P1 + P2 + P3 (+ 1e-37): P1 and P2 have 31 and 32 significant bits, so n P1 and n P2
@@ -18,15 +20,14 @@ inline constexpr double kC[8] = {
     0x1.5555555555555p-5,  -0x1.6c16c16c16c17p-10, 0x1.a01a01a01a01ap-16, -0x1.27e4fb7789f5cp-22,
     0x1.1eed8eff8d898p-29, -0x1.93974a8c07c9dp-37, 0x1.ae7f3e733b81fp-45, -0x1.6827863b97d97p-53};
 
-using V2 = double __attribute__((vector_size(16)));
-using I2 = long long __attribute__((vector_size(16)));
-
-// The constants in both lanes, stored whole. Defined in sincos_lanes.cpp, out of the compiler's
-// sight:
-// when it sees two equal lanes it loads one and broadcasts it at every use (twice the work).
-struct alignas(16) Lanes {
-  V2 two_over_pi, magic, pio2_1, pio2_2, pio2_3, one, half, s[8], c[8];
+// The constants the kernel reads, as doubles (T = double) or in both lanes (T = lanes::V2).
+template <class T>
+struct SincosConstants {
+  T two_over_pi, magic, pio2_1, pio2_2, pio2_3, one, half, s[8], c[8];
 };
-extern const Lanes kLanes;
+
+/// The two-lane table, stored whole. Defined in sincos_lanes.cpp, out of the compiler's sight:
+/// when it sees two equal lanes it loads one and broadcasts it at every use (twice the work).
+extern const SincosConstants<lanes::V2> kLanes;
 
 }  // namespace vsfc::detail

@@ -3,28 +3,23 @@
 
 namespace vsfc::detail {
 
-const Lanes kLanes = {{kTwoOverPi, kTwoOverPi},
-                      {kRoundMagic, kRoundMagic},
-                      {kPio2_1, kPio2_1},
-                      {kPio2_2, kPio2_2},
-                      {kPio2_3, kPio2_3},
-                      {1.0, 1.0},
-                      {0.5, 0.5},
-                      {{kS[0], kS[0]},
-                       {kS[1], kS[1]},
-                       {kS[2], kS[2]},
-                       {kS[3], kS[3]},
-                       {kS[4], kS[4]},
-                       {kS[5], kS[5]},
-                       {kS[6], kS[6]},
-                       {kS[7], kS[7]}},
-                      {{kC[0], kC[0]},
-                       {kC[1], kC[1]},
-                       {kC[2], kC[2]},
-                       {kC[3], kC[3]},
-                       {kC[4], kC[4]},
-                       {kC[5], kC[5]},
-                       {kC[6], kC[6]},
-                       {kC[7], kC[7]}}};
+namespace {
+
+constexpr lanes::V2 both(double v) {
+  return lanes::V2{v, v};
+}
+
+constexpr SincosConstants<lanes::V2> make_lanes() {
+  SincosConstants<lanes::V2> k{};
+  k.two_over_pi = both(kTwoOverPi), k.magic = both(kRoundMagic);
+  k.pio2_1 = both(kPio2_1), k.pio2_2 = both(kPio2_2), k.pio2_3 = both(kPio2_3);
+  k.one = both(1.0), k.half = both(0.5);
+  for (int j = 0; j < 8; ++j) k.s[j] = both(kS[j]), k.c[j] = both(kC[j]);
+  return k;
+}
+
+}  // namespace
+
+const SincosConstants<lanes::V2> kLanes = make_lanes();
 
 }  // namespace vsfc::detail
