@@ -119,12 +119,18 @@ echo "  ratio vsfc / MuJoCo  $(echo "$WV / $WM" | bc -l | xargs printf '%.2f')"
 # turn, pinned to the same CPU (each CPU in turn); the median of the per-pair ratios
 # (side_by_side.py says why: one vCPU of this VM can run at half the other's speed).
 SERVE=${SERVE:-$ROOT/build/tests/bench/serve_simulate}
+if [ ! -x "$SERVE" ] && [ "$SERVE" = "$ROOT/build/tests/bench/serve_simulate" ]; then
+  # tests/bench needs Google Benchmark (libbenchmark-dev, which the test command installs)
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DVSFC_BUILD_BENCH=ON >/dev/null 2>&1 &&
+    cmake --build build -j2 --target serve_simulate >/dev/null 2>&1 || true
+fi
 if [ -x "$SERVE" ]; then
   echo "== the 5-s loop alone, warm, side by side (RUNS x 10 pairs on each CPU)"
   python3 scripts/mujoco/side_by_side.py "$SERVE" "$CASE" "$OUT/loop" "$XML" "${Q[@]}" \
     --pairs $((RUNS * 10)) | sed 's/^/  /'
 else
-  echo "== warm loops skipped: no $SERVE (bash scripts/dev.sh bench builds it)"
+  echo "== warm loops skipped: no $SERVE and it could not be built (it needs libbenchmark-dev;"
+  echo "   bash scripts/dev.sh test installs it and builds it)"
 fi
 
 # 7. Instruction counts (Ir) of each whole process
