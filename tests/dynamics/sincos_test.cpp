@@ -1,8 +1,9 @@
 // vsfc::sincos_rad against long double sinl/cosl (64-bit significand: its own error, below
 // 2^-63 relative, is 2^-11 ulp of a double, so it serves as the exact value). The bound asserted
 // is 0.82 ulp: the method's analysis gives about 0.5 ulp for the final rounding plus up to 0.3 ulp
-// from the rounding of r^2 in cos; the largest measured is 0.787 ulp, next to (k + 1/2) pi/2
-// (an independent check against __float128 on every double within 3 ulp of those points agreed).
+// from the rounding of r^2 in cos. The largest measured is 0.793 ulp (28 M random points of other
+// seeds), and 0.787 ulp next to (k + 1/2) pi/2 (an independent check against __float128 on every
+// double within 3 ulp of those points agreed).
 #include "vsfc/dynamics/sincos.hpp"
 
 #include <gtest/gtest.h>

@@ -1,7 +1,7 @@
 #pragma once
 // sin and cos of joint angles (rad) together, for forward kinematics. glibc's sincos takes about
-// 135 instructions a call on joint angles; the batch below about 67 an angle, two at a time. Its
-// results are within 0.8 ulp of the exact values (the tests measure the largest error against
+// 135 instructions a call on joint angles; the batch below about 67 an angle, two at a time. The
+// largest error found is 0.793 ulp of the exact value (the tests measure the largest error against
 // long double and how often it misses the nearest double), and one build gives the same values
 // on every CPU: glibc picks its FMA or SSE2 variant at run time, while src/dynamics/sincos.cpp
 // is plain IEEE double arithmetic compiled with -ffp-contract=off (no FMA contraction, whatever
@@ -13,7 +13,7 @@
 // rounded; |x| >= kSincosReduceLimit and non-finite x go to std::sin and std::cos.
 namespace vsfc {
 
-/// Up to this |x| (rad) the three-part pi/2 reduces x to within 0.8 ulp of the result (at 1e6 the
+/// Up to this |x| (rad) the three-part pi/2 keeps the result within 0.8 ulp (at 1e6 the
 /// error would reach 1.06 ulp); beyond it std::sin and std::cos are used.
 inline constexpr double kSincosReduceLimit = 1e5;
 
